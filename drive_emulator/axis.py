@@ -78,6 +78,12 @@ class EmulatedAxis(Protocol):
         """Advance the plant by one drive cycle of nominal length ``period`` [s]."""
         ...
 
+    def prepare(self) -> None:
+        """Optionally advance, now, the part of the coming cycle that does not depend on the
+        next torque command (the time before the command latency); :meth:`truth` still
+        reports the end of the last cycle. Doing nothing is correct."""
+        ...
+
     def feedback(self) -> AxisFeedback:
         """Sensor readings sampled in the last cycle."""
         ...

@@ -44,11 +44,17 @@ class DriveCycle:
         self._standstill = standstill_velocity
         self.scaling = units.DriveScaling(axis.counts_per_rev, axis.rated_torque)
         self.internal_limit = False  # the last target was clamped to 0x6072 (statusword bit 11)
+        self._period_us = -1  # 0x1006 [us] that self._period [s] was converted from
+        self._period = 0.0
 
     @property
     def period(self) -> float:
         """Communication cycle period 0x1006 [s]: the plant step per SYNC."""
-        return units.microseconds_to_seconds(self._store.get_int(Index.COMMUNICATION_CYCLE_PERIOD))
+        raw = self._store.get_int(Index.COMMUNICATION_CYCLE_PERIOD)
+        if raw != self._period_us:
+            self._period = units.microseconds_to_seconds(raw)
+            self._period_us = raw
+        return self._period
 
     def load_motor_data(self) -> None:
         """Motor objects from the axis: 0x6072 (its peak torque), 0x6076, 0x608F:1, 0x6092:1."""

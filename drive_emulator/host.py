@@ -6,6 +6,7 @@ to every node and sends their answers. Nothing here knows about the controller s
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -51,6 +52,23 @@ def _send(bus: can.BusABC, messages: list[can.Message]) -> None:
             logger.warning("could not send 0x%03X: %s", msg.arbitration_id, err)
 
 
+def _handle(
+    bus: can.BusABC,
+    nodes: Sequence[DriveNode],
+    msg: can.Message,
+    after_sync: Callable[[], None] | None,
+) -> None:
+    """Every node handles ``msg`` and its answers go out; after a SYNC, then the truth hook,
+    then each node prepares its coming cycle (off the SYNC-to-feedback path)."""
+    for node in nodes:
+        _send(bus, node.handle(msg))
+    if msg.arbitration_id == SYNC_COB_ID:
+        if after_sync is not None:
+            after_sync()
+        for node in nodes:
+            node.prepare_cycle()
+
+
 def serve(
     bus: can.BusABC,
     nodes: Sequence[DriveNode],
@@ -68,14 +86,14 @@ def serve(
     """
     for node in nodes:
         _send(bus, node.boot())
+    # what exists now (imports, presets, the nodes) lives as long as the process: a full
+    # collection pass need not walk it again (each would stall the drive for milliseconds)
+    gc.freeze()
     next_tick = time.monotonic()
     while not stop.is_set():
         msg = bus.recv(timeout=poll_interval)
         if msg is not None:
-            for node in nodes:
-                _send(bus, node.handle(msg))
-            if after_sync is not None and msg.arbitration_id == SYNC_COB_ID:
-                after_sync()
+            _handle(bus, nodes, msg, after_sync)
         now = time.monotonic()
         if msg is None or now >= next_tick:
             # Frames that queued up while this process was not scheduled (an emulator can be
@@ -85,10 +103,7 @@ def serve(
                 pending = bus.recv(timeout=0.0)
                 if pending is None:
                     break
-                for node in nodes:
-                    _send(bus, node.handle(pending))
-                if after_sync is not None and pending.arbitration_id == SYNC_COB_ID:
-                    after_sync()
+                _handle(bus, nodes, pending, after_sync)
             next_tick = time.monotonic() + poll_interval
             for node in nodes:
                 _send(bus, node.tick())

@@ -143,6 +143,7 @@ class DriveNode:
             self._store, self._power, axis, standstill_velocity=standstill_velocity
         )
         self._out: list[can.Message] = []
+        self._status_fresh = False  # the statusword was refreshed after the work of this step
         self._now = clock()
         self._next_heartbeat: float | None = None
         self._last_sync: float | None = None
@@ -202,6 +203,11 @@ class DriveNode:
         heartbeat and event-timer TPDOs. Call it often (the run loop does, every poll)."""
         return self._step(self._timed)
 
+    def prepare_cycle(self) -> None:
+        """Let the axis advance what of the coming cycle it can before the next command (call
+        it after a SYNC's frames are sent and its ground truth is taken)."""
+        self._axis.prepare()
+
     def run(self, stop: StopSignal, *, poll_interval: float = 0.001) -> None:
         """Boot, then receive, handle and tick until ``stop`` is set.
 
@@ -213,6 +219,8 @@ class DriveNode:
             msg = self._bus.recv(timeout=poll_interval)
             if msg is not None:
                 self._send(self.handle(msg))
+                if msg.arbitration_id == self._sync_cob_id():
+                    self.prepare_cycle()
             self._send(self.tick())
 
     # -- plumbing -------------------------------------------------------------------------
@@ -225,6 +233,7 @@ class DriveNode:
         the time-driven part (event timers) is the tick's."""
         self._now = self._clock()
         self._out = []
+        self._status_fresh = False
         before = (self._store.changes, self._power.state, self._nmt.state)
         work()
         changed = not skip_if_unchanged or before != (
@@ -233,7 +242,8 @@ class DriveNode:
             self._nmt.state,
         )
         if changed and self._nmt.booted:
-            self._refresh_status()
+            if not self._status_fresh:  # a SYNC refreshed it as its last act
+                self._refresh_status()
             if self._nmt.pdo_allowed:
                 for can_id, data in self._pdo.on_event(self._now):
                     self._emit(can_id, data)
@@ -347,6 +357,7 @@ class DriveNode:
         if self._nmt.pdo_allowed:
             for can_id, tpdo in self._pdo.on_sync(self._now):
                 self._emit(can_id, tpdo)
+        self._status_fresh = True
 
     def _watchdog(self) -> None:
         if self._last_sync is None:
@@ -389,7 +400,7 @@ class DriveNode:
             self._transient(Fault(EmcyCode.SOFTWARE_PARAMETER_ERROR, ErrorRegister.GENERIC, detail))
             return
         for entry, value in pairs:
-            self._store.write(entry, value)
+            self._store.write(entry, value, checked=True)
 
     def _on_remote(self, can_id: int) -> None:
         if not self._nmt.pdo_allowed:

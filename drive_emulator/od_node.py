@@ -8,7 +8,7 @@ abort code; nothing here raises anything else on bad input.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from protocols.abort_codes import AbortCode
 from protocols.codec import decode_value, encode_value
@@ -77,6 +77,11 @@ class ObjectStore:
             raise TypeError(f"0x{index:04X}:{subindex:02X} is not an integer object")
         return value
 
+    def get_many(self, keys: Sequence[tuple[int, int]]) -> list[Value]:
+        """Current values by (index, subindex) pairs (a TPDO's sample); KeyError if absent."""
+        values = self._values
+        return [values[key] for key in keys]
+
     def put(self, index: int, subindex: int, value: Value) -> None:
         """Set a drive-owned value (statusword, actual values, ...) without hooks.
 
@@ -126,12 +131,15 @@ class ObjectStore:
             raise SdoAbortError(AbortCode.INVALID_VALUE, index, subindex, str(err)) from err
         self.write(entry, value)
 
-    def write(self, entry: ObjectEntry, value: Value) -> None:
+    def write(self, entry: ObjectEntry, value: Value, *, checked: bool = False) -> None:
         """Write a decoded value: EDS limits, the object-specific validator, store, effect.
 
-        Used by SDO downloads and by RPDOs (whose mapped objects are writable by construction).
+        Used by SDO downloads and by RPDOs (whose mapped objects are writable by construction);
+        ``checked``: the caller has just passed the value through :meth:`check` (an RPDO checks
+        all its values before it writes any).
         """
-        self.check(entry, value)
+        if not checked:
+            self.check(entry, value)
         self._values[(entry.index, entry.subindex)] = value
         self.changes += 1
         self._effect(entry, value)

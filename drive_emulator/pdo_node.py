@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import functools
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 from drive_emulator.od_node import ObjectStore
@@ -75,11 +75,8 @@ class Direction(Enum):
         return 0x1600 if self is Direction.RECEIVE else 0x1A00
 
 
-@functools.lru_cache(maxsize=64)
-@functools.lru_cache(maxsize=256)
 def _layout(mapping: PdoMapping) -> struct.Struct | None:
-    """The struct of a mapping of fixed-size integers, None for other mappings (cached: the
-    mappings of a running drive are few)."""
+    """The struct of a mapping of fixed-size integers, None for other mappings."""
     try:
         return pdo_struct(mapping)
     except EncodeError:
@@ -101,7 +98,12 @@ def pdo_of_index(index: int) -> tuple[Direction, int, bool] | None:
 
 @dataclass(frozen=True)
 class PdoConfig:
-    """One PDO as its communication and mapping objects configure it."""
+    """One PDO as its communication and mapping objects configure it.
+
+    ``length`` [bytes], ``synchronous``, ``keys`` (the mapped (index, subindex) pairs) and
+    ``layout`` (their struct, None unless all are fixed-size integers) follow from the rest and
+    are worked out once: they are the hot path of every cycle.
+    """
 
     direction: Direction
     number: int
@@ -111,16 +113,21 @@ class PdoConfig:
     transmission_type: int
     event_timer: int  # [ms], TPDO only (0 = off)
     mapping: PdoMapping
+    length: int = field(init=False, compare=False)
+    synchronous: bool = field(init=False, compare=False)
+    """Types 0-240 act on SYNC; 254/255 are event-driven."""
+    keys: tuple[tuple[int, int], ...] = field(init=False, compare=False, repr=False)
+    layout: struct.Struct | None = field(init=False, compare=False, repr=False)
 
-    @property
-    def length(self) -> int:
-        """Data length [bytes]."""
-        return mapping_length(self.mapping)
-
-    @property
-    def synchronous(self) -> bool:
-        """Types 0-240 act on SYNC; 254/255 are event-driven."""
-        return self.transmission_type <= 240
+    def __post_init__(self) -> None:
+        derived = {
+            "length": mapping_length(self.mapping),
+            "synchronous": self.transmission_type <= 240,
+            "keys": tuple((obj.index, obj.subindex) for obj in self.mapping),
+            "layout": _layout(self.mapping),
+        }
+        for name, value in derived.items():
+            object.__setattr__(self, name, value)
 
 
 def decode_entry(store: ObjectStore, value: int) -> MappedObject | None:
@@ -259,6 +266,16 @@ class PdoEngine:
         self.tpdos = tuple(read_config(self.store, Direction.TRANSMIT, n) for n in _numbers())
         self._pending = {n: d for n, d in self._pending.items() if self.rpdos[n - 1].valid}
         self._tx = {n: self._tx.get(n, _TpdoState()) for n in _numbers()}
+        od = self.store.od
+        self._rpdo_ids: dict[int, PdoConfig] = {}
+        for config in self.rpdos:
+            if config.valid:
+                self._rpdo_ids.setdefault(config.cob_id, config)
+        self._rpdo_entries = {
+            c.number: tuple(od.entry(index, sub) for index, sub in c.keys) for c in self.rpdos
+        }
+        self._sync_tpdos = tuple(c for c in self.tpdos if c.valid and c.synchronous)
+        self._event_tpdos = tuple(c for c in self.tpdos if c.valid and not c.synchronous)
 
     def restart(self) -> None:
         """Forget buffered RPDOs and transmit history (on entering or leaving OPERATIONAL)."""
@@ -266,11 +283,8 @@ class PdoEngine:
         self._tx = {n: _TpdoState() for n in _numbers()}
 
     def rpdo_for(self, can_id: int) -> PdoConfig | None:
-        """The valid RPDO listening on ``can_id``, if any."""
-        for config in self.rpdos:
-            if config.valid and config.cob_id == can_id:
-                return config
-        return None
+        """The valid RPDO listening on ``can_id``, if any (the lowest-numbered one)."""
+        return self._rpdo_ids.get(can_id)
 
     def tpdo_for(self, can_id: int) -> PdoConfig | None:
         """The valid TPDO sent on ``can_id``, if any."""
@@ -281,15 +295,12 @@ class PdoEngine:
 
     def decode(self, config: PdoConfig, data: bytes) -> list[tuple[ObjectEntry, int]]:
         """The (object, value) pairs an RPDO carries; DecodeError on a length mismatch."""
-        layout = _layout(config.mapping)
+        layout = config.layout
         if layout is not None and len(data) == layout.size:
             values: tuple[int, ...] = layout.unpack(data)
         else:
             values = unpack_pdo(config.mapping, data)  # checks the length, or decodes the rest
-        return [
-            (self.store.od.entry(obj.index, obj.subindex), value)
-            for obj, value in zip(config.mapping, values, strict=True)
-        ]
+        return list(zip(self._rpdo_entries[config.number], values, strict=True))
 
     def buffer(self, config: PdoConfig, data: bytes) -> None:
         """Keep a synchronous RPDO's data until the next SYNC (the latest one wins)."""
@@ -303,9 +314,8 @@ class PdoEngine:
 
     def sample(self, config: PdoConfig) -> bytes:
         """Current data of a TPDO (one struct pack for the usual integer mappings)."""
-        get = self.store.get_int
-        values = [get(obj.index, obj.subindex) for obj in config.mapping]
-        layout = _layout(config.mapping)
+        values = self.store.get_many(config.keys)
+        layout = config.layout
         if layout is not None:
             try:
                 return layout.pack(*values)
@@ -316,9 +326,7 @@ class PdoEngine:
     def on_sync(self, now: float) -> list[tuple[int, bytes]]:
         """(COB-ID, data) of the synchronous TPDOs due at this SYNC."""
         out: list[tuple[int, bytes]] = []
-        for config in self.tpdos:
-            if not (config.valid and config.synchronous):
-                continue
+        for config in self._sync_tpdos:
             state = self._tx[config.number]
             data = self.sample(config)
             state.sampled = data
@@ -336,9 +344,7 @@ class PdoEngine:
     def on_event(self, now: float) -> list[tuple[int, bytes]]:
         """(COB-ID, data) of the event-driven TPDOs whose data changed or whose timer ran out."""
         out: list[tuple[int, bytes]] = []
-        for config in self.tpdos:
-            if not config.valid or config.synchronous:
-                continue
+        for config in self._event_tpdos:
             state = self._tx[config.number]
             data = self.sample(config)
             timer_due = (

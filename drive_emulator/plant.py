@@ -71,6 +71,8 @@ class _Cycle:
     period: float
     schedule: tuple[tuple[Discretization, bool], ...]
     flat: tuple[tuple[tuple[float, ...], float, bool], ...]
+    leading: int
+    """Sub-steps before the latency instant (they apply the torque of the last cycle)."""
 
 
 class LeadScrewAxis:
@@ -123,6 +125,9 @@ class LeadScrewAxis:
         self._feedback = AxisFeedback(0, 0.0, 0.0, linear_scale(0.0, params.encoder))
         self._last_counts = 0
         self._tacho_offset: float | None = None  # the drive's estimate of the tacho offset [rad/s]
+        self._prepared_cycle: _Cycle | None = None  # the cycle prepare() began
+        self._prepared_steps = 0  # its sub-steps already advanced
+        self._prepared_truth: AxisTruth | None = None  # the truth at that cycle's start
 
     # -- EmulatedAxis ----------------------------------------------------------------------
     @property
@@ -146,28 +151,63 @@ class LeadScrewAxis:
 
     def advance(self, period: float | None = None) -> None:
         """Advance one cycle of ``period`` [s] (default the preset's). Another period than the
-        preset's gets as many sub-steps as keep them no longer than the preset's."""
-        cycle = self._cycle
-        if period is not None and period != cycle.period:
-            cycle = self._cycle = self._cycle_for(period)
+        preset's gets as many sub-steps as keep them no longer than the preset's. After
+        :meth:`prepare` the cycle goes on from the prepared sub-steps with the period they were
+        prepared for (a new period then applies from the next cycle)."""
+        cycle, done = self._prepared_cycle, self._prepared_steps
+        if cycle is None:
+            cycle = self._cycle
+            if period is not None and period != cycle.period:
+                cycle = self._cycle = self._cycle_for(period)
+            self._begin_cycle()
+        else:
+            self._prepared_cycle, self._prepared_steps, self._prepared_truth = None, 0, None
+            if period is not None and period != cycle.period:
+                self._cycle = self._cycle_for(period)
         new = saturate(self._command, self.params.motor)
-        old = self._active
+        self._run_substeps(cycle, done, len(cycle.flat), new)
+        self._active = new
+        self._time += cycle.period
+        self._sample(cycle.period)
+
+    def prepare(self) -> None:
+        """Advance the sub-steps of the coming cycle that precede the command latency now.
+
+        They apply the torque already in force, so they need not wait for the next command:
+        a drive node runs them once it has answered a SYNC, outside the SYNC-to-feedback
+        time. The next :meth:`advance` goes on from there; :meth:`truth` meanwhile still
+        reports the end of the last cycle. Idempotent; nothing to do without latency."""
+        cycle = self._cycle
+        if self._prepared_cycle is not None or cycle.leading == 0:
+            return
+        self._prepared_truth = self.truth()
+        self._begin_cycle()
+        self._run_substeps(cycle, 0, cycle.leading, self._active)
+        self._prepared_cycle, self._prepared_steps = cycle, cycle.leading
+
+    def _begin_cycle(self) -> None:
         # The position profile changes over millimetres; the axis moves < 0.1 mm per cycle, so
         # the scale is taken once per cycle at its start.
         self._scale = self.friction.scale_at(self._state[self.friction_site])
+
+    def _run_substeps(self, cycle: _Cycle, first: int, stop: int, new: float) -> None:
+        """Sub-steps ``first`` to ``stop`` of ``cycle``; those after the latency apply ``new``
+        [N m], the others the torque applied so far."""
+        old = self._active
+        if first >= stop:
+            return
         if self._n == 2 and self.unrolled:
-            self._cycle_two_mass(old, new)
+            self._cycle_two_mass(cycle.flat[first:stop], old, new)
         else:
-            for d, after_latency in cycle.schedule:
+            for d, after_latency in cycle.schedule[first:stop]:
                 self._substep(d, new if after_latency else old)
-        self._active = new
-        self._time += cycle.period
-        self._sample()
 
     def feedback(self) -> AxisFeedback:
         return self._feedback
 
     def truth(self) -> AxisTruth:
+        if self._prepared_truth is not None:
+            return self._prepared_truth
         s, n = self._state, self._n
         return AxisTruth(
             time=self._time,
@@ -183,6 +223,7 @@ class LeadScrewAxis:
     def place(self, position: float = 0.0, velocity: float = 0.0) -> None:
         """Put every body at ``position`` [m] moving at ``velocity`` [m/s], friction virgin."""
         n = self._n
+        self._unprepare()
         self._state = [position] * n + [velocity] * n
         self.friction.reset()
         self._friction_force = 0.0
@@ -193,7 +234,12 @@ class LeadScrewAxis:
         keeps its state."""
         if len(positions) != self._n or len(velocities) != self._n:
             raise ValueError(f"expected {self._n} positions and {self._n} velocities")
+        self._unprepare()
         self._state = [float(x) for x in positions] + [float(v) for v in velocities]
+
+    def _unprepare(self) -> None:
+        """Forget a prepared cycle start (the state is being set anew)."""
+        self._prepared_cycle, self._prepared_steps, self._prepared_truth = None, 0, None
 
     # -- internals ---------------------------------------------------------------------------
     def _cycle_for(self, period: float) -> _Cycle:
@@ -227,13 +273,16 @@ class LeadScrewAxis:
             )
             for d, late in steps
         )
-        cycle = _Cycle(period, tuple(steps), flat)
+        leading = sum(1 for _, late in steps if not late)
+        cycle = _Cycle(period, tuple(steps), flat, leading)
         self._cycles[period] = cycle
         return cycle
 
-    def _cycle_two_mass(self, old: float, new: float) -> None:
-        """All sub-steps of one cycle of a two-mass chain, unrolled, with locals only: the hot
-        path of the HapticMaster and ball-screw presets (same arithmetic as :meth:`_substep`)."""
+    def _cycle_two_mass(
+        self, steps: tuple[tuple[tuple[float, ...], float, bool], ...], old: float, new: float
+    ) -> None:
+        """Sub-steps of a two-mass chain, unrolled, with locals only: the hot path of the
+        HapticMaster and ball-screw presets (same arithmetic as :meth:`_substep`)."""
         x0, x1, v0, v1 = self._state
         friction = self._friction_force
         model_step = self.friction.model.step
@@ -242,7 +291,7 @@ class LeadScrewAxis:
         ripple = self._ripple.apply if self._ripple.enabled else None
         on_load = self.friction_site == 1
         applied = 0.0
-        for coeffs, h, after_latency in self._cycle.flat:
+        for coeffs, h, after_latency in steps:
             (a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33,
              b00, b01, b10, b11, b20, b21, b30, b31) = coeffs  # fmt: skip
             torque = new if after_latency else old
@@ -286,7 +335,8 @@ class LeadScrewAxis:
         self._state = new
         self._friction_force = self._scale * self.friction.model.step(velocity, d.h)
 
-    def _sample(self) -> None:
+    def _sample(self, period: float) -> None:
+        """Sensor readings at the end of a cycle of ``period`` [s]."""
         s, n = self._state, self._n
         jitter = self.params.timing.jitter
         dt = 0.0
@@ -296,7 +346,6 @@ class LeadScrewAxis:
         angle = motor_x / self.radius
         counts = encoder_counts(angle, self.params.encoder)
         omega_true = s[n] / self.radius
-        period = self._cycle.period
         encoder_velocity = (counts - self._last_counts) * TWO_PI / self.counts_per_rev / period
         if self._tacho is not None and self.params.velocity_source == "tacho":
             tacho = self._tacho.velocity(omega_true, angle)

@@ -503,8 +503,9 @@ def mapping_length(mapping: PdoMapping) -> int:
     return sum(obj.bit_length for obj in mapping) // 8
 
 
-def pack_pdo(mapping: PdoMapping, values: Sequence[int]) -> bytes:
-    """PDO data for integer ``values``, one per mapped object, in mapping order."""
+def pack_pdo(mapping: PdoMapping, values: Sequence[Value]) -> bytes:
+    """PDO data for ``values``, one per mapped object, in mapping order (each must suit its
+    object's data type: EncodeError otherwise)."""
     if len(values) != len(mapping):
         raise EncodeError(f"mapping has {len(mapping)} objects, got {len(values)} values")
     data = b"".join(

@@ -85,6 +85,9 @@ class RigidInertia:
         self.angle += self.velocity * period
         self.time += period
 
+    def prepare(self) -> None:
+        """Nothing to prepare: the command acts from the start of the cycle."""
+
     def feedback(self) -> AxisFeedback:
         counts = round(self.angle * self._counts_per_rev / (2.0 * math.pi))
         return AxisFeedback(counts, self.velocity, self.command)

@@ -251,9 +251,11 @@ def _reversal_run(substeps: int) -> dict[str, float]:
     }
 
 
-def test_halving_the_substep_changes_a_reversal_run_by_under_one_percent() -> None:
-    coarse = _reversal_run(8)
-    fine = _reversal_run(16)
+def test_the_presets_substep_is_within_one_percent_of_a_four_times_finer_one() -> None:
+    substeps = axis_with("hapticmaster-z", "z", {}).timing.substeps
+    assert substeps == 4  # 100 us: what the HapticMaster trials run with
+    coarse = _reversal_run(substeps)
+    fine = _reversal_run(4 * substeps)
     # each peak against the swing of its signal (the run goes +58 mm and back to about zero)
     for quantity in ("x", "v", "f"):
         swing = fine[f"{quantity}_max"] - fine[f"{quantity}_min"]

@@ -123,3 +123,37 @@ def test_the_unrolled_two_mass_loop_is_the_generic_one() -> None:
         truth_fast, truth_generic = astuple(fast.truth()), astuple(generic.truth())
         assert truth_fast == pytest.approx(truth_generic, rel=1e-9, abs=1e-15)
         assert fast.feedback().position_counts == generic.feedback().position_counts
+
+
+@pytest.mark.parametrize("unrolled", [True, False])
+def test_preparing_the_pre_latency_substeps_changes_nothing(unrolled: bool) -> None:
+    """prepare() only moves work earlier: with the full preset (GMS friction, ripple, latency,
+    jitter, tacho) every feedback and truth record is bit for bit the same, and the truth
+    between prepare() and advance() is still that of the cycle's start."""
+    plain, early = (LeadScrewAxis(axis_with("hapticmaster-z", "z", {}), seed=3) for _ in "ab")
+    plain.unrolled = early.unrolled = unrolled
+    assert early._cycle.leading == 1  # 100 us latency, 100 us sub-steps
+    for k in range(600):
+        torque = 0.7 * math.sin(2 * math.pi * k / 500.0) * plain.radius * 80.0
+        for axis in (plain, early):
+            axis.command_torque(torque)
+            axis.advance(axis.period)
+        assert early.feedback() == plain.feedback()
+        assert early.truth() == plain.truth()
+        early.prepare()
+        early.prepare()  # idempotent
+        assert early.truth() == plain.truth()
+    assert plain.truth().motor_velocity != 0.0
+
+
+def test_a_period_change_after_prepare_applies_from_the_next_cycle() -> None:
+    axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", NO_FLAWS | {"timing": {
+        "substeps": 4, "latency": 1e-4, "jitter": 0.0}}), seed=1)  # fmt: skip
+    axis.command_torque(0.01)
+    axis.advance(axis.period)
+    axis.prepare()
+    start = axis.truth().time
+    axis.advance(2 * axis.period)  # prepared for the preset's period: finishes that one
+    assert axis.truth().time == pytest.approx(start + axis.period)
+    axis.advance(2 * axis.period)
+    assert axis.truth().time == pytest.approx(start + 3 * axis.period)

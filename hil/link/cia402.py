@@ -105,6 +105,12 @@ class CiA402Link(DriveLink):
         self._velocity = 0.0
         self._torque = 0.0
         self._waiting: set[int] = set()
+        self._cyclic_tpdos = frozenset(  # the TPDOs every SYNC answers
+            codec.cob_id(_TPDO_FUNCTIONS[p.number], self.node_id)
+            for p in plan.tpdos
+            if p.transmission_type <= 240
+        )
+        self._reports_status = plan.carries(STATUSWORD)
         self._fresh = False
         self._decoders: dict[int, Callable[[bytes], None]] = {}
         port.subscribe(codec.cob_id(codec.Function.EMCY, node_id), self._on_emcy_frame)
@@ -279,11 +285,7 @@ class CiA402Link(DriveLink):
 
     # -- cyclic ---------------------------------------------------------------------------
     def begin_cycle(self) -> None:
-        self._waiting = {
-            codec.cob_id(_TPDO_FUNCTIONS[p.number], self.node_id)
-            for p in self.plan.tpdos
-            if p.transmission_type <= 240
-        }
+        self._waiting = set(self._cyclic_tpdos)
         self._fresh = False
 
     def has_feedback(self) -> bool:
@@ -302,7 +304,7 @@ class CiA402Link(DriveLink):
         """Why the drive is in FAULT (or its fault reaction), from the statusword of the
         feedback, with the error code of the emergency it sent since it was enabled; None
         while it is not faulted. (An EMCY alone may be a warning: the statusword decides.)"""
-        if not (self._statusword & Statusword.FAULT and self.plan.carries(STATUSWORD)):
+        if not (self._statusword & Statusword.FAULT and self._reports_status):
             return None
         codes = [f"0x{e.error_code:04X}" for e in self.emergencies[self._emcy_seen :]]
         why = f", EMCY {', '.join(codes)}" if codes else ""

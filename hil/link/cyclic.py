@@ -166,11 +166,17 @@ class CyclicMaster:
             # a collection pass costs milliseconds: none inside the cycles (and none here
             # either: the drives' SYNC watchdogs run from the moment they were enabled)
             gc.disable()
+        elif collecting:
+            # lockstep: the young generations are still collected, but a full pass no longer
+            # walks every object of the set-up (tens of milliseconds each)
+            gc.freeze()
         try:
             self._loop(controller, cycles, stats, stop, observer, before_sync)
         finally:
             if realtime and collecting:
                 gc.enable()
+            elif collecting:
+                gc.unfreeze()
         self.port.drain()
         return stats
 

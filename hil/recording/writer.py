@@ -41,10 +41,11 @@ from pathlib import Path
 from types import TracebackType
 from typing import Final, Literal, Self
 
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 
 import hil
 from hil.errors import ConfigError
+from hil.recording.chunk_writer import ChunkWriter
 from hil.recording.errors import (
     RecorderClosedError,
     RecordingExistsError,
@@ -150,6 +151,9 @@ class Recorder:
     :param compression: chunk compression.
     :param overwrite: replace an existing file instead of refusing.
     :param poll_s: how long the writer thread sleeps when the queue is empty, s, > 0.
+    :param thread_backlog: records the writer thread leaves in the queue for
+        :meth:`write_some` (a lockstep loop writes in its waits; the thread then only takes
+        what those leave over beyond this backlog, and everything once closing), >= 0.
     :raises RecordingExistsError: if ``path`` exists and ``overwrite`` is False.
     :raises RecordingWriteError: if the file cannot be created or written.
     :raises ConfigError: for malformed metadata, attachments or options.
@@ -167,6 +171,7 @@ class Recorder:
         compression: Compression = "zstd",
         overwrite: bool = False,
         poll_s: float = 0.002,
+        thread_backlog: int = 0,
     ) -> None:
         self.path = Path(path)
         source = f"Recorder({self.path})"
@@ -175,6 +180,9 @@ class Recorder:
         for key, value in (("chunk_size", chunk_size), ("queue_size", queue_size)):
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ConfigError(source, key, f"a positive integer, got {value!r}")
+        backlog_ok = type(thread_backlog) is int and thread_backlog >= 0
+        if not backlog_ok:
+            raise ConfigError(source, "thread_backlog", f"an integer >= 0, got {thread_backlog!r}")
         for key, seconds in (("max_chunk_age_s", max_chunk_age_s), ("poll_s", poll_s)):
             if not (isinstance(seconds, int | float) and 0.0 < seconds < float("inf")):
                 raise ConfigError(source, key, f"a time > 0 s, got {seconds!r}")
@@ -185,6 +193,7 @@ class Recorder:
         self._queue_size = queue_size
         self._max_chunk_age_s = float(max_chunk_age_s)
         self._poll_s = float(poll_s)
+        self._thread_backlog = thread_backlog
         self._dropped = 0
         self._drop_lock = threading.Lock()
         self._written = 0
@@ -200,7 +209,7 @@ class Recorder:
 
         self._file = self._open(overwrite)
         try:
-            self._mcap = Writer(
+            self._mcap = ChunkWriter(
                 self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression]
             )
             self._mcap.start(library=f"friction-hil-bench/{hil.__version__} {LIBRARY_IDENTIFIER}")
@@ -362,8 +371,10 @@ class Recorder:
         while True:
             if self._error is not None:
                 return  # write_some failed: keep the chunks already written
+            stopping = self._stop.is_set() or not main.is_alive()
+            limit = _BATCH if stopping else min(_BATCH, len(self._queue) - self._thread_backlog)
             with self._write_lock:
-                count = self._write_batch(_BATCH)
+                count = self._write_batch(limit)
                 opened = self._chunk_opened
                 if opened is not None and time.monotonic() - opened >= self._max_chunk_age_s:
                     self._mcap.flush()  # type: ignore[no-untyped-call]

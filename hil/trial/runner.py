@@ -58,6 +58,7 @@ from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
 from hil.reference.factory import build_reference
 from hil.trial.emulator import EmulatedDriveProcess
+from hil.trial.quiet_window import QuietWindow
 from hil.trial.spec import DobSpec, TrialSpec
 from hil.trial.truth_receiver import TruthReceiver
 
@@ -91,6 +92,12 @@ class TrialResult:
     aborted: str = ""
     """Why the trial ended early on its own (the drive faulted or fell silent; the emulator
     died), empty otherwise; a stop by the operator is not an abort."""
+
+
+LOCKSTEP_THREAD_BACKLOG = 2048
+"""Records (about 400 cycles) a lockstep trial's recorder thread leaves queued for the waits
+of the cycle loop to write: the thread's turns take the GIL from the loop at random moments,
+so it writes only what the waits do not get to (and everything at the end)."""
 
 
 def default_output(spec: TrialSpec, folder: Path = Path("recordings")) -> Path:
@@ -254,6 +261,7 @@ def execute_trial(
         attachments=attachments,
         overwrite=trial.force,
         poll_s=0.05 if spec.mode is Mode.LOCKSTEP else 0.002,  # lockstep: see write_some
+        thread_backlog=LOCKSTEP_THREAD_BACKLOG if spec.mode is Mode.LOCKSTEP else 0,
     ) as recorder:
         return _Session(trial, recorder).run(stop, progress)
 
@@ -280,6 +288,7 @@ class _Session:
         self.frames: list[tuple[can.Message, bool, int]] = []  # tapped, not yet recorded
         self.defer_frames = trial.spec.mode is Mode.LOCKSTEP  # recorded in the wait
         self.receiver: TruthReceiver | None = None
+        self.quiet = QuietWindow()
 
     def on_truth(self, r: dict[str, float]) -> None:
         self.recorder.record(
@@ -300,14 +309,27 @@ class _Session:
         )
 
     def write_while_waiting(self) -> bool:
-        """Idle work of a lockstep wait: record the frames tapped so far, then a few truth
-        records, then write some to the file."""
+        """Idle work of a lockstep wait. In its quiet part (:class:`QuietWindow`: the drive
+        cannot have answered yet) as much as there is; after that one piece a call, since an
+        answer that arrives waits for the piece in hand."""
+        if not self.quiet.quiet():
+            return self._record_one()
+        worked = False
+        while self._record_one():
+            worked = True
+            if not self.quiet.quiet():
+                break
+        return worked
+
+    def _record_one(self) -> bool:
+        """One piece of recording work, a few microseconds: a tapped frame, else a truth
+        record, else a record written to the file; False if there was none."""
         if self.frames:
-            self.record_frames()
+            self.record_frame()
             return True
-        if self.receiver is not None and self.receiver.pump(4):
+        if self.receiver is not None and self.receiver.pump(1):
             return True
-        return self.recorder.write_some() > 0
+        return self.recorder.write_some(1) > 0
 
     def tap(self, msg: can.Message, sent: bool) -> None:
         """Every frame: kept (cheaply) to be recorded while waiting, or recorded now."""
@@ -316,11 +338,19 @@ class _Session:
             self.record_frames()
 
     def record_frames(self) -> None:
+        """Record every tapped frame."""
         frames, self.frames = self.frames, []
-        for msg, sent, cycle in frames:
-            direction = Direction.TX if sent else Direction.RX
-            log_time, record = frame_from_message(msg, direction, cycle if cycle >= 0 else None)
-            self.recorder.record(FRAMES_TOPIC, log_time, record)
+        for frame in frames:
+            self._record(*frame)
+
+    def record_frame(self) -> None:
+        """Record the oldest tapped frame."""
+        self._record(*self.frames.pop(0))
+
+    def _record(self, msg: can.Message, sent: bool, cycle: int) -> None:
+        direction = Direction.TX if sent else Direction.RX
+        log_time, record = frame_from_message(msg, direction, cycle if cycle >= 0 else None)
+        self.recorder.record(FRAMES_TOPIC, log_time, record)
 
     def run(self, stop: StopSignal | None, progress: Progress | None) -> TrialResult:
         trial, spec, plan = self.trial, self.trial.spec, self.trial.plan
@@ -402,7 +432,10 @@ class _Session:
         refs = [reference.sample(0.0)]
         every = max(1, plan.cycles // 200)
 
+        quiet = self.quiet
+
         def controller(k: int, feedback: Sequence[Feedback]) -> list[float]:
+            quiet.feedback_arrived()
             ref = reference.sample(k * h)
             fb = feedback[0]
             out = law.step(ref, fb.position, fb.velocity)
@@ -442,6 +475,7 @@ class _Session:
 
         def starting(k: int) -> None:
             self.cycle = k
+            quiet.sync_sent()
 
         stats = master.run(
             controller, plan.cycles, stop=stop, observer=observe, before_sync=starting
