@@ -78,9 +78,10 @@ class EmulatedAxis(Protocol):
         """Advance the plant by one drive cycle of nominal length ``period`` [s]."""
         ...
 
-    def prepare(self) -> None:
-        """Optionally advance, now, the part of the coming cycle that does not depend on the
-        next torque command (the time before the command latency); :meth:`truth` still
+    def prepare(self, period: float) -> None:
+        """Optionally advance, now, the part of the coming cycle of ``period`` [s] that does
+        not depend on the next torque command (the time before the command latency); the
+        next :meth:`advance` then finishes a cycle of that period, and :meth:`truth` still
         reports the end of the last cycle. Doing nothing is correct."""
         ...
 

@@ -6,7 +6,6 @@ to every node and sends their answers. Nothing here knows about the controller s
 
 from __future__ import annotations
 
-import gc
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -86,9 +85,6 @@ def serve(
     """
     for node in nodes:
         _send(bus, node.boot())
-    # what exists now (imports, presets, the nodes) lives as long as the process: a full
-    # collection pass need not walk it again (each would stall the drive for milliseconds)
-    gc.freeze()
     next_tick = time.monotonic()
     while not stop.is_set():
         msg = bus.recv(timeout=poll_interval)

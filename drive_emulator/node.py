@@ -9,7 +9,9 @@ work at the injected clock's time; only :meth:`DriveNode.run` touches the bus.
 On each SYNC (NMT pre-operational or operational): buffered synchronous RPDOs take effect; the
 target torque 0x6071, clamped to +-0x6072, goes to the axis in OPERATION ENABLED with mode 10
 (zero torque otherwise); the axis advances by 0x1006; its feedback becomes 0x6064, 0x606C and
-0x6077; the monitors run; synchronous TPDOs go out (NMT operational only).
+0x6077; the monitors run; synchronous TPDOs go out (NMT operational only). Once the SYNC is
+answered the axis may begin the next cycle (:meth:`DriveNode.prepare_cycle`, the time before
+the command latency): a 0x1006 written between two SYNCs then applies from the cycle after.
 
 Faults (transition 13, torque removed at once, EMCY, 0x603F/0x1001 latched):
 * SYNC loss: in OPERATION ENABLED, more than (0x2000 + 1/2) periods 0x1006 without SYNC since
@@ -206,7 +208,7 @@ class DriveNode:
     def prepare_cycle(self) -> None:
         """Let the axis advance what of the coming cycle it can before the next command (call
         it after a SYNC's frames are sent and its ground truth is taken)."""
-        self._axis.prepare()
+        self._axis.prepare(self._cycle.period)
 
     def run(self, stop: StopSignal, *, poll_interval: float = 0.001) -> None:
         """Boot, then receive, handle and tick until ``stop`` is set.

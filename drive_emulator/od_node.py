@@ -73,7 +73,7 @@ class ObjectStore:
     def get_int(self, index: int, subindex: int = 0) -> int:
         """Current value of an integer object."""
         value = self._values[(index, subindex)]
-        if not isinstance(value, int):
+        if type(value) is not int and not isinstance(value, int):
             raise TypeError(f"0x{index:04X}:{subindex:02X} is not an integer object")
         return value
 
@@ -89,7 +89,7 @@ class ObjectStore:
         """
         key = (index, subindex)
         bounds = self._int_ranges.get(key)
-        if bounds is not None and isinstance(value, int) and not isinstance(value, bool):
+        if bounds is not None and type(value) is int:  # (not a bool, nor an int subclass)
             if not bounds[0] <= value <= bounds[1]:
                 encode_value(self._od.entry(index, subindex).data_type, value)  # raises
         else:

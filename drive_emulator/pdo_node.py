@@ -75,10 +75,10 @@ class Direction(Enum):
         return 0x1600 if self is Direction.RECEIVE else 0x1A00
 
 
-def _layout(mapping: PdoMapping) -> struct.Struct | None:
-    """The struct of a mapping of fixed-size integers, None for other mappings."""
+def _layout(mapping: PdoMapping) -> str | None:
+    """The struct format of a mapping of fixed-size integers, None for other mappings."""
     try:
-        return pdo_struct(mapping)
+        return pdo_struct(mapping).format
     except EncodeError:
         return None
 
@@ -101,8 +101,8 @@ class PdoConfig:
     """One PDO as its communication and mapping objects configure it.
 
     ``length`` [bytes], ``synchronous``, ``keys`` (the mapped (index, subindex) pairs) and
-    ``layout`` (their struct, None unless all are fixed-size integers) follow from the rest and
-    are worked out once: they are the hot path of every cycle.
+    ``layout`` (their ``struct`` format, None unless all are fixed-size integers) follow from
+    the rest and are worked out once: they are the hot path of every cycle.
     """
 
     direction: Direction
@@ -117,7 +117,7 @@ class PdoConfig:
     synchronous: bool = field(init=False, compare=False)
     """Types 0-240 act on SYNC; 254/255 are event-driven."""
     keys: tuple[tuple[int, int], ...] = field(init=False, compare=False, repr=False)
-    layout: struct.Struct | None = field(init=False, compare=False, repr=False)
+    layout: str | None = field(init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         derived = {
@@ -296,8 +296,8 @@ class PdoEngine:
     def decode(self, config: PdoConfig, data: bytes) -> list[tuple[ObjectEntry, int]]:
         """The (object, value) pairs an RPDO carries; DecodeError on a length mismatch."""
         layout = config.layout
-        if layout is not None and len(data) == layout.size:
-            values: tuple[int, ...] = layout.unpack(data)
+        if layout is not None and len(data) == config.length:
+            values: tuple[int, ...] = struct.unpack(layout, data)
         else:
             values = unpack_pdo(config.mapping, data)  # checks the length, or decodes the rest
         return list(zip(self._rpdo_entries[config.number], values, strict=True))
@@ -318,7 +318,7 @@ class PdoEngine:
         layout = config.layout
         if layout is not None:
             try:
-                return layout.pack(*values)
+                return struct.pack(layout, *values)
             except struct.error:
                 pass  # out of range: pack_pdo raises the precise EncodeError
         return pack_pdo(config.mapping, values)

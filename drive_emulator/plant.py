@@ -9,14 +9,16 @@ next one. That is stable while the friction's tangent stiffness k and the mass m
 h sqrt(k/m) well below 2 (:func:`explicit_coupling_margin` checks the preset at build time).
 
 A new torque command takes effect ``latency`` seconds into the cycle (the sub-step that contains
-that instant is split exactly). Sensors are sampled at the cycle end shifted by a seeded jitter,
-by first-order extrapolation of the true state.
+that instant is split exactly); the sub-steps before that instant apply the torque already in
+force, and :meth:`LeadScrewAxis.prepare` runs them ahead, before the command is known. Sensors
+are sampled at the cycle end shifted by a seeded jitter, by first-order extrapolation of the
+true state.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from drive_emulator.actuator import TorqueRipple, saturate
 from drive_emulator.axis import AxisFeedback, AxisTruth
@@ -170,15 +172,21 @@ class LeadScrewAxis:
         self._time += cycle.period
         self._sample(cycle.period)
 
-    def prepare(self) -> None:
-        """Advance the sub-steps of the coming cycle that precede the command latency now.
+    def prepare(self, period: float | None = None) -> None:
+        """Advance the sub-steps of the coming cycle (of ``period`` [s], default the last
+        one's) that precede the command latency now.
 
         They apply the torque already in force, so they need not wait for the next command:
         a drive node runs them once it has answered a SYNC, outside the SYNC-to-feedback
-        time. The next :meth:`advance` goes on from there; :meth:`truth` meanwhile still
-        reports the end of the last cycle. Idempotent; nothing to do without latency."""
+        time. The next :meth:`advance` goes on from there (with this period, whatever it is
+        given); :meth:`truth` meanwhile still reports the end of the last cycle. Idempotent;
+        nothing to do without latency."""
+        if self._prepared_cycle is not None:
+            return
         cycle = self._cycle
-        if self._prepared_cycle is not None or cycle.leading == 0:
+        if period is not None and period != cycle.period:
+            cycle = self._cycle = self._cycle_for(period)
+        if cycle.leading == 0:
             return
         self._prepared_truth = self.truth()
         self._begin_cycle()
@@ -206,8 +214,8 @@ class LeadScrewAxis:
         return self._feedback
 
     def truth(self) -> AxisTruth:
-        if self._prepared_truth is not None:
-            return self._prepared_truth
+        if self._prepared_truth is not None:  # the cycle's start, with the command since
+            return replace(self._prepared_truth, commanded_torque=self._command)
         s, n = self._state, self._n
         return AxisTruth(
             time=self._time,
@@ -234,7 +242,8 @@ class LeadScrewAxis:
         keeps its state."""
         if len(positions) != self._n or len(velocities) != self._n:
             raise ValueError(f"expected {self._n} positions and {self._n} velocities")
-        self._unprepare()
+        if self._prepared_cycle is not None:
+            raise RuntimeError("set_state after prepare: the friction has moved on; advance first")
         self._state = [float(x) for x in positions] + [float(v) for v in velocities]
 
     def _unprepare(self) -> None:

@@ -85,7 +85,7 @@ class RigidInertia:
         self.angle += self.velocity * period
         self.time += period
 
-    def prepare(self) -> None:
+    def prepare(self, period: float) -> None:
         """Nothing to prepare: the command acts from the start of the cycle."""
 
     def feedback(self) -> AxisFeedback:

@@ -140,20 +140,37 @@ def test_preparing_the_pre_latency_substeps_changes_nothing(unrolled: bool) -> N
             axis.advance(axis.period)
         assert early.feedback() == plain.feedback()
         assert early.truth() == plain.truth()
-        early.prepare()
+        early.prepare(early.period)
         early.prepare()  # idempotent
         assert early.truth() == plain.truth()
     assert plain.truth().motor_velocity != 0.0
 
 
-def test_a_period_change_after_prepare_applies_from_the_next_cycle() -> None:
-    axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", NO_FLAWS | {"timing": {
-        "substeps": 4, "latency": 1e-4, "jitter": 0.0}}), seed=1)  # fmt: skip
+def test_prepare_takes_the_period_of_the_coming_cycle() -> None:
+    """prepare(period) begins a cycle of that period; a period given to advance() after
+    prepare() applies from the cycle after (the drive had begun it)."""
+    timing = {"timing": {"substeps": 4, "latency": 1e-4, "jitter": 0.0}}
+    axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", NO_FLAWS | timing), seed=1)
+    period = axis.period
     axis.command_torque(0.01)
-    axis.advance(axis.period)
-    axis.prepare()
+    axis.advance(period)
     start = axis.truth().time
-    axis.advance(2 * axis.period)  # prepared for the preset's period: finishes that one
-    assert axis.truth().time == pytest.approx(start + axis.period)
-    axis.advance(2 * axis.period)
-    assert axis.truth().time == pytest.approx(start + 3 * axis.period)
+    axis.prepare(2 * period)
+    axis.advance(2 * period)
+    assert axis.truth().time == pytest.approx(start + 2 * period)
+    axis.prepare(2 * period)
+    axis.advance(period)  # prepared for 2 periods: finishes that one
+    assert axis.truth().time == pytest.approx(start + 4 * period)
+    axis.advance(period)
+    assert axis.truth().time == pytest.approx(start + 5 * period)
+
+
+def test_truth_between_prepare_and_advance_shows_the_new_command() -> None:
+    axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", {}), seed=1)
+    axis.command_torque(0.05)
+    axis.advance(axis.period)
+    axis.prepare(axis.period)
+    axis.command_torque(0.0)  # a fault removes the torque
+    assert axis.truth().commanded_torque == 0.0
+    with pytest.raises(RuntimeError, match="after prepare"):
+        axis.set_state([0.0, 0.0], [0.0, 0.0])

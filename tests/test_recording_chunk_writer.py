@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import random
+import struct
 
 import pytest
 from mcap.reader import make_reader
@@ -55,3 +56,25 @@ def test_messages_read_back_in_order_with_their_times() -> None:
 def test_unchunked_files_are_refused() -> None:
     with pytest.raises(ValueError, match="chunked"):
         ChunkWriter(io.BytesIO(), use_chunking=False)
+
+
+def test_the_fast_path_is_taken_with_the_installed_mcap() -> None:
+    """If this fails, the installed mcap's Writer changed inside: recordings stay right (the
+    library's add_message is used) but cost about 3x as much a message; adapt ChunkWriter
+    to it, or bound mcap in pyproject.toml below that version."""
+    assert ChunkWriter(io.BytesIO()).fast
+
+
+def test_a_value_out_of_range_changes_nothing() -> None:
+    out = io.BytesIO()
+    writer = ChunkWriter(out, chunk_size=4096, compression=CompressionType.NONE)
+    writer.start(profile="", library="test")
+    channel = writer.register_channel("/t", "json", writer.register_schema("s", "j", b"{}"))
+    with pytest.raises(struct.error):
+        writer.add_message(channel, -1, b"x", 0)  # log time must be unsigned
+    writer.add_message(channel, 5, b"x", 5)
+    writer.finish()
+    summary = make_reader(io.BytesIO(out.getvalue())).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count == 1
+    assert summary.statistics.message_start_time == 5

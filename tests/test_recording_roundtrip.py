@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -326,3 +327,50 @@ def test_records_written_by_the_caller_and_the_thread_come_back_in_order(tmp_pat
     assert not recording.truncated
     assert_table_holds(recording.cycles, given)
     assert recording.metadata["recorder"]["written"] == "2000"
+
+
+def _wait_until(condition: Any, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def test_the_writer_thread_leaves_its_backlog_to_write_some(tmp_path: Path) -> None:
+    """With thread_backlog = 100 the thread writes only what lies beyond the 100 newest
+    records while write_some is being called; once the calls stop it writes the rest."""
+    path = tmp_path / "backlog.mcap"
+    given: list[tuple[int, Record]] = []
+    with Recorder(path, metadata=METADATA, poll_s=0.002, thread_backlog=100) as rec:
+        for k in range(250):
+            rec.record(CYCLE_TOPIC, 1000 + k, cycle_record(k))
+            given.append((1000 + k, cycle_record(k)))
+
+        def calling_until(condition: Any, seconds: float) -> bool:
+            """Keep a loop's write_some calls going (writing nothing) while waiting."""
+            deadline = time.monotonic() + seconds
+            while time.monotonic() < deadline:
+                rec.write_some(limit=0)
+                if condition():
+                    return True
+                time.sleep(0.002)
+            return condition()
+
+        assert calling_until(lambda: rec.stats.written == 150, 10.0)
+        calling_until(lambda: False, 0.05)  # more turns of the thread: the last 100 stay
+        assert rec.stats.written == 150 and rec.stats.queued == 100
+        assert rec.write_some(limit=30) == 30
+        assert rec.stats.queued == 70
+        assert _wait_until(lambda: rec.stats.queued == 0)  # no more calls: the thread takes them
+    recording = read_recording(path)
+    assert_table_holds(recording.cycles, given)
+    assert recording.metadata["recorder"]["written"] == "250"
+
+
+@pytest.mark.parametrize("backlog", [-1, 1.5, True, "10", 65536])
+def test_a_bad_thread_backlog_is_refused_before_the_file(tmp_path: Path, backlog: Any) -> None:
+    with pytest.raises(ConfigError, match="thread_backlog"):
+        Recorder(tmp_path / "x.mcap", metadata={}, thread_backlog=backlog)
+    assert not (tmp_path / "x.mcap").exists()

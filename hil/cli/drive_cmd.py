@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import gc
 import os
 import signal
 import sys
@@ -91,6 +92,9 @@ def drive_command(
             sender = TruthSender(truth_socket) if truth_socket else None
             hook = host.truth_hook(sender, axes) if sender is not None else None
             click.echo(READY)
+            # what exists now (imports, presets, the nodes) lives as long as this process: a
+            # full collection need not walk it again (each would stall the drive ~30 ms)
+            gc.freeze()
             try:
                 host.serve(bus, nodes, stop, after_sync=hook)
             finally:

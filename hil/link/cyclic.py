@@ -162,20 +162,21 @@ class CyclicMaster:
         stats = CycleStats(self.mode, self.period)
         realtime = self.mode is Mode.REALTIME
         collecting = gc.isenabled()
+        # lockstep: the young generations are still collected, but a full pass no longer walks
+        # every object of the set-up (tens of milliseconds each); unless the caller froze some
+        freezing = not realtime and collecting and gc.get_freeze_count() == 0
         if realtime and collecting:
             # a collection pass costs milliseconds: none inside the cycles (and none here
             # either: the drives' SYNC watchdogs run from the moment they were enabled)
             gc.disable()
-        elif collecting:
-            # lockstep: the young generations are still collected, but a full pass no longer
-            # walks every object of the set-up (tens of milliseconds each)
+        elif freezing:
             gc.freeze()
         try:
             self._loop(controller, cycles, stats, stop, observer, before_sync)
         finally:
             if realtime and collecting:
                 gc.enable()
-            elif collecting:
+            elif freezing:
                 gc.unfreeze()
         self.port.drain()
         return stats
@@ -193,6 +194,8 @@ class CyclicMaster:
         port, links, period = self.port, self.links, self.period
         realtime = self.mode is Mode.REALTIME
         sync_data = codec.encode_sync()
+        # the wait's condition, asked after every frame and every piece of idle work
+        all_fed = links[0].has_feedback if len(links) == 1 else self._all_fed
         silent = [0] * len(links)
         late_possible = False  # True once a cycle gave up on a frame that may still come
         start = clock()
@@ -220,9 +223,9 @@ class CyclicMaster:
                 observer(pending)  # the previous cycle, while the drives work on this one
             pending = None
             budget = next_deadline + 0.7 * period - clock() if realtime else self.feedback_timeout
-            port.wait_for(self._all_fed, budget)
-            feedback = tuple(link.feedback() for link in links)
-            stale = sum(not fb.fresh for fb in feedback)
+            port.wait_for(all_fed, budget)
+            feedback = tuple([link.feedback() for link in links])
+            stale = sum([not fb.fresh for fb in feedback])
             stats.lost_feedback += stale
             late_possible = late_possible or stale > 0
             problem = self._problem(feedback, silent)
@@ -230,7 +233,7 @@ class CyclicMaster:
                 stats.aborted = problem
                 break
             torques = controller(k, feedback)
-            sent = tuple(link.send_torque(t) for link, t in zip(links, torques, strict=True))
+            sent = tuple([link.send_torque(t) for link, t in zip(links, torques, strict=True)])
             slack = math.nan
             if realtime:
                 next_deadline += period

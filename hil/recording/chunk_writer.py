@@ -10,7 +10,8 @@ file is byte for byte the library's (``tests/test_recording_chunk_writer.py`` co
 everything else (chunks, compression, summary, footer) is the library's own code.
 
 It reaches the writer's private chunk builder and statistics, so it is tied to the mcap
-versions the test passes with; it refuses to start on a writer without them.
+versions that test passes with (``pyproject.toml`` bounds them); on a Writer without them it
+falls back to the library's ``add_message`` (same file, slower), and a test says so.
 """
 
 from __future__ import annotations
@@ -42,20 +43,24 @@ class _MessageIndex(MessageIndex):
 
 
 class ChunkWriter(Writer):
-    """An mcap ``Writer`` (chunking on) whose ``add_message`` appends records directly."""
+    """An mcap ``Writer`` (chunking on) whose ``add_message`` appends records directly.
+
+    ``fast``: False when this mcap version's Writer lacks what the fast path needs (the
+    library's own ``add_message`` is used then)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        if kwargs.get("use_chunking", True) is not True:
-            raise ValueError("ChunkWriter writes chunked files only")
         super().__init__(*args, **kwargs)
         try:
             self._chunk = self._private("chunk_builder")
             self._statistics = self._private("statistics")
             self._chunk_size: int = self._private("chunk_size")
             self._finalize_chunk = self._private("finalize_chunk")
-            self._chunk.record_writer._buffer.tell()  # the buffer it appends to must be there
-        except AttributeError as err:  # another mcap version: the test tells what changed
-            raise RuntimeError(f"this mcap version's Writer is not supported: {err}") from err
+        except AttributeError:
+            self.fast = False
+            return
+        if self._chunk is None:
+            raise ValueError("ChunkWriter writes chunked files only")
+        self.fast = hasattr(getattr(self._chunk, "record_writer", None), "_buffer")
 
     def _private(self, name: str) -> Any:
         """The library Writer's private attribute ``__name``."""
@@ -70,6 +75,17 @@ class ChunkWriter(Writer):
         sequence: int = 0,
     ) -> None:
         """Add one message to the open chunk (times in ns, as the library's method)."""
+        if not self.fast:
+            super().add_message(channel_id, log_time, data, publish_time, sequence)
+            return
+        header = _MESSAGE_HEADER.pack(  # first: a value out of range changes nothing
+            _MESSAGE_OPCODE,
+            _MESSAGE_FIELDS + len(data),
+            channel_id,
+            sequence,
+            log_time,
+            publish_time,
+        )
         stats = self._statistics
         if stats.message_count == 0 or log_time < stats.message_start_time:
             stats.message_start_time = log_time
@@ -88,16 +104,7 @@ class ChunkWriter(Writer):
         buffer = chunk.record_writer._buffer
         index.records.append((log_time, buffer.tell()))
         chunk.num_messages += 1
-        buffer.write(
-            _MESSAGE_HEADER.pack(
-                _MESSAGE_OPCODE,
-                _MESSAGE_FIELDS + len(data),
-                channel_id,
-                sequence,
-                log_time,
-                publish_time,
-            )
-        )
+        buffer.write(header)
         buffer.write(data)
         if buffer.tell() > self._chunk_size:
             self._finalize_chunk()

@@ -8,7 +8,9 @@ Crash safety
   writer makes a ``write`` per chunk, not per message.
 * Chunks are small (default 256 KiB before compression) and a chunk is also closed when its
   oldest message is ``max_chunk_age_s`` old (default 0.1 s), so at most that much recording
-  sits in the process when it dies.
+  sits in the process when it dies, plus what is queued: with ``thread_backlog`` up to that
+  many records while a loop calls :meth:`Recorder.write_some` (2048 in lockstep trials,
+  about 0.15 s of one), none once the loop has stopped calling it for ``max(2 poll_s, 0.1 s)``.
 * :meth:`Recorder.close` (also run by ``__exit__``, on exceptions and on Ctrl-C) drains the
   queue, writes the final metadata record ``"recorder"`` (records written, dropped, rejected)
   and the summary, index and footer. If the main thread ends without closing the recorder,
@@ -152,8 +154,9 @@ class Recorder:
     :param overwrite: replace an existing file instead of refusing.
     :param poll_s: how long the writer thread sleeps when the queue is empty, s, > 0.
     :param thread_backlog: records the writer thread leaves in the queue for
-        :meth:`write_some` (a lockstep loop writes in its waits; the thread then only takes
-        what those leave over beyond this backlog, and everything once closing), >= 0.
+        :meth:`write_some` while it is being called (a lockstep loop writes in its waits; the
+        thread then only takes what those leave over beyond this backlog, and everything once
+        the calls stop or the recorder closes), 0 <= thread_backlog < queue_size.
     :raises RecordingExistsError: if ``path`` exists and ``overwrite`` is False.
     :raises RecordingWriteError: if the file cannot be created or written.
     :raises ConfigError: for malformed metadata, attachments or options.
@@ -180,9 +183,10 @@ class Recorder:
         for key, value in (("chunk_size", chunk_size), ("queue_size", queue_size)):
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ConfigError(source, key, f"a positive integer, got {value!r}")
-        backlog_ok = type(thread_backlog) is int and thread_backlog >= 0
-        if not backlog_ok:
-            raise ConfigError(source, "thread_backlog", f"an integer >= 0, got {thread_backlog!r}")
+        if not (type(thread_backlog) is int and 0 <= thread_backlog < queue_size):
+            raise ConfigError(
+                source, "thread_backlog", f"an integer in [0, queue_size), got {thread_backlog!r}"
+            )
         for key, seconds in (("max_chunk_age_s", max_chunk_age_s), ("poll_s", poll_s)):
             if not (isinstance(seconds, int | float) and 0.0 < seconds < float("inf")):
                 raise ConfigError(source, key, f"a time > 0 s, got {seconds!r}")
@@ -194,6 +198,8 @@ class Recorder:
         self._max_chunk_age_s = float(max_chunk_age_s)
         self._poll_s = float(poll_s)
         self._thread_backlog = thread_backlog
+        self._backlog_hold = max(2.0 * self._poll_s, 0.1)  # [s] see thread_backlog
+        self._caller_seen = -float("inf")  # monotonic time of the last write_some call
         self._dropped = 0
         self._drop_lock = threading.Lock()
         self._written = 0
@@ -295,6 +301,7 @@ class Recorder:
         record that completes a chunk compresses and writes it here (about a millisecond
         for a 256 KiB chunk, once every second or two of a lockstep trial).
         """
+        self._caller_seen = time.monotonic()
         if not self._queue or self._closing or self._error is not None:
             return 0
         if not self._write_lock.acquire(blocking=False):
@@ -372,7 +379,9 @@ class Recorder:
             if self._error is not None:
                 return  # write_some failed: keep the chunks already written
             stopping = self._stop.is_set() or not main.is_alive()
-            limit = _BATCH if stopping else min(_BATCH, len(self._queue) - self._thread_backlog)
+            caller_writes = time.monotonic() - self._caller_seen < self._backlog_hold
+            backlog = self._thread_backlog if caller_writes and not stopping else 0
+            limit = min(_BATCH, len(self._queue) - backlog)
             with self._write_lock:
                 count = self._write_batch(limit)
                 opened = self._chunk_opened

@@ -19,12 +19,20 @@ HISTORY = 64
 """Cycles over which the shortest answer time is taken (then it is taken afresh)."""
 MARGIN = 0.85
 """Fraction of the shortest answer time that counts as quiet."""
+LONGEST = 0.0005
+"""[s] the quiet part is never longer (a slow drive makes the loop slow, not deaf)."""
 
 
 class QuietWindow:
-    """The quiet part of each cycle's wait: from the SYNC to ``MARGIN`` times the shortest
-    SYNC-to-feedback time of the last ``HISTORY`` cycles (nothing quiet until one history
-    is complete). ``clock`` [s] must be the one that times the cycles."""
+    """The quiet part of each cycle's wait: from :meth:`sync_sent` (told just before the SYNC
+    goes out) for ``MARGIN`` times the shortest answer time of the last ``HISTORY`` cycles
+    with fresh feedback, at most ``LONGEST``; nothing is quiet until one history is complete.
+
+    An answer time runs from :meth:`sync_sent` to :meth:`feedback_arrived`, which the loop
+    calls when it has picked the feedback up, so it includes the pickup: a quiet part that
+    once became too long (a whole history of slow answers) makes the answers it delays look
+    longer too, and shrinks back by ``1 - MARGIN`` a history. ``clock`` [s]: a monotonic
+    clock."""
 
     def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
         self._clock = clock
@@ -45,13 +53,15 @@ class QuietWindow:
         self._until = now + self._quiet
 
     def feedback_arrived(self) -> None:
-        """The cycle's feedback is in: one more answer time for the history."""
+        """The cycle's feedback is in: one more answer time for the history (call it for
+        fresh feedback only: a cycle that gave up waiting says nothing about the drive)."""
         answer = self._clock() - self._sync
-        if answer < self._shortest:
+        if answer < self._shortest:  # (False for NaN: feedback without a SYNC told)
             self._shortest = answer
         self._count += 1
         if self._count == HISTORY:
-            self._quiet = MARGIN * self._shortest if math.isfinite(self._shortest) else 0.0
+            shortest = self._shortest
+            self._quiet = min(LONGEST, MARGIN * shortest) if math.isfinite(shortest) else 0.0
             self._shortest = math.inf
             self._count = 0
 

@@ -18,6 +18,7 @@ import platform
 import socket
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -285,7 +286,7 @@ class _Session:
         self.trial = trial
         self.recorder = recorder
         self.cycle = -1  # the cycle frames belong to (-1: set-up, outside the cycles)
-        self.frames: list[tuple[can.Message, bool, int]] = []  # tapped, not yet recorded
+        self.frames: deque[tuple[can.Message, bool, int]] = deque()  # tapped, not recorded
         self.defer_frames = trial.spec.mode is Mode.LOCKSTEP  # recorded in the wait
         self.receiver: TruthReceiver | None = None
         self.quiet = QuietWindow()
@@ -339,13 +340,13 @@ class _Session:
 
     def record_frames(self) -> None:
         """Record every tapped frame."""
-        frames, self.frames = self.frames, []
+        frames, self.frames = self.frames, deque()
         for frame in frames:
             self._record(*frame)
 
     def record_frame(self) -> None:
         """Record the oldest tapped frame."""
-        self._record(*self.frames.pop(0))
+        self._record(*self.frames.popleft())
 
     def _record(self, msg: can.Message, sent: bool, cycle: int) -> None:
         direction = Direction.TX if sent else Direction.RX
@@ -435,9 +436,10 @@ class _Session:
         quiet = self.quiet
 
         def controller(k: int, feedback: Sequence[Feedback]) -> list[float]:
-            quiet.feedback_arrived()
-            ref = reference.sample(k * h)
             fb = feedback[0]
+            if fb.fresh:
+                quiet.feedback_arrived()
+            ref = reference.sample(k * h)
             out = law.step(ref, fb.position, fb.velocity)
             terms[0] = out
             refs[0] = ref
