@@ -4,7 +4,7 @@ Runs the shipped HapticMaster PD + GMS trial (12 s simulated, recorded, emulated
 own process) through ``hil run`` and reads its "x real time" line (the cycle loop alone, set-up
 and the final analysis excluded). Alone it polls (spin window 2 ms) on the two cores; in the
 parallel case two trials run together, each pinned to its own core with the spin window 0, as
-``hil reproduce`` runs them. Prints the medians of ``--repeats`` runs.
+``hil reproduce --jobs 2`` runs them on two cores. Prints the medians of ``--repeats`` runs.
 
     python bench/bench_trials.py [--repeats R] [--trial NAME]
 """

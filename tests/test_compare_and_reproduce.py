@@ -21,6 +21,7 @@ from hil.trial.matrix import (
     check_table_7_1,
     matrix_table,
     run_matrix,
+    slot_cores,
 )
 
 RATE = 1000.0
@@ -149,3 +150,11 @@ def test_reproduce_hapticmaster_keeps_the_orderings_of_table_7_1(tmp_path: Path)
     for row in HAPTICMASTER_TABLE_7_1:
         rec = read_recording(tmp_path / f"{row.trial}.mcap")
         assert not rec.truncated and len(rec.cycles) == 30000 and len(rec.truth) == 30000
+
+
+def test_each_trial_gets_two_cores_until_there_are_more_jobs_than_pairs() -> None:
+    assert slot_cores([0, 1], 1) == (None, False)  # the whole machine, polling
+    assert slot_cores([0, 1, 2, 3], 2) == ([{0, 1}, {2, 3}], False)
+    assert slot_cores([0, 1], 2) == ([{0}, {1}], True)  # sharing: one core each, sleeping
+    assert slot_cores([0, 1, 2], 3) == ([{0}, {1}, {2}], True)
+    assert slot_cores([0, 1], 3) == ([{0}, {1}, {0}], True)

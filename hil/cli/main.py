@@ -1,28 +1,47 @@
-"""Entry point of the ``hil`` command."""
+"""Entry point of the ``hil`` command.
+
+Each subcommand's module is imported when that subcommand runs: ``hil drive`` (the emulated
+drive's process, started by every trial) then loads the drive and the bus, not the controllers,
+SciPy and the analysis (about half a second less to start).
+"""
 
 from __future__ import annotations
+
+import importlib
 
 import click
 
 from hil import __version__
-from hil.cli.analyze_cmd import analyze_command
-from hil.cli.compare_cmd import compare_command
-from hil.cli.drive_cmd import drive_command
-from hil.cli.presets_cmd import presets_command
-from hil.cli.reproduce_cmd import reproduce_command
-from hil.cli.run_cmd import run_command
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "analyze": ("hil.cli.analyze_cmd", "analyze_command"),
+    "compare": ("hil.cli.compare_cmd", "compare_command"),
+    "drive": ("hil.cli.drive_cmd", "drive_command"),
+    "presets": ("hil.cli.presets_cmd", "presets_command"),
+    "reproduce": ("hil.cli.reproduce_cmd", "reproduce_command"),
+    "run": ("hil.cli.run_cmd", "run_command"),
+}
+"""Subcommand name -> (module, click command in it)."""
 
 
-@click.group()
+class _LazyGroup(click.Group):
+    """A click group whose subcommands are imported on first use."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        where = COMMANDS.get(cmd_name)
+        if where is None:
+            return None
+        module, name = where
+        command = getattr(importlib.import_module(module), name)
+        assert isinstance(command, click.Command)
+        return command
+
+
+@click.group(cls=_LazyGroup)
 @click.version_option(__version__, prog_name="hil")
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
 def cli(debug: bool) -> None:
     """Friction-compensation bench: emulated or real CiA 402 drives over CAN."""
-
-
-cli.add_command(analyze_command)
-cli.add_command(compare_command)
-cli.add_command(drive_command)
-cli.add_command(presets_command)
-cli.add_command(reproduce_command)
-cli.add_command(run_command)

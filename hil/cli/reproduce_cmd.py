@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -17,7 +18,10 @@ from hil.trial.matrix import MATRICES, MatrixResult, check_table_7_1, matrix_tab
     "--out", "folder", type=click.Path(file_okay=False, path_type=Path), default=None,
     help="folder for the recordings [default: recordings/reproduce-MATRIX-DATE-TIME]",
 )  # fmt: skip
-@click.option("--jobs", type=click.IntRange(min=1), default=None, help="trials at a time [cores]")
+@click.option(
+    "--jobs", type=click.IntRange(min=1), default=None,
+    help="trials at a time [default: one per pair of cores; more share the cores, slower each]",
+)  # fmt: skip
 @click.option("--force", is_flag=True, help="overwrite recordings already in the folder")
 @click.option("--markdown", is_flag=True, help="print the table as Markdown")
 @friendly_errors
@@ -25,16 +29,18 @@ def reproduce_command(
     matrix: str, folder: Path | None, jobs: int | None, force: bool, markdown: bool
 ) -> None:
     """Run MATRIX (hapticmaster: 002 Table 7.1, PD with none, classic, one-sided arctan, LuGre
-    and GMS, PID with none and GMS) in lockstep, independent trials in parallel, record each,
-    and print the results beside the document's values and the orderings it must keep (exit
-    status 1 if a trial failed or an ordering does not hold)."""
+    and GMS, PID with none and GMS) in lockstep, independent trials in parallel (each with two
+    cores of its own; more jobs than core pairs share them), record each, and print the
+    results beside the document's values and the orderings it must keep (exit status 1 if a
+    trial failed or an ordering does not hold)."""
     rows = MATRICES[matrix]
     folder = folder or Path("recordings") / f"reproduce-{matrix}-{time.strftime('%Y%m%d-%H%M%S')}"
     click.echo(f"{len(rows)} trials into {folder}/")
 
     def done(result: MatrixResult) -> None:
         status = f"failed: {result.error}" if result.measured is None else "done"
-        click.echo(f"  {result.row.trial}: {status} ({result.wall_time_s:.1f} s)")
+        speed = "" if math.isnan(result.real_time_factor) else f", {result.real_time_factor:.2f}x"
+        click.echo(f"  {result.row.trial}: {status} ({result.wall_time_s:.1f} s{speed})")
 
     start = time.monotonic()
     results = run_matrix(rows, folder, jobs=jobs, force=force, progress=done)

@@ -4,10 +4,13 @@
 PD control without compensation and with the classic, one-sided arctan, LuGre and GMS
 compensators, PID control without compensation and with GMS. Each row is a shipped trial run
 by its own ``hil run`` process (with its own emulated drive and bus port), at most ``jobs`` at a
-time, each pinned to one core: a lockstep pair (controller and drive) takes turns on its core,
-and a waiting side sleeps instead of polling (``--spin-window 0``), because polling sides
-would take the cores from each other's trials. With ``jobs`` = 1 the trials run one after the
-other, unpinned and polling, each with the whole machine.
+time. A lockstep trial is two processes that take turns (controller, then drive), each polling
+its socket while the other works; so by default each trial gets two cores of its own (``jobs``
+= cores // 2, pinned to its pair when there are several), where it runs at its full speed
+(3x real time and more for the HapticMaster here). More jobs than core pairs share: one core
+each, and a waiting side sleeps instead of polling (``--spin-window 0``), because polling
+sides would take the cores from each other's trials (1.3x each, 2.6x together on two cores).
+A finished trial's recording is read back while the next trial starts up.
 
 The velocity column of Table 7.1 is compared with the peak velocity error around the velocity
 reversals (±0.1 s): 002's velocity figures are the zoomed reversals, and over the whole trial
@@ -19,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -68,6 +72,8 @@ class MatrixResult:
     measured: ComparisonRow | None
     wall_time_s: float
     error: str = ""
+    real_time_factor: float = math.nan
+    """Simulated over wall time of the trial's cycle loop, as ``hil run`` printed it."""
 
     @property
     def position_um(self) -> float:
@@ -98,11 +104,11 @@ def _command(trial: str, output: Path, force: bool, shared: bool) -> list[str]:
     return [*cmd, "--force"] if force else cmd
 
 
-def _pin(pid: int, core: int) -> None:
-    """Run ``pid`` on ``core`` only; set at once after the start, long before the trial
+def _pin(pid: int, cores: set[int]) -> None:
+    """Run ``pid`` on ``cores`` only; set at once after the start, long before the trial
     starts its emulated drive (which inherits it). Not pinned where that is not possible."""
     with contextlib.suppress(AttributeError, OSError):
-        os.sched_setaffinity(pid, {core})
+        os.sched_setaffinity(pid, cores)
 
 
 def _cores() -> list[int]:
@@ -110,6 +116,17 @@ def _cores() -> list[int]:
         return sorted(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return list(range(os.cpu_count() or 1))
+
+
+def slot_cores(cores: Sequence[int], jobs: int) -> tuple[list[set[int]] | None, bool]:
+    """The cores of each of ``jobs`` slots, and whether the slots share (one core each,
+    sleeping waits). One slot: the whole machine, unpinned. Slots that fit two cores each get
+    a pair; more slots than pairs get one core each (round robin)."""
+    if jobs == 1:
+        return None, False
+    if 2 * jobs <= len(cores):
+        return [{cores[2 * k], cores[2 * k + 1]} for k in range(jobs)], False
+    return [{cores[k % len(cores)]} for k in range(jobs)], True
 
 
 def run_matrix(
@@ -121,12 +138,14 @@ def run_matrix(
     progress: Progress | None = None,
 ) -> list[MatrixResult]:
     """Run every row's trial into ``folder/TRIAL.mcap`` (what it prints into ``TRIAL.log``),
-    ``jobs`` at a time (default: one per core), and read the recordings back. A trial that
-    fails gives a row with its error; an existing recording is an error unless ``force``."""
+    ``jobs`` at a time (default: one per pair of cores), and read the recordings back. A
+    trial that fails gives a row with its error; an existing recording is an error unless
+    ``force``."""
     cores = _cores()
-    jobs = len(cores) if jobs is None else jobs
+    jobs = max(1, len(cores) // 2) if jobs is None else jobs
     if jobs < 1:
         raise ConfigError("reproduce", "jobs", f"at least 1, got {jobs}")
+    pinning, shared = slot_cores(cores, jobs)
     folder.mkdir(parents=True, exist_ok=True)
     outputs = {r.trial: folder / f"{r.trial}.mcap" for r in rows}
     if not force:
@@ -139,28 +158,31 @@ def run_matrix(
     results: dict[str, MatrixResult] = {}
     try:
         while pending or running:
-            for slot in range(jobs):
+            finished = []
+            for slot, (row, process, started) in list(running.items()):
+                if process.poll() is not None:
+                    del running[slot]
+                    finished.append((row, process.returncode, time.monotonic() - started))
+            for slot in range(jobs):  # the next trials start before the last ones are read
                 if slot in running or not pending:
                     continue
                 row = pending.pop(0)
                 with _log(outputs[row.trial]).open("wb") as log:
                     process = subprocess.Popen(
-                        _command(row.trial, outputs[row.trial], force, shared=jobs > 1),
+                        _command(row.trial, outputs[row.trial], force, shared),
                         stdout=log,
                         stderr=subprocess.STDOUT,
                     )
-                if jobs > 1:
-                    _pin(process.pid, cores[slot % len(cores)])
+                if pinning is not None:
+                    _pin(process.pid, pinning[slot])
                 running[slot] = (row, process, time.monotonic())
-            time.sleep(0.05)
-            for slot, (row, process, started) in list(running.items()):
-                if process.poll() is None:
-                    continue
-                del running[slot]
-                result = _result(row, outputs[row.trial], process.returncode, started)
+            for row, code, wall in finished:
+                result = _result(row, outputs[row.trial], code, wall)
                 results[row.trial] = result
                 if progress is not None:
                     progress(result)
+            if not finished:
+                time.sleep(0.05)
     finally:
         for _, process, _ in running.values():
             process.terminate()  # Ctrl-C: each trial stops at a cycle boundary and finishes
@@ -173,17 +195,23 @@ def run_matrix(
     return [results[r.trial] for r in rows]
 
 
+_REAL_TIME = re.compile(r"\(([0-9.]+)x real time\)")
+"""How ``hil run`` reports the speed of its cycle loop."""
+
+
 def _log(output: Path) -> Path:
     """What a trial's ``hil run`` printed: beside its recording."""
     return output.with_suffix(".log")
 
 
-def _result(row: DocumentRow, output: Path, code: int, started: float) -> MatrixResult:
-    wall = time.monotonic() - started
+def _result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixResult:
+    """The row of a trial that ended with exit status ``code`` after ``wall`` [s]."""
+    text = _log(output).read_text(encoding="utf-8", errors="replace")
     if code != 0:
-        text = _log(output).read_text(encoding="utf-8", errors="replace")
         lines = [line for line in text.strip().splitlines() if line.strip()]
         return MatrixResult(row, None, wall, lines[-1] if lines else f"exit status {code}")
+    speed = _REAL_TIME.search(text)
+    factor = float(speed.group(1)) if speed else math.nan
     try:
         recording = read_recording(output)
         measured = comparison_row(recording)
@@ -193,7 +221,7 @@ def _result(row: DocumentRow, output: Path, code: int, started: float) -> Matrix
     if measured.truncated or not planned.isdigit() or measured.cycles < int(planned):
         why = "cut short" if measured.truncated else f"{measured.cycles} of {planned} cycles"
         return MatrixResult(row, None, wall, f"incomplete recording ({why})")
-    return MatrixResult(row, measured, wall)
+    return MatrixResult(row, measured, wall, real_time_factor=factor)
 
 
 def _by(results: Sequence[MatrixResult], feedback: str, strategy: str) -> MatrixResult | None:
