@@ -6,6 +6,9 @@ import csv
 import io
 import json
 import math
+import re
+import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +20,7 @@ from hil.cli.main import cli
 from hil.recording import CYCLE_TOPIC, ControllerCycle, Recorder, read_recording
 from hil.trial.matrix import (
     HAPTICMASTER_TABLE_7_1,
+    DocumentRow,
     MatrixResult,
     check_table_7_1,
     matrix_table,
@@ -141,12 +145,14 @@ def test_a_failed_trial_is_a_row_with_its_error(tmp_path: Path) -> None:
 
 
 def test_reproduce_hapticmaster_keeps_the_orderings_of_table_7_1(tmp_path: Path) -> None:
-    """The 002 matrix on the emulated HapticMaster, in parallel: every ordering of Table 7.1
-    holds and each PD row is within a factor 2 of the document (velocity at the reversals)."""
+    """The 002 matrix on the emulated HapticMaster (one trial per pair of cores): every
+    ordering of Table 7.1 holds and each PD row is within a factor 2 of the document
+    (velocity at the reversals); each trial's speed is printed."""
     result = CliRunner().invoke(cli, ["reproduce", "hapticmaster", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert "FAILS" not in result.output, result.output
     assert result.output.count("holds ") == 18
+    assert len(re.findall(r": done \(\d+\.\d s, \d+\.\d\dx\)", result.output)) == 7, result.output
     for row in HAPTICMASTER_TABLE_7_1:
         rec = read_recording(tmp_path / f"{row.trial}.mcap")
         assert not rec.truncated and len(rec.cycles) == 30000 and len(rec.truth) == 30000
@@ -158,3 +164,37 @@ def test_each_trial_gets_two_cores_until_there_are_more_jobs_than_pairs() -> Non
     assert slot_cores([0, 1], 2) == ([{0}, {1}], True)  # sharing: one core each, sleeping
     assert slot_cores([0, 1, 2], 3) == ([{0}, {1}, {2}], True)
     assert slot_cores([0, 1], 3) == ([{0}, {1}, {0}], True)
+
+
+def test_trials_are_watched_while_recordings_are_read_back(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two slots, trials that take 0.3-0.6 s and a read-back of 0.5 s each: each trial's wall
+    time is its own (not stretched by the reading of another), the next trial starts when a
+    slot frees, and the shared slots run `hil run` with the sleeping wait."""
+    import hil.trial.matrix as matrix
+
+    seconds = {"a": 0.3, "b": 0.6, "c": 0.3, "d": 0.3}
+    commands: list[list[str]] = []
+
+    def fake_command(trial: str, output: Path, force: bool, shared: bool) -> list[str]:
+        cmd = [sys.executable, "-c", f"import time; time.sleep({seconds[trial]})"]
+        commands.append([*cmd, "--spin-window 0" if shared else "polling"])
+        return cmd
+
+    def slow_result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixResult:
+        time.sleep(0.5)
+        return MatrixResult(row, None, wall, "not a real trial")
+
+    monkeypatch.setattr(matrix, "_command", fake_command)
+    monkeypatch.setattr(matrix, "_result", slow_result)
+    [template] = [r for r in HAPTICMASTER_TABLE_7_1 if r.trial == "hapticmaster-pd-none"]
+    rows = [replace(template, trial=name) for name in seconds]
+    start = time.monotonic()
+    results = run_matrix(rows, tmp_path, jobs=2)
+    elapsed = time.monotonic() - start
+    assert [r.row.trial for r in results] == list(seconds)
+    for r in results:  # start-up of a Python process included, reading not
+        assert seconds[r.row.trial] <= r.wall_time_s < seconds[r.row.trial] + 0.45, r
+    assert all(c[-1] == "--spin-window 0" for c in commands) and len(commands) == 4
+    assert elapsed < 0.6 + 0.3 + 4 * 0.5  # reading overlaps the trials: less than in series

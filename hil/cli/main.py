@@ -2,7 +2,7 @@
 
 Each subcommand's module is imported when that subcommand runs: ``hil drive`` (the emulated
 drive's process, started by every trial) then loads the drive and the bus, not the controllers,
-SciPy and the analysis (about half a second less to start).
+``scipy.signal``, the trial runner and the analysis (0.45 s to start instead of 1.1 s here).
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ class _LazyGroup(click.Group):
     """A click group whose subcommands are imported on first use."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(COMMANDS)
+        return sorted({*COMMANDS, *self.commands})
 
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
         where = COMMANDS.get(cmd_name)
         if where is None:
-            return None
+            return super().get_command(ctx, cmd_name)  # one added with add_command
         module, name = where
         command = getattr(importlib.import_module(module), name)
         assert isinstance(command, click.Command)

@@ -29,10 +29,10 @@ def reproduce_command(
     matrix: str, folder: Path | None, jobs: int | None, force: bool, markdown: bool
 ) -> None:
     """Run MATRIX (hapticmaster: 002 Table 7.1, PD with none, classic, one-sided arctan, LuGre
-    and GMS, PID with none and GMS) in lockstep, independent trials in parallel (each with two
-    cores of its own; more jobs than core pairs share them), record each, and print the
-    results beside the document's values and the orderings it must keep (exit status 1 if a
-    trial failed or an ordering does not hold)."""
+    and GMS, PID with none and GMS) in lockstep as independent trials, as many at a time as
+    there are pairs of cores (a trial is two processes; more jobs share the cores, slower
+    each), record each, and print the results beside the document's values and the orderings
+    it must keep (exit status 1 if a trial failed or an ordering does not hold)."""
     rows = MATRICES[matrix]
     folder = folder or Path("recordings") / f"reproduce-{matrix}-{time.strftime('%Y%m%d-%H%M%S')}"
     click.echo(f"{len(rows)} trials into {folder}/")

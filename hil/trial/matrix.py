@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -155,47 +156,55 @@ def run_matrix(
                     raise RecordingExistsError(existing, "exists; use --force to overwrite it")
     pending = list(rows)
     running: dict[int, tuple[DocumentRow, subprocess.Popen[bytes], float]] = {}  # by slot
+    reading: list[tuple[DocumentRow, Future[MatrixResult]]] = []  # in the order they ended
     results: dict[str, MatrixResult] = {}
-    try:
-        while pending or running:
-            finished = []
-            for slot, (row, process, started) in list(running.items()):
-                if process.poll() is not None:
-                    del running[slot]
-                    finished.append((row, process.returncode, time.monotonic() - started))
-            for slot in range(jobs):  # the next trials start before the last ones are read
-                if slot in running or not pending:
-                    continue
-                row = pending.pop(0)
-                with _log(outputs[row.trial]).open("wb") as log:
-                    process = subprocess.Popen(
-                        _command(row.trial, outputs[row.trial], force, shared),
-                        stdout=log,
-                        stderr=subprocess.STDOUT,
-                    )
-                if pinning is not None:
-                    _pin(process.pid, pinning[slot])
-                running[slot] = (row, process, time.monotonic())
-            for row, code, wall in finished:
-                result = _result(row, outputs[row.trial], code, wall)
-                results[row.trial] = result
-                if progress is not None:
-                    progress(result)
-            if not finished:
+    # recordings are read back by a worker thread, so that the loop goes on watching the
+    # trials (their end, hence their wall time and the start of the next) meanwhile
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="read-back") as reader:
+        try:
+            while pending or running or reading:
+                for slot, (row, process, started) in list(running.items()):
+                    if process.poll() is not None:
+                        del running[slot]
+                        wall = time.monotonic() - started
+                        job = reader.submit(
+                            _result, row, outputs[row.trial], process.returncode, wall
+                        )
+                        reading.append((row, job))
+                for slot in range(jobs):
+                    if slot in running or not pending:
+                        continue
+                    row = pending.pop(0)
+                    with _log(outputs[row.trial]).open("wb") as log:
+                        process = subprocess.Popen(
+                            _command(row.trial, outputs[row.trial], force, shared),
+                            stdout=log,
+                            stderr=subprocess.STDOUT,
+                        )
+                    if pinning is not None:
+                        _pin(process.pid, pinning[slot])
+                    running[slot] = (row, process, time.monotonic())
+                while reading and reading[0][1].done():
+                    row, job = reading.pop(0)
+                    results[row.trial] = result = job.result()
+                    if progress is not None:
+                        progress(result)
                 time.sleep(0.05)
-    finally:
-        for _, process, _ in running.values():
-            process.terminate()  # Ctrl-C: each trial stops at a cycle boundary and finishes
-        for _, process, _ in running.values():
-            try:
-                process.wait(timeout=30.0)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        finally:
+            for _, process, _ in running.values():
+                process.terminate()  # Ctrl-C: each trial stops at a cycle boundary, finished
+            for _, process, _ in running.values():
+                try:
+                    process.wait(timeout=30.0)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
+            for _, job in reading:
+                job.cancel()
     return [results[r.trial] for r in rows]
 
 
-_REAL_TIME = re.compile(r"\(([0-9.]+)x real time\)")
+_REAL_TIME = re.compile(r"\((\d+(?:\.\d+)?)x real time\)")
 """How ``hil run`` reports the speed of its cycle loop."""
 
 
@@ -206,7 +215,10 @@ def _log(output: Path) -> Path:
 
 def _result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixResult:
     """The row of a trial that ended with exit status ``code`` after ``wall`` [s]."""
-    text = _log(output).read_text(encoding="utf-8", errors="replace")
+    try:
+        text = _log(output).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        text = ""
     if code != 0:
         lines = [line for line in text.strip().splitlines() if line.strip()]
         return MatrixResult(row, None, wall, lines[-1] if lines else f"exit status {code}")
@@ -216,11 +228,11 @@ def _result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixRes
         recording = read_recording(output)
         measured = comparison_row(recording)
     except BenchError as err:
-        return MatrixResult(row, None, wall, str(err))
+        return MatrixResult(row, None, wall, str(err), factor)
     planned = recording.metadata.get("trial", {}).get("cycles", "")
     if measured.truncated or not planned.isdigit() or measured.cycles < int(planned):
         why = "cut short" if measured.truncated else f"{measured.cycles} of {planned} cycles"
-        return MatrixResult(row, None, wall, f"incomplete recording ({why})")
+        return MatrixResult(row, None, wall, f"incomplete recording ({why})", factor)
     return MatrixResult(row, measured, wall, real_time_factor=factor)
 
 
