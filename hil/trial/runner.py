@@ -98,7 +98,7 @@ class TrialResult:
 LOCKSTEP_THREAD_BACKLOG = 2048
 """Records (about 400 cycles) a lockstep trial's recorder thread leaves queued for the waits
 of the cycle loop to write: the thread's turns take the GIL from the loop at random moments,
-so it writes only what the waits do not get to (and everything at the end)."""
+so it writes only what the waits do not get to (and everything once they stop writing)."""
 
 
 def default_output(spec: TrialSpec, folder: Path = Path("recordings")) -> Path:
