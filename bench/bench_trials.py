@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-FACTOR = re.compile(r"\(([0-9.]+)x real time\)")
+from hil.trial.matrix import REAL_TIME_FACTOR
 
 
 def _start(trial: str, out: Path, core: int | None) -> subprocess.Popen[str]:
@@ -38,7 +37,7 @@ def _start(trial: str, out: Path, core: int | None) -> subprocess.Popen[str]:
 
 def _factor(process: subprocess.Popen[str]) -> float:
     output, _ = process.communicate()
-    found = FACTOR.search(output)
+    found = REAL_TIME_FACTOR.search(output)
     if process.returncode != 0 or found is None:
         raise SystemExit(f"trial failed:\n{output}")
     return float(found.group(1))

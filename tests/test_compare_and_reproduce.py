@@ -169,9 +169,10 @@ def test_each_trial_gets_two_cores_until_there_are_more_jobs_than_pairs() -> Non
 def test_trials_are_watched_while_recordings_are_read_back(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Two slots, trials that take 0.3-0.6 s and a read-back of 0.5 s each: each trial's wall
-    time is its own (not stretched by the reading of another), the next trial starts when a
-    slot frees, and the shared slots run `hil run` with the sleeping wait."""
+    """Two slots, trials that take 0.3-0.6 s and a read-back of 1.5 s each: each trial's wall
+    time is its own (a loop that waited for a read-back would report trial b, which ends while
+    a is read, at 1.8 s or more), the next trial starts when a slot frees, and the shared
+    slots run `hil run` with the sleeping wait."""
     import hil.trial.matrix as matrix
 
     seconds = {"a": 0.3, "b": 0.6, "c": 0.3, "d": 0.3}
@@ -183,18 +184,15 @@ def test_trials_are_watched_while_recordings_are_read_back(
         return cmd
 
     def slow_result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixResult:
-        time.sleep(0.5)
+        time.sleep(1.5)
         return MatrixResult(row, None, wall, "not a real trial")
 
     monkeypatch.setattr(matrix, "_command", fake_command)
     monkeypatch.setattr(matrix, "_result", slow_result)
     [template] = [r for r in HAPTICMASTER_TABLE_7_1 if r.trial == "hapticmaster-pd-none"]
     rows = [replace(template, trial=name) for name in seconds]
-    start = time.monotonic()
     results = run_matrix(rows, tmp_path, jobs=2)
-    elapsed = time.monotonic() - start
     assert [r.row.trial for r in results] == list(seconds)
-    for r in results:  # start-up of a Python process included, reading not
-        assert seconds[r.row.trial] <= r.wall_time_s < seconds[r.row.trial] + 0.45, r
+    for r in results:  # start-up of a Python process and the 50 ms polling included
+        assert seconds[r.row.trial] <= r.wall_time_s < seconds[r.row.trial] + 1.0, r
     assert all(c[-1] == "--spin-window 0" for c in commands) and len(commands) == 4
-    assert elapsed < 0.6 + 0.3 + 4 * 0.5  # reading overlaps the trials: less than in series

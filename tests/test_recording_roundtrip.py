@@ -343,7 +343,9 @@ def test_the_writer_thread_leaves_its_backlog_to_write_some(tmp_path: Path) -> N
     records while write_some is being called; once the calls stop it writes the rest."""
     path = tmp_path / "backlog.mcap"
     given: list[tuple[int, Record]] = []
-    with Recorder(path, metadata=METADATA, poll_s=0.002, thread_backlog=100) as rec:
+    # poll_s 0.2: the thread keeps the backlog while the calls are less than 0.4 s apart, far
+    # more than a stall of this test's thread on a loaded machine
+    with Recorder(path, metadata=METADATA, poll_s=0.2, thread_backlog=100) as rec:
         for k in range(250):
             rec.record(CYCLE_TOPIC, 1000 + k, cycle_record(k))
             given.append((1000 + k, cycle_record(k)))
@@ -359,7 +361,7 @@ def test_the_writer_thread_leaves_its_backlog_to_write_some(tmp_path: Path) -> N
             return condition()
 
         assert calling_until(lambda: rec.stats.written == 150, 10.0)
-        calling_until(lambda: False, 0.05)  # more turns of the thread: the last 100 stay
+        calling_until(lambda: False, 0.5)  # more turns of the thread: the last 100 stay
         assert rec.stats.written == 150 and rec.stats.queued == 100
         assert rec.write_some(limit=30) == 30
         assert rec.stats.queued == 70

@@ -204,8 +204,8 @@ def run_matrix(
     return [results[r.trial] for r in rows]
 
 
-_REAL_TIME = re.compile(r"\((\d+(?:\.\d+)?)x real time\)")
-"""How ``hil run`` reports the speed of its cycle loop."""
+REAL_TIME_FACTOR = re.compile(r"\((\d+(?:\.\d+)?)x real time\)")
+"""How ``hil run`` reports the speed of its cycle loop (group 1: the factor)."""
 
 
 def _log(output: Path) -> Path:
@@ -222,7 +222,7 @@ def _result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixRes
     if code != 0:
         lines = [line for line in text.strip().splitlines() if line.strip()]
         return MatrixResult(row, None, wall, lines[-1] if lines else f"exit status {code}")
-    speed = _REAL_TIME.search(text)
+    speed = REAL_TIME_FACTOR.search(text)
     factor = float(speed.group(1)) if speed else math.nan
     try:
         recording = read_recording(output)
