@@ -10,9 +10,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from hil.friction.config import GMSParams as GMSParams
-from hil.friction.config import LuGreParams as LuGreParams
-from hil.friction.stribeck import StribeckCurve
+from friction.config import GMSParams as GMSParams
+from friction.config import LuGreParams as LuGreParams
+from friction.stribeck import StribeckCurve
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from drive_emulator.mechanics import Discretization, MassChain, discretize
 from drive_emulator.params import AxisParams
 from drive_emulator.sensors import NoiseSource, Tacho, encoder_counts, linear_scale
 from drive_emulator.truth import FrictionTruth, build_friction_truth
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 TWO_PI = 2.0 * math.pi
 

@@ -29,9 +29,9 @@ from drive_emulator.params import (
     TimingParams,
     TransmissionParams,
 )
-from hil.errors import ConfigError
-from hil.friction.config import read_gms, read_lugre, read_stribeck_curve
-from hil.tomlreader import ShippedFiles, Table, read_toml
+from friction.config import read_gms, read_lugre, read_stribeck_curve
+from kernel.errors import ConfigError
+from kernel.tables import ShippedFiles, Table, read_toml
 
 FRICTION_MODELS: tuple[str, ...] = ("gms", "lugre", "rolling", "static", "none")
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
@@ -88,7 +88,7 @@ def parse_preset(data: Mapping[str, Any], source: str) -> PlantPreset:
     root = Table(data, source)
     name = root.string("name")
     description = root.string("description", "")
-    cycle_rate = root.number("cycle_rate", minimum=1.0, maximum=100_000.0, unit="Hz")
+    cycle_rate = root.number("cycle_rate", at_least=1.0, at_most=100_000.0, unit="Hz")
     axes_table = root.table("axes")
     assert axes_table is not None
     raw_axes = cast(Mapping[str, Any], data["axes"])
@@ -172,13 +172,11 @@ def _sub(t: Table, name: str) -> Table:
 
 def _motor(t: Table) -> MotorParams:
     m = MotorParams(
-        torque_constant=t.number(
-            "torque_constant", minimum=0.0, exclusive_minimum=True, unit="N m/A"
-        ),
-        peak_current=t.number("peak_current", minimum=0.0, exclusive_minimum=True, unit="A"),
-        rated_current=t.number("rated_current", minimum=0.0, exclusive_minimum=True, unit="A"),
-        rotor_inertia=t.number("rotor_inertia", minimum=0.0, exclusive_minimum=True, unit="kg m^2"),
-        viscous=t.number("viscous", 0.0, minimum=0.0, unit="N m s/rad"),
+        torque_constant=t.number("torque_constant", above=0.0, unit="N m/A"),
+        peak_current=t.number("peak_current", above=0.0, unit="A"),
+        rated_current=t.number("rated_current", above=0.0, unit="A"),
+        rotor_inertia=t.number("rotor_inertia", above=0.0, unit="kg m^2"),
+        viscous=t.number("viscous", 0.0, at_least=0.0, unit="N m s/rad"),
     )
     if m.rated_current > m.peak_current:
         raise t.error(
@@ -193,10 +191,10 @@ def _motor(t: Table) -> MotorParams:
 
 
 def _transmission(t: Table, motor: MotorParams) -> TransmissionParams:
-    lead = t.number("lead", minimum=0.0, exclusive_minimum=True, unit="m/rev")
+    lead = t.number("lead", above=0.0, unit="m/rev")
     radius = lead / (2.0 * math.pi)
-    load_mass = t.number("load_mass", minimum=0.0, exclusive_minimum=True, unit="kg")
-    screw_inertia = t.number("screw_inertia", 0.0, minimum=0.0, unit="kg m^2")
+    load_mass = t.number("load_mass", above=0.0, unit="kg")
+    screw_inertia = t.number("screw_inertia", 0.0, at_least=0.0, unit="kg m^2")
     torsion = t.boolean("torsion", False)
     rotor_mass = motor.rotor_inertia / radius**2
     screw_mass = screw_inertia / radius**2
@@ -210,18 +208,18 @@ def _transmission(t: Table, motor: MotorParams) -> TransmissionParams:
             "coupling_resonance", "give coupling_stiffness or coupling_resonance, not both"
         )
     if t.has("coupling_resonance"):
-        f = t.number("coupling_resonance", minimum=0.0, exclusive_minimum=True, unit="Hz")
+        f = t.number("coupling_resonance", above=0.0, unit="Hz")
         stiffness = (2.0 * math.pi * f) ** 2 * reduced
     else:
-        stiffness = t.number("coupling_stiffness", minimum=0.0, exclusive_minimum=True, unit="N/m")
+        stiffness = t.number("coupling_stiffness", above=0.0, unit="N/m")
     if t.has("coupling_damping_ratio"):
-        zeta = t.number("coupling_damping_ratio", minimum=0.0, maximum=2.0)
+        zeta = t.number("coupling_damping_ratio", at_least=0.0, at_most=2.0)
         damping = 2.0 * zeta * math.sqrt(stiffness * reduced)
     else:
-        damping = t.number("coupling_damping", 0.0, minimum=0.0, unit="N s/m")
-    load_viscous = t.number("load_viscous", 0.0, minimum=0.0, unit="N s/m")
-    torsion_f = t.number("torsion_resonance", 870.0, minimum=0.0, exclusive_minimum=True, unit="Hz")
-    torsion_zeta = t.number("torsion_damping_ratio", 0.0, minimum=0.0, maximum=2.0)
+        damping = t.number("coupling_damping", 0.0, at_least=0.0, unit="N s/m")
+    load_viscous = t.number("load_viscous", 0.0, at_least=0.0, unit="N s/m")
+    torsion_f = t.number("torsion_resonance", 870.0, above=0.0, unit="Hz")
+    torsion_zeta = t.number("torsion_damping_ratio", 0.0, at_least=0.0, at_most=2.0)
     torsion_stiffness = torsion_damping = 0.0
     if torsion:
         mu = rotor_mass * screw_mass / (rotor_mass + screw_mass)
@@ -257,16 +255,14 @@ def _friction(t: Table, transmission: TransmissionParams) -> FrictionParams:
                 "amplitude", "give exactly one of amplitude [N] or amplitude_torque [N m]"
             )
         if r.has("amplitude"):
-            amplitude = r.number("amplitude", minimum=0.0, exclusive_minimum=True, unit="N")
+            amplitude = r.number("amplitude", above=0.0, unit="N")
         else:
-            torque = r.number("amplitude_torque", minimum=0.0, exclusive_minimum=True, unit="N m")
+            torque = r.number("amplitude_torque", above=0.0, unit="N m")
             amplitude = torque / transmission.radius
         rolling = RollingParams(
             amplitude=amplitude,
-            presliding_displacement=r.number(
-                "presliding_displacement", minimum=0.0, exclusive_minimum=True, unit="m"
-            ),
-            viscous=r.number("viscous", 0.0, minimum=0.0, unit="N s/m"),
+            presliding_displacement=r.number("presliding_displacement", above=0.0, unit="m"),
+            viscous=r.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
         )
         r.finish()
     vt = t.table("variation", required=False)
@@ -276,14 +272,10 @@ def _friction(t: Table, transmission: TransmissionParams) -> FrictionParams:
         if stroke[1] <= stroke[0]:
             raise vt.error("stroke", "expected [low, high] with high > low")
         variation = FrictionVariationParams(
-            trend=vt.number("trend", 0.0, minimum=0.0, maximum=0.5),
-            spread=vt.number("spread", 0.0, minimum=0.0, maximum=0.5),
-            shortest_wavelength=vt.number(
-                "shortest_wavelength", 0.005, minimum=0.0, exclusive_minimum=True, unit="m"
-            ),
-            longest_wavelength=vt.number(
-                "longest_wavelength", 0.05, minimum=0.0, exclusive_minimum=True, unit="m"
-            ),
+            trend=vt.number("trend", 0.0, at_least=0.0, at_most=0.5),
+            spread=vt.number("spread", 0.0, at_least=0.0, at_most=0.5),
+            shortest_wavelength=vt.number("shortest_wavelength", 0.005, above=0.0, unit="m"),
+            longest_wavelength=vt.number("longest_wavelength", 0.05, above=0.0, unit="m"),
             stroke=(stroke[0], stroke[1]),
         )
         if variation.longest_wavelength < variation.shortest_wavelength:
@@ -295,8 +287,8 @@ def _friction(t: Table, transmission: TransmissionParams) -> FrictionParams:
 
 def _encoder(t: Table) -> EncoderParams:
     e = EncoderParams(
-        counts_per_rev=t.integer("counts_per_rev", minimum=4, maximum=2**31 - 1),
-        linear_scale_resolution=t.number("linear_scale_resolution", 0.0, minimum=0.0, unit="m"),
+        counts_per_rev=t.integer("counts_per_rev", at_least=4, at_most=2**31 - 1),
+        linear_scale_resolution=t.number("linear_scale_resolution", 0.0, at_least=0.0, unit="m"),
     )
     t.finish()
     return e
@@ -304,17 +296,15 @@ def _encoder(t: Table) -> EncoderParams:
 
 def _tacho(t: Table) -> TachoParams:
     p = TachoParams(
-        gain=t.number("volts_per_krpm", minimum=0.0, exclusive_minimum=True, unit="V/krpm")
-        * RPM_PER_RAD_S
-        / 1000.0,
+        gain=t.number("volts_per_krpm", above=0.0, unit="V/krpm") * RPM_PER_RAD_S / 1000.0,
         offset=t.number("offset", 0.0, unit="V"),
-        ripple=t.number("ripple", 0.0, minimum=0.0, maximum=0.5),
-        ripple_per_rev=t.integer("ripple_per_rev", 1, minimum=1, maximum=1000),
-        noise=t.number("noise", 0.0, minimum=0.0, unit="V"),
-        adc_range=t.number("adc_range", 10.0, minimum=0.0, exclusive_minimum=True, unit="V"),
-        adc_bits=t.integer("adc_bits", 16, minimum=2, maximum=32),
+        ripple=t.number("ripple", 0.0, at_least=0.0, at_most=0.5),
+        ripple_per_rev=t.integer("ripple_per_rev", 1, at_least=1, at_most=1000),
+        noise=t.number("noise", 0.0, at_least=0.0, unit="V"),
+        adc_range=t.number("adc_range", 10.0, above=0.0, unit="V"),
+        adc_bits=t.integer("adc_bits", 16, at_least=2, at_most=32),
         offset_time_constant=t.number(
-            "offset_time_constant", 0.0, minimum=0.0, maximum=3600.0, unit="s"
+            "offset_time_constant", 0.0, at_least=0.0, at_most=3600.0, unit="s"
         ),
     )
     t.finish()
@@ -326,8 +316,8 @@ def _harmonics(t: Table, name: str) -> tuple[RippleHarmonic, ...]:
     for h in t.tables(name):
         out.append(
             RippleHarmonic(
-                per_rev=h.integer("per_rev", minimum=1, maximum=10_000),
-                amplitude=h.number("amplitude", minimum=0.0),
+                per_rev=h.integer("per_rev", at_least=1, at_most=10_000),
+                amplitude=h.number("amplitude", at_least=0.0),
                 phase=h.number("phase", 0.0),
             )
         )
@@ -350,9 +340,9 @@ def _ripple(t: Table) -> RippleParams:
 def _timing(t: Table, cycle_rate: float) -> TimingParams:
     period = 1.0 / cycle_rate
     p = TimingParams(
-        substeps=t.integer("substeps", 8, minimum=1, maximum=1000),
-        latency=t.number("latency", 0.0, minimum=0.0, maximum=period, unit="s"),
-        jitter=t.number("jitter", 0.0, minimum=0.0, maximum=period / 10.0, unit="s"),
+        substeps=t.integer("substeps", 8, at_least=1, at_most=1000),
+        latency=t.number("latency", 0.0, at_least=0.0, at_most=period, unit="s"),
+        jitter=t.number("jitter", 0.0, at_least=0.0, at_most=period / 10.0, unit="s"),
     )
     t.finish()
     return p

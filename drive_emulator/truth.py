@@ -7,7 +7,7 @@ The very same model classes serve the controller as compensators; only the param
 from __future__ import annotations
 
 from drive_emulator.params import FrictionParams
-from hil.friction import (
+from friction import (
     FrictionModel,
     FrictionProfile,
     RollingFriction,

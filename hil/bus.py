@@ -38,8 +38,8 @@ import can
 import can.util
 import click
 
-from hil.errors import ConfigError
 from hil.udp_loopback import LoopbackUdpMulticastBus
+from kernel.errors import ConfigError
 
 __all__ = [
     "DEFAULT_BITRATE",

@@ -33,7 +33,7 @@ from typing import Final
 import can
 
 from hil.bus import ForwardingBus
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 __all__ = [
     "ERROR_FRAME_BITS",

@@ -1,12 +1,12 @@
 """Errors raised by the CANopen definitions and codecs in :mod:`protocols`.
 
-All derive from the bench's one root (:class:`hil.errors.BenchError`) and from the matching
+All derive from the bench's one root (:class:`kernel.errors.BenchError`) and from the matching
 builtin, so callers may catch either.
 """
 
 from __future__ import annotations
 
-from hil.errors import BenchError, LinkError
+from kernel.errors import BenchError, LinkError
 
 
 class CodecError(BenchError, ValueError):

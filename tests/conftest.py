@@ -12,7 +12,7 @@ import pytest
 
 from drive_emulator.params import AxisParams
 from drive_emulator.presets import parse_preset, preset_path
-from hil.tomlreader import read_toml
+from kernel.tables import read_toml
 
 
 def preset_data(name: str) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from hil.analysis.metrics import (
     slack_jitter,
     worst_reversal,
 )
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 
 def test_peak_and_rms_of_a_sine_error() -> None:

@@ -28,8 +28,8 @@ from hil.bus import (
     free_udp_port,
     socketcan_available,
 )
-from hil.errors import ConfigError
 from hil.udp_loopback import LoopbackUdpMulticastBus
+from kernel.errors import ConfigError
 
 CAN_ENV = ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG")
 RECV_TIMEOUT = 1.0  # s; recv returns as soon as a frame is there

@@ -24,7 +24,7 @@ from hil.busload import (
     frame_bits,
     frame_time,
 )
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 # -- leak check ------------------------------------------------------------------------------
 

@@ -10,6 +10,9 @@ from scipy.optimize import brentq
 
 from drive_emulator.presets import load_preset
 from drive_emulator.truth import build_friction_truth
+from friction import DirectionalGMSFriction, GMSFriction, StribeckCurve, StribeckParams
+from friction.arctan import ArctanFriction, OneSidedArctanFriction
+from friction.sinc import released_displacement, sinc, sinc_shape, solve_sinc_ratio
 from hil.compensation import (
     ClassicCompensator,
     CompensatorSum,
@@ -21,11 +24,8 @@ from hil.compensation import (
 )
 from hil.compensation.presets import identified_parameters
 from hil.control.dob import DisturbanceObserver
-from hil.errors import ConfigError, ModelError
-from hil.friction import DirectionalGMSFriction, GMSFriction, StribeckCurve, StribeckParams
-from hil.friction.arctan import ArctanFriction, OneSidedArctanFriction
-from hil.friction.sinc import released_displacement, sinc, sinc_shape, solve_sinc_ratio
 from hil.reference.base import ReferenceSample
+from kernel.errors import ConfigError, ModelError
 
 # 002 Table 5.1
 POS = StribeckParams(coulomb=33.0, static=43.0, viscous=150.0, stribeck_velocity=0.0025, shape=0.7)
@@ -332,7 +332,7 @@ def test_static_plus_gms_is_the_sum_of_its_parts() -> None:
 
 def test_every_kind_builds_from_the_identified_parameters_or_says_what_is_missing() -> None:
     from hil.compensation.presets import COMPENSATOR_PRESETS
-    from hil.tomlreader import read_toml
+    from kernel.tables import read_toml
 
     shipped = 0
     for plant in COMPENSATOR_PRESETS.names():

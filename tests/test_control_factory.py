@@ -7,7 +7,7 @@ import math
 import pytest
 
 from hil.control import PD, PID, HapticMasterController, build_controller
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 H = 1.0 / 2000.0
 SRC = "trial.toml"

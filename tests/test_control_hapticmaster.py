@@ -15,7 +15,7 @@ from hil.control import (
     HAPTICMASTER_MASS,
     HapticMasterController,
 )
-from hil.errors import ConfigError, ModelError
+from kernel.errors import ConfigError, ModelError
 
 H = 1.0 / 2500.0  # 002's loop rate
 K = HAPTICMASTER_K

@@ -6,6 +6,7 @@ import dataclasses
 
 import pytest
 
+from friction import FrictionModel, StaticFriction, StribeckCurve, StribeckParams
 from hil.control import (
     HAPTICMASTER_K,
     HAPTICMASTER_MASS,
@@ -14,9 +15,8 @@ from hil.control import (
     ControlTerms,
     HapticMasterController,
 )
-from hil.errors import ConfigError
-from hil.friction import FrictionModel, StaticFriction, StribeckCurve, StribeckParams
 from hil.reference import ReferenceSample, ReversalTrajectory
+from kernel.errors import ConfigError
 
 H = 1.0 / 2500.0
 CURVE = StribeckCurve(

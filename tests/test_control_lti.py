@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import cont2discrete, dlsim
 
 from hil.control import DiscreteLTI, tustin_sample_time
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 H = 1.0 / 2000.0
 # a lightly damped second-order low-pass with a zero: 3 (s/50 + 1) w^2 / (s^2 + 2 z w s + w^2)

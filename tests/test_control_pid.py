@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import cont2discrete, dlsim, lsim
 
 from hil.control import PD, PID, FeedbackController
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 H = 1.0 / 2000.0  # the ball-screw stage's control cycle
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.friction import (
+from friction import (
     DirectionalGMSFriction,
     GMSElementParams,
     GMSFriction,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hil.friction import (
+from friction import (
     DahlFriction,
     FrictionModel,
     LuGreFriction,

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hil.friction import FrictionProfile
-from hil.friction.position import HAPTICMASTER_SPREAD, HAPTICMASTER_STROKE, MIN_SCALE
+from friction import FrictionProfile
+from friction.position import HAPTICMASTER_SPREAD, HAPTICMASTER_STROKE, MIN_SCALE
 
 FS = 43.0  # 002: Fs (positive direction)
 STROKE = np.linspace(HAPTICMASTER_STROKE[0], HAPTICMASTER_STROKE[1], 20001)

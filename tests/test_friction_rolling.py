@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hil.friction import RollingFriction
+from friction import RollingFriction
 
 A0 = 2.431 * 2.0 * math.pi / 12e-3  # 000: 2.431 N m at the screw, R = 12 mm / (2 pi) -> N
 XS = 10e-6  # 000: presliding region 10 um

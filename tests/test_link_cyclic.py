@@ -12,11 +12,11 @@ import pytest
 
 from hil.bus import BusConfig, ForwardingBus, socketcan_available
 from hil.busload import BusLoadWarning
-from hil.errors import ConfigError
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CyclicMaster, Mode, stop_drives
 from hil.link.pdo_plan import COMPACT, STANDARD, check_plans
 from hil.link.port import FramePort
+from kernel.errors import ConfigError
 from protocols.cia402 import PowerState
 from protocols.error_codes import EmcyCode
 from tests.bench_support import drive_process, drive_thread, pd_trial

@@ -15,7 +15,7 @@ from scipy.optimize import curve_fit
 
 from drive_emulator.params import FrictionParams, LuGreParams
 from drive_emulator.plant import LeadScrewAxis
-from hil.friction import StribeckCurve, StribeckParams
+from friction import StribeckCurve, StribeckParams
 from tests.conftest import axis_with
 
 QUIET = {"ripple": None, "timing": {"substeps": 8, "latency": 0.0, "jitter": 0.0}}

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from drive_emulator.plant import LeadScrewAxis
 from drive_emulator.presets import load_preset, parse_preset, preset_names
 from hil.cli.main import cli
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 from tests.conftest import preset_data
 
 
@@ -56,8 +56,8 @@ def _load_modified(tmp_path: Path, name: str, axis: str, dotted: str, value: Any
 @pytest.mark.parametrize(
     ("dotted", "value", "key", "words"),
     [
-        ("transmission.load_mass", -10.0, "axes.z.transmission.load_mass", "> 0 kg"),
-        ("transmission.lead", 0.0, "axes.z.transmission.lead", "> 0 m/rev"),
+        ("transmission.load_mass", -10.0, "axes.z.transmission.load_mass", "(0, inf) kg"),
+        ("transmission.lead", 0.0, "axes.z.transmission.lead", "(0, inf) m/rev"),
         ("motor.torque_constant", None, "axes.z.motor.torque_constant", "missing"),
         ("friction.gms.stiffnesses", [], "axes.z.friction.gms.stiffnesses", "at least 1"),
         ("friction.gms.saturation_forces", None, "axes.z.friction.gms.fractions", "exactly one"),

@@ -24,7 +24,6 @@ from mcap.stream_reader import breakup_chunk
 from mcap.writer import Writer
 
 import hil.recording.reader as reader_module
-from hil.errors import BenchError
 from hil.recording import (
     CYCLE_TOPIC,
     FRAMES_TOPIC,
@@ -37,6 +36,7 @@ from hil.recording import (
     RecordingReadError,
     read_recording,
 )
+from kernel.errors import BenchError
 from tests.test_recording_roundtrip import assert_table_holds, cycle_record, write_trial
 
 REPO = Path(__file__).resolve().parents[1]

@@ -14,7 +14,6 @@ import pytest
 from mcap.reader import make_reader
 
 import hil.recording.writer as writer_module
-from hil.errors import BenchError, ConfigError
 from hil.recording import (
     CYCLE_TOPIC,
     FRAMES_TOPIC,
@@ -34,6 +33,7 @@ from hil.recording import (
     Table,
     read_recording,
 )
+from kernel.errors import BenchError, ConfigError
 
 TOML = b'name = "sine"\nduration_s = 1.0\n'
 METADATA = {"trial": {"name": "sine", "seed": "3"}, "plant": {"preset": "hapticmaster-z"}}

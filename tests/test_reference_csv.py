@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from hil.errors import ConfigError
 from hil.reference import CsvReference, read_profile
+from kernel.errors import ConfigError
 
 T_END = 2.0
 

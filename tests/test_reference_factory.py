@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.errors import ConfigError
 from hil.reference import CsvReference, ReversalTrajectory, SineReference, build_reference
+from kernel.errors import ConfigError
 
 SRC = "trial.toml"
 
@@ -29,7 +29,7 @@ def test_kinds_and_defaults(tmp_path: Path) -> None:
     [
         ("reversal", {"speed": 0.1}, "speed", "not a parameter of 'reversal'"),
         ("reversal", {"peak_velocity": -0.1}, "peak_velocity", "(0, inf) m/s"),
-        ("reversal", {"cycles": 1.5}, "cycles", "an integer >= 1"),
+        ("reversal", {"cycles": 1.5}, "cycles", "an integer in [1, inf)"),
         ("reversal", {"stroke": 0.01}, "stroke", ">= peak_velocity^2/acceleration"),
         ("sine", {"amplitude": 0.01, "cycles": 1}, "peak_velocity", "required"),
         ("sine", {"amplitude": 0.01, "peak_velocity": 0.1}, "cycles", "exactly one"),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hil.errors import ConfigError
 from hil.reference import ReversalTrajectory
+from kernel.errors import ConfigError
 
 REF = ReversalTrajectory()  # 002's numbers
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hil.errors import ConfigError
 from hil.reference import SineReference
+from kernel.errors import ConfigError
 
 
 @pytest.mark.parametrize("feed_m_per_min", [1.0, 5.0])

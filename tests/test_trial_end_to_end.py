@@ -277,9 +277,9 @@ def test_a_dob_table_in_a_trial_file_is_read_strictly() -> None:
 def test_every_shipped_trial_prepares_and_an_override_takes_the_plants_parameters(
     tmp_path: Path,
 ) -> None:
+    from friction import GMSFriction, LuGreFriction
+    from friction.arctan import OneSidedArctanFriction
     from hil.compensation import ClassicCompensator, ModelFeedforward, SincCompensator
-    from hil.friction import GMSFriction, LuGreFriction
-    from hil.friction.arctan import OneSidedArctanFriction
     from hil.trial.runner import prepare_trial
     from hil.trial.spec import trial_names
 

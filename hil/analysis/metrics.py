@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hil.busload import frame_bits
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
 
 __all__ = [
     "DEFAULT_REVERSAL_WINDOW_S",

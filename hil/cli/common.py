@@ -8,7 +8,7 @@ from typing import Any, TypeVar
 
 import click
 
-from hil.errors import BenchError
+from kernel.errors import BenchError
 
 F = TypeVar("F", bound=Callable[..., Any])
 

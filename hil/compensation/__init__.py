@@ -1,5 +1,5 @@
 """Friction compensators for the trial loop, built on the shared friction library
-(:mod:`hil.friction`): see :mod:`hil.compensation.factory` for the kinds and their parameters."""
+(:mod:`friction`): see :mod:`hil.compensation.factory` for the kinds and their parameters."""
 
 from hil.compensation.base import Compensator, CompensatorSum, ModelFeedforward
 from hil.compensation.classic import ClassicCompensator

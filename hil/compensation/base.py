@@ -5,7 +5,7 @@ sees the reference sample, the ``effort`` (this cycle's command without the fric
 inertia feedforward plus feedback, the sign 002 eq. 6.3 switches on at rest) and the
 ``command`` (the previous cycle's total, what the drive was last asked for: 000's T_b).
 
-Most compensators are a :class:`~hil.friction.FrictionModel` of the shared library stepped
+Most compensators are a :class:`~friction.FrictionModel` of the shared library stepped
 with the reference velocity (:class:`ModelFeedforward`): the emulated drive's ground truth and
 the compensator are then the same code with different parameters.
 """
@@ -16,7 +16,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
-from hil.friction.base import FrictionModel
+from friction.base import FrictionModel
 from hil.reference.base import ReferenceSample
 
 

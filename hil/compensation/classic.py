@@ -14,8 +14,8 @@ which is the overcompensation 002 chapter 7 shows.
 
 from __future__ import annotations
 
+from friction.stribeck import StribeckCurve
 from hil.compensation.base import Compensator
-from hil.friction.stribeck import StribeckCurve
 from hil.reference.base import ReferenceSample
 
 

@@ -30,14 +30,14 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from friction import DirectionalGMSFriction, GMSElementParams, StaticFriction
+from friction.arctan import ArctanFriction, OneSidedArctanFriction
+from friction.config import read_gms, read_gms_elements, read_lugre, read_stribeck_curve
 from hil.compensation.base import Compensator, CompensatorSum, ModelFeedforward
 from hil.compensation.classic import ClassicCompensator
 from hil.compensation.sinc import SincCompensator
-from hil.errors import ConfigError, ModelError
-from hil.friction import DirectionalGMSFriction, GMSElementParams, StaticFriction
-from hil.friction.arctan import ArctanFriction, OneSidedArctanFriction
-from hil.friction.config import read_gms, read_gms_elements, read_lugre, read_stribeck_curve
-from hil.tomlreader import Table
+from kernel.errors import ConfigError, ModelError
+from kernel.tables import Table
 
 COMPENSATORS: tuple[str, ...] = (
     "none",
@@ -68,15 +68,11 @@ def _build(kind: str, t: Table, h: float) -> Compensator | None:
         return None
     if kind == "sinc":
         return SincCompensator(
-            amplitude=t.number("amplitude", minimum=0.0, exclusive_minimum=True, unit="N"),
-            presliding_displacement=t.number(
-                "presliding_displacement", minimum=0.0, exclusive_minimum=True, unit="m"
-            ),
-            epsilon=t.number("epsilon", 1e-4, minimum=0.0, exclusive_minimum=True, unit="m/s"),
-            decay_displacement=t.number(
-                "decay_displacement", 1e-3, minimum=0.0, exclusive_minimum=True, unit="m"
-            ),
-            viscous=t.number("viscous", 0.0, minimum=0.0, unit="N s/m"),
+            amplitude=t.number("amplitude", above=0.0, unit="N"),
+            presliding_displacement=t.number("presliding_displacement", above=0.0, unit="m"),
+            epsilon=t.number("epsilon", 1e-4, above=0.0, unit="m/s"),
+            decay_displacement=t.number("decay_displacement", 1e-3, above=0.0, unit="m"),
+            viscous=t.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
         )
     curve = read_stribeck_curve(t)
     if kind == "static":
@@ -84,11 +80,11 @@ def _build(kind: str, t: Table, h: float) -> Compensator | None:
     if kind == "classic":
         return ClassicCompensator(curve)
     if kind == "arctan":
-        alpha = t.number("alpha", minimum=0.0, exclusive_minimum=True, unit="s/m")
+        alpha = t.number("alpha", above=0.0, unit="s/m")
         return ModelFeedforward(ArctanFriction(curve, alpha), h)
     if kind == "one-sided-arctan":
-        alpha = t.number("alpha", minimum=0.0, exclusive_minimum=True, unit="s/m")
-        release = t.number("release_fraction", 0.98, minimum=0.0, exclusive_minimum=True)
+        alpha = t.number("alpha", above=0.0, unit="s/m")
+        release = t.number("release_fraction", 0.98, above=0.0)
         if release >= 1.0:
             raise t.error("release_fraction", f"expected a fraction below 1, got {release!r}")
         return ModelFeedforward(OneSidedArctanFriction(curve, alpha, release), h)

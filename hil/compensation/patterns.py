@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from enum import Enum
 
-from hil.errors import ModelError
+from kernel.errors import ModelError
 
 
 class VelocityPattern(Enum):

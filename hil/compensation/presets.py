@@ -11,8 +11,8 @@ from __future__ import annotations
 from typing import Any
 
 from hil.compensation.factory import COMPENSATORS
-from hil.errors import ConfigError
-from hil.tomlreader import ShippedFiles, Table, read_toml
+from kernel.errors import ConfigError
+from kernel.tables import ShippedFiles, Table, read_toml
 
 COMPENSATOR_PRESETS = ShippedFiles("hil.compensation", "presets", "compensator preset")
 _CURVE_KINDS = ("static", "classic", "arctan", "one-sided-arctan", "lugre", "gms",

@@ -3,13 +3,13 @@
 Feedforward on the reference (position r, velocity v, acceleration a). The
 :class:`~hil.compensation.patterns.PatternClassifier` labels each zero-velocity region; the
 zero-velocity point r0 is the region's sample of least speed. Moving in direction d (the
-pattern's heading) with x = d (r - r0) and s = :func:`~hil.friction.sinc.sinc_shape`:
+pattern's heading) with x = d (r - r0) and s = :func:`~friction.sinc.sinc_shape`:
 
 - reversal (P2N, N2P), eq. 5:  u = d A0 (2 s(x; xs) - 1): from the old level -d A0 to d A0
   over the presliding length xs;
 - restart in the same direction (P2P, N2N), eq. 6-8: T_b is the torque the drive was asked
   for (the previous total command) when the acceleration starts; with T' = d T_b the released
-  displacement delta solves eq. 6 (Newton, :func:`~hil.friction.sinc.released_displacement`)
+  displacement delta solves eq. 6 (Newton, :func:`~friction.sinc.released_displacement`)
   and u = d (A0 + (A0 - T') b(x)) with b = s(x; delta) below delta, then the slow return of
   eq. 8, sinc(pi sqrt((x - delta) / xm)), down to 0 at x - delta = xm and 0 beyond (the next
   lobes of sinc are not used);
@@ -26,11 +26,11 @@ from __future__ import annotations
 import math
 from enum import Enum, auto
 
+from friction.sinc import released_displacement, sinc, sinc_shape
 from hil.compensation.base import Compensator
 from hil.compensation.patterns import PatternClassifier, VelocityPattern
-from hil.errors import ModelError
-from hil.friction.sinc import released_displacement, sinc, sinc_shape
 from hil.reference.base import ReferenceSample
+from kernel.errors import ModelError
 
 _PI = math.pi
 _SQRT = math.sqrt

@@ -26,7 +26,7 @@ import math
 
 from hil.control.lti import check_sample_time
 from hil.reference.base import ReferenceSample
-from hil.reference.params import check_number
+from kernel.params import check_number
 
 _OWNER = "DisturbanceObserver"
 
@@ -62,14 +62,12 @@ class DisturbanceObserver:
     ) -> None:
         self.h = check_sample_time(_OWNER, h)
         self.bandwidth = check_number(
-            _OWNER, "bandwidth", bandwidth, "Hz (below the Nyquist frequency)", low=0.0,
-            high=0.5 / self.h,
+            _OWNER, "bandwidth", bandwidth, "Hz (below the Nyquist frequency)", above=0.0,
+            below=0.5 / self.h,
         )  # fmt: skip
-        self.mass = check_number(_OWNER, "mass", mass, "kg", low=0.0)
-        self.viscous = check_number(
-            _OWNER, "viscous", viscous, "N s/m", low=0.0, low_inclusive=True
-        )
-        self.limit = check_number(_OWNER, "limit", limit, "N", low=0.0, allow_inf=True)
+        self.mass = check_number(_OWNER, "mass", mass, "kg", above=0.0)
+        self.viscous = check_number(_OWNER, "viscous", viscous, "N s/m", at_least=0.0)
+        self.limit = check_number(_OWNER, "limit", limit, "N", above=0.0, allow_inf=True)
         self._a = math.exp(-2.0 * math.pi * self.bandwidth * self.h)
         self._estimate = 0.0
         self._previous_velocity: float | None = None

@@ -18,7 +18,7 @@ hapticmaster-pid   k [N/m]                                f_zero (8 Hz), f_pole 
 Keys with a value in the source documents (002's frequencies) are optional; gains are required
 (002's k is not in N/m: see :mod:`hil.control.hapticmaster`). Ranges: kp, k > 0; ki, kd >= 0;
 integral_limit > 0 (inf allowed); every frequency in (0, 1 / (2 h)) Hz. Unknown keys, missing
-keys, wrong types and out-of-range values raise :class:`~hil.errors.ConfigError` naming
+keys, wrong types and out-of-range values raise :class:`~kernel.errors.ConfigError` naming
 ``source``, the key and the allowed range.
 """
 
@@ -30,8 +30,8 @@ from collections.abc import Mapping
 from hil.control.base import FeedbackController
 from hil.control.hapticmaster import HapticMasterController
 from hil.control.pid import PD, PID
-from hil.errors import ConfigError
-from hil.reference.params import check_keys, check_number, with_source
+from kernel.errors import ConfigError
+from kernel.params import check_keys, check_number, with_source
 
 KINDS = ("pd", "pid", "hapticmaster-pd", "hapticmaster-pid")
 

@@ -46,8 +46,8 @@ from hil.control.lti import (
     check_sample_time,
     tustin_sample_time,
 )
-from hil.errors import ModelError
-from hil.reference.params import check_number
+from kernel.errors import ModelError
+from kernel.params import check_number
 
 DOCUMENT_K = 50.0
 """002 Table 4.1 gain k, in 002's software units (not N/m)."""
@@ -102,13 +102,13 @@ class HapticMasterController(FeedbackController):
             )
         self.derivative = derivative
         self.uses_velocity_error = derivative == "tacho"
-        self.k = check_number(_OWNER, "k", k, "N/m", low=0.0)
+        self.k = check_number(_OWNER, "k", k, "N/m", above=0.0)
         self.f_zero = check_frequency(_OWNER, "f_zero", f_zero, self.h)
         self.f_pole = check_frequency(_OWNER, "f_pole", f_pole, self.h)
         self.integral = bool(integral)
         self.f_int = check_frequency(_OWNER, "f_int", f_int, self.h) if self.integral else f_int
         self.integral_limit = check_number(
-            _OWNER, "integral_limit", integral_limit, "N", low=0.0, allow_inf=True
+            _OWNER, "integral_limit", integral_limit, "N", above=0.0, allow_inf=True
         )
         self.prewarp_hz = (
             None

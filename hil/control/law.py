@@ -6,7 +6,7 @@
   (002's k_a = 0.0035 is in its software units; m = 22 kg is the SI value, 002 eq. 4.5);
 - friction feedforward F_c: a :class:`~hil.compensation.Compensator`, stepped every cycle with
   the reference, the effort (inertia + feedback of this cycle, the sign 002 eq. 6.3 switches
-  on at rest) and the previous total command; a plain :class:`~hil.friction.FrictionModel` is
+  on at rest) and the previous total command; a plain :class:`~friction.FrictionModel` is
   stepped with the REFERENCE velocity and h (feedforward, as in 002 figure 6.1);
 - feedback C(e): a :class:`~hil.control.base.FeedbackController` on e = x_r - x_m [m] (and,
   if ``use_velocity_error``, on v_r - v_m [m/s]);
@@ -28,13 +28,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
+from friction.base import FrictionModel
 from hil.compensation.base import Compensator, ModelFeedforward
 from hil.control.base import FeedbackController
 from hil.control.lti import check_sample_time
-from hil.errors import ConfigError
-from hil.friction.base import FrictionModel
 from hil.reference.base import ReferenceSample
-from hil.reference.params import check_number
+from kernel.errors import ConfigError
+from kernel.params import check_number
 
 _OWNER = "ControlLaw"
 
@@ -123,7 +123,7 @@ class ControlLaw:
                 f"False for {type(feedback).__name__} (it differentiates the position error)",
             )
         self.feedback = feedback
-        self.mass = check_number(_OWNER, "mass", mass, "kg", low=0.0, low_inclusive=True)
+        self.mass = check_number(_OWNER, "mass", mass, "kg", at_least=0.0)
         if isinstance(compensator, FrictionModel):
             compensator = ModelFeedforward(compensator, self.h)
         self.compensator: Compensator | None = compensator

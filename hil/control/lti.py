@@ -25,20 +25,20 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import cont2discrete
 
-from hil.errors import ConfigError
-from hil.reference.params import check_number
+from kernel.errors import ConfigError
+from kernel.params import check_number
 
 _OWNER = "DiscreteLTI"
 
 
 def check_sample_time(owner: str, h: object) -> float:
     """``h`` [s] as a finite float > 0, or :class:`ConfigError` ``(owner, "h", ...)``."""
-    return check_number(owner, "h", h, "s", low=0.0)
+    return check_number(owner, "h", h, "s", above=0.0)
 
 
 def check_frequency(owner: str, key: str, value: object, h: float) -> float:
     """A frequency [Hz] strictly between 0 and the Nyquist frequency 1 / (2 h)."""
-    return check_number(owner, key, value, "Hz", low=0.0, high=0.5 / h)
+    return check_number(owner, key, value, "Hz", above=0.0, below=0.5 / h)
 
 
 def tustin_sample_time(h: float, prewarp_hz: float | None) -> float:

@@ -28,7 +28,7 @@ from hil.control.lti import (
     tustin,
     tustin_sample_time,
 )
-from hil.reference.params import check_number
+from kernel.params import check_number
 
 
 class PD(FeedbackController):
@@ -55,8 +55,8 @@ class PD(FeedbackController):
     ) -> None:
         owner = self._owner
         self.h = check_sample_time(owner, h)
-        self.kp = check_number(owner, "kp", kp, "N/m", low=0.0)
-        self.kd = check_number(owner, "kd", kd, "N s/m", low=0.0, low_inclusive=True)
+        self.kp = check_number(owner, "kp", kp, "N/m", above=0.0)
+        self.kd = check_number(owner, "kd", kd, "N s/m", at_least=0.0)
         self.derivative_filter_hz = check_frequency(
             owner, "derivative_filter_hz", derivative_filter_hz, self.h
         )
@@ -121,9 +121,9 @@ class PID(PD):
         prewarp_hz: float | None = None,
     ) -> None:
         super().__init__(kp, kd, derivative_filter_hz, h=h, prewarp_hz=prewarp_hz)
-        self.ki = check_number("PID", "ki", ki, "N/(m s)", low=0.0, low_inclusive=True)
+        self.ki = check_number("PID", "ki", ki, "N/(m s)", at_least=0.0)
         self.integral_limit = check_number(
-            "PID", "integral_limit", integral_limit, "N", low=0.0, allow_inf=True
+            "PID", "integral_limit", integral_limit, "N", above=0.0, allow_inf=True
         )
         self._integrator = ClampedIntegrator(0.5 * self.ki * self._h_eff, self.integral_limit)
 

@@ -15,7 +15,6 @@ from collections.abc import Callable
 
 import can
 
-from hil.errors import LinkError, LinkTimeoutError
 from hil.link.base import DriveInfo, DriveLink, Feedback
 from hil.link.pdo_plan import (
     CONTROLWORD,
@@ -31,6 +30,7 @@ from hil.link.pdo_plan import (
 )
 from hil.link.port import FramePort
 from hil.link.sdo_client import SdoClient
+from kernel.errors import LinkError, LinkTimeoutError
 from protocols import codec, units
 from protocols.abort_codes import AbortCode
 from protocols.cia402 import (

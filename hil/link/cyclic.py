@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Protocol
 
-from hil.errors import ConfigError
 from hil.link.base import DriveLink, Feedback
 from hil.link.port import FramePort
+from kernel.errors import ConfigError
 from protocols import codec
 
 LOCKSTEP_FEEDBACK_TIMEOUT = 0.2

@@ -2,7 +2,7 @@
 
 It uses the same codec as the drive's SDO server (:mod:`protocols.codec`). Every request waits
 for its answer at most ``timeout`` seconds; on silence it sends the abort 0x05040000 (SDO protocol
-timed out) and raises :class:`~hil.errors.LinkTimeoutError`; an abort from the server raises
+timed out) and raises :class:`~kernel.errors.LinkTimeoutError`; an abort from the server raises
 :class:`~protocols.errors.SdoAbortError` with the server's code.
 """
 
@@ -12,8 +12,8 @@ from collections import deque
 
 import can
 
-from hil.errors import LinkError, LinkTimeoutError
 from hil.link.port import FramePort
+from kernel.errors import LinkError, LinkTimeoutError
 from protocols import codec
 from protocols.abort_codes import AbortCode
 from protocols.datatypes import DataType, Value

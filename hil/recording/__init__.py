@@ -4,7 +4,7 @@ cycle, written without blocking the control loop and readable after a crash.
 * :mod:`hil.recording.schemas`: the records (frozen dataclasses) and their JSON schemas.
 * :mod:`hil.recording.writer`: :class:`Recorder`, the non-blocking MCAP writer.
 * :mod:`hil.recording.reader`: :func:`read_recording`, also for files cut short.
-* :mod:`hil.recording.errors`: the errors (all :class:`hil.errors.BenchError`).
+* :mod:`hil.recording.errors`: the errors (all :class:`kernel.errors.BenchError`).
 """
 
 from hil.recording.errors import (

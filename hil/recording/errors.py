@@ -1,6 +1,6 @@
 """Errors of the recorder and the recording reader.
 
-All derive from :class:`hil.errors.BenchError` (the bench's one exception root) and from the
+All derive from :class:`kernel.errors.BenchError` (the bench's one exception root) and from the
 matching builtin, so callers can catch either. Messages are one line: the file, then what went
 wrong or what was expected.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hil.errors import BenchError
+from kernel.errors import BenchError
 
 __all__ = [
     "RecordMismatchError",

@@ -46,7 +46,6 @@ from typing import Final, Literal, Self
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 
 import hil
-from hil.errors import ConfigError
 from hil.recording.chunk_writer import ChunkWriter
 from hil.recording.errors import (
     RecorderClosedError,
@@ -62,6 +61,7 @@ from hil.recording.schemas import (
     TopicSpec,
     encode_record,
 )
+from kernel.errors import ConfigError
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",

@@ -5,7 +5,7 @@ optional header row ``time,position`` (case and surrounding blanks ignored); bla
 skipped. At least 4 data rows, finite numbers, strictly increasing time. Times are taken
 relative to the first row (the reference starts at t = 0 and lasts t_last - t_first).
 
-Every problem is a one-line :class:`~hil.errors.ConfigError` whose source is the file and whose
+Every problem is a one-line :class:`~kernel.errors.ConfigError` whose source is the file and whose
 key is the row (the line number in the file, 1 = first line), e.g.
 ``path.csv: 'row 7': time strictly greater than 0.3 s (row 6), got 0.3``.
 
@@ -33,8 +33,8 @@ from typing import Literal
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from hil.errors import ConfigError
 from hil.reference.base import Reference, ReferenceSample
+from kernel.errors import ConfigError
 
 MIN_ROWS = 4
 ENDS = ("clamped", "natural")

@@ -12,7 +12,7 @@ csv        path (str; relative to ``base_dir``)        ends ("clamped" or "natur
 =========  ==========================================  ==========================================
 
 Keys that have a value in the source documents are optional; the others are required. Unknown
-keys, missing keys, wrong types and out-of-range values raise :class:`~hil.errors.ConfigError`
+keys, missing keys, wrong types and out-of-range values raise :class:`~kernel.errors.ConfigError`
 with ``source`` (the trial file), the key and the allowed range. Errors inside a CSV file name
 the CSV file and its row instead.
 """
@@ -23,12 +23,12 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-from hil.errors import ConfigError
 from hil.reference.base import Reference
 from hil.reference.csv_reference import ENDS, CsvReference
-from hil.reference.params import check_integer, check_keys, check_number, with_source
 from hil.reference.reversal import ReversalTrajectory
 from hil.reference.sine import SineReference
+from kernel.errors import ConfigError
+from kernel.params import check_integer, check_keys, check_number, with_source
 
 KINDS = ("reversal", "sine", "csv")
 
@@ -55,7 +55,7 @@ def build_reference(
             keys = ("peak_velocity", "acceleration", "stroke", "cycles", "top")
             check_keys(source, kind, params, (), keys)
             values = {k: _number(source, params, k) for k in keys if k in params}
-            cycles = check_integer(source, "cycles", params.get("cycles", 2), low=1)
+            cycles = check_integer(source, "cycles", params.get("cycles", 2), at_least=1)
             return ReversalTrajectory(
                 peak_velocity=values.get("peak_velocity", 0.1),
                 acceleration=values.get("acceleration", 0.1),

@@ -35,9 +35,9 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-from hil.errors import ConfigError
 from hil.reference.base import Reference, ReferenceSample
-from hil.reference.params import check_integer, check_number
+from kernel.errors import ConfigError
+from kernel.params import check_integer, check_number
 
 _OWNER = "ReversalTrajectory"
 
@@ -88,10 +88,10 @@ class ReversalTrajectory(Reference):
         cycles: int = 2,
         top: float = 0.0,
     ) -> None:
-        v = check_number(_OWNER, "peak_velocity", peak_velocity, "m/s", low=0.0)
-        a = check_number(_OWNER, "acceleration", acceleration, "m/s^2", low=0.0)
-        s = check_number(_OWNER, "stroke", stroke, "m", low=0.0)
-        n = check_integer(_OWNER, "cycles", cycles, low=1)
+        v = check_number(_OWNER, "peak_velocity", peak_velocity, "m/s", above=0.0)
+        a = check_number(_OWNER, "acceleration", acceleration, "m/s^2", above=0.0)
+        s = check_number(_OWNER, "stroke", stroke, "m", above=0.0)
+        n = check_integer(_OWNER, "cycles", cycles, at_least=1)
         x_top = check_number(_OWNER, "top", top, "m")
         ramp_distance = v * v / a
         if s < ramp_distance * (1.0 - 1e-12):  # (equal within rounding: no cruise)

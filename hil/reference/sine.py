@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import math
 
-from hil.errors import ConfigError
 from hil.reference.base import Reference, ReferenceSample
-from hil.reference.params import check_number
+from kernel.errors import ConfigError
+from kernel.params import check_number
 
 _OWNER = "SineReference"
 
@@ -44,8 +44,8 @@ class SineReference(Reference):
         duration: float | None = None,
         offset: float = 0.0,
     ) -> None:
-        self.amplitude = check_number(_OWNER, "amplitude", amplitude, "m", low=0.0)
-        self.peak_velocity = check_number(_OWNER, "peak_velocity", peak_velocity, "m/s", low=0.0)
+        self.amplitude = check_number(_OWNER, "amplitude", amplitude, "m", above=0.0)
+        self.peak_velocity = check_number(_OWNER, "peak_velocity", peak_velocity, "m/s", above=0.0)
         self.offset = check_number(_OWNER, "offset", offset, "m")
         self._w = self.peak_velocity / self.amplitude
         if (cycles is None) == (duration is None):
@@ -56,10 +56,10 @@ class SineReference(Reference):
                 + ("both" if cycles is not None else "neither"),
             )
         if cycles is not None:
-            n = check_number(_OWNER, "cycles", cycles, "", low=0.0)
+            n = check_number(_OWNER, "cycles", cycles, "", above=0.0)
             self._duration = n * self.period
         else:
-            self._duration = check_number(_OWNER, "duration", duration, "s", low=0.0)
+            self._duration = check_number(_OWNER, "duration", duration, "s", above=0.0)
 
     @property
     def angular_frequency(self) -> float:

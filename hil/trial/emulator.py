@@ -12,7 +12,7 @@ import time
 from types import TracebackType
 
 from hil.bus import BusConfig
-from hil.errors import LinkError
+from kernel.errors import LinkError
 
 READY = "ready"
 

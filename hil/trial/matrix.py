@@ -32,9 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.analysis.compare import ComparisonRow, comparison_row
-from hil.errors import BenchError, ConfigError
 from hil.recording.errors import RecordingExistsError
 from hil.recording.reader import read_recording
+from kernel.errors import BenchError, ConfigError
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,6 @@ from hil.compensation.presets import identified_parameters, preset_source
 from hil.control.dob import DisturbanceObserver
 from hil.control.factory import build_controller
 from hil.control.law import ControlLaw, ControlTerms
-from hil.errors import ConfigError
 from hil.link.base import Feedback
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import (
@@ -62,6 +61,7 @@ from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.quiet_window import QuietWindow
 from hil.trial.spec import DobSpec, TrialSpec
 from hil.trial.truth_receiver import TruthReceiver
+from kernel.errors import ConfigError
 
 Progress = Callable[[int, int], None]
 

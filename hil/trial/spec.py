@@ -14,10 +14,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from hil.errors import ConfigError
 from hil.link.cyclic import Mode
 from hil.link.pdo_plan import PLANS
-from hil.tomlreader import ShippedFiles, Table, read_toml
+from kernel.errors import ConfigError
+from kernel.tables import ShippedFiles, Table, read_toml
 
 DEFAULT_TRIAL = "hapticmaster-pd-gms"
 MODES = tuple(m.value for m in Mode)
@@ -116,12 +116,12 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     description = root.string("description", "")
     plant = root.string("plant")
     axis = root.string("axis", "") or None
-    rate = root.number("rate", 0.0, minimum=0.0, maximum=100_000.0, unit="Hz") or None
-    duration = root.number("duration", 0.0, minimum=0.0, maximum=86_400.0, unit="s") or None
+    rate = root.number("rate", 0.0, at_least=0.0, at_most=100_000.0, unit="Hz") or None
+    duration = root.number("duration", 0.0, at_least=0.0, at_most=86_400.0, unit="s") or None
     mode = Mode(root.string("mode", Mode.LOCKSTEP.value, choices=MODES))
-    seed = root.integer("seed", 0, minimum=0, maximum=2**32 - 1)
+    seed = root.integer("seed", 0, at_least=0, at_most=2**32 - 1)
     pdo = root.string("pdo", "compact", choices=sorted(PLANS))
-    node_id = root.integer("node_id", 1, minimum=1, maximum=127)
+    node_id = root.integer("node_id", 1, at_least=1, at_most=127)
     output_text = root.string("output", "")
     limits = None
     if root.has("position_limits"):
@@ -142,7 +142,7 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     feedforward_t = root.table("feedforward", required=False)
     mass = 0.0
     if feedforward_t is not None:
-        mass = feedforward_t.number("mass", 0.0, minimum=0.0, maximum=1e6, unit="kg")
+        mass = feedforward_t.number("mass", 0.0, at_least=0.0, at_most=1e6, unit="kg")
         feedforward_t.finish()
     compensator_t = root.table("compensator", required=False)
     compensator_kind = "none"
@@ -154,12 +154,10 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     dob = None
     if dob_t is not None:
         dob = DobSpec(
-            bandwidth=dob_t.number("bandwidth", minimum=0.0, exclusive_minimum=True, unit="Hz"),
-            mass=dob_t.number("mass", minimum=0.0, exclusive_minimum=True, unit="kg")
-            if dob_t.has("mass")
-            else None,
-            viscous=dob_t.number("viscous", 0.0, minimum=0.0, unit="N s/m"),
-            limit=dob_t.number("limit", 200.0, minimum=0.0, exclusive_minimum=True, unit="N"),
+            bandwidth=dob_t.number("bandwidth", above=0.0, unit="Hz"),
+            mass=dob_t.number("mass", above=0.0, unit="kg") if dob_t.has("mass") else None,
+            viscous=dob_t.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
+            limit=dob_t.number("limit", 200.0, above=0.0, unit="N"),
         )
         dob_t.finish()
     bus_t = root.table("bus", required=False)
@@ -168,8 +166,8 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
         bus = BusSpec(
             interface=bus_t.string("interface", "") or None,
             channel=bus_t.string("channel", "") or None,
-            bitrate=bus_t.integer("bitrate", 0, minimum=0, maximum=10_000_000) or None,
-            port=bus_t.integer("port", 0, minimum=0, maximum=65535) or None,
+            bitrate=bus_t.integer("bitrate", 0, at_least=0, at_most=10_000_000) or None,
+            port=bus_t.integer("port", 0, at_least=0, at_most=65535) or None,
         )
         bus_t.finish()
     root.finish()

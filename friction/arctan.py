@@ -5,7 +5,7 @@ Regular (002 eq. 6.5, used at Moog FCS):
     F = Fc^d (2 / pi) arctan(alpha v) + Fv^d v,    d = sign(v)
 
 One-sided (002 section 6.2 and its appendix code): while braking to zero the full static
-model (Coulomb, viscous and Stribeck, :class:`~hil.friction.stribeck.StribeckCurve`) is kept
+model (Coulomb, viscous and Stribeck, :class:`~friction.stribeck.StribeckCurve`) is kept
 and, at rest, its last force held; at a velocity reversal the model enters an arctan domain
 where, moving in direction d, the force builds up from that held level F_0 to the new
 direction's Coulomb level:
@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import math
 
-from hil.errors import ModelError
-from hil.friction.base import FrictionModel
-from hil.friction.stribeck import StribeckCurve
+from friction.base import FrictionModel
+from friction.stribeck import StribeckCurve
+from kernel.errors import ModelError
 
 _ATAN = math.atan
 _TWO_OVER_PI = 2.0 / math.pi

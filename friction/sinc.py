@@ -17,7 +17,7 @@ q = pi sqrt(delta / xs) - pi, is rewritten in the appendix as
 
 and solved by Newton's method (g(q) = M q - sin q is convex on (0, pi)); then
 delta = xs (1 - |q| / pi)^2. :func:`solve_sinc_ratio` and :func:`released_displacement` do
-that. The emulator's :class:`~hil.friction.rolling.RollingFriction` and the controller's sinc
+that. The emulator's :class:`~friction.rolling.RollingFriction` and the controller's sinc
 compensator both build on these functions.
 """
 
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from hil.errors import ModelError
+from kernel.errors import ModelError
 
 _SIN = math.sin
 _SQRT = math.sqrt
@@ -76,7 +76,7 @@ def released_displacement(torque: float, amplitude: float, xs: float) -> float:
     (000 eq. 6): delta = xs (1 - q / pi)^2 with sin q = M q, M = (A0 - T_b) / (2 A0).
 
     ``amplitude`` A0 > 0 and ``torque`` in the same unit, strictly inside (-A0, A0);
-    ``xs`` [m] > 0. Raises :class:`~hil.errors.ModelError` otherwise."""
+    ``xs`` [m] > 0. Raises :class:`~kernel.errors.ModelError` otherwise."""
     if not amplitude > 0.0 or not xs > 0.0:
         raise ModelError(f"A0 and xs must be > 0, got A0 = {amplitude!r}, xs = {xs!r}")
     q = solve_sinc_ratio((amplitude - torque) / (2.0 * amplitude))

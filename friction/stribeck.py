@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from hil.errors import ModelError
-from hil.friction.base import FrictionModel
+from friction.base import FrictionModel
+from kernel.errors import ModelError
 
 _exp = math.exp
 

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hil.friction.gms import GMSElementParams, GMSFriction
-from hil.friction.lugre import LuGreFriction
-from hil.friction.stribeck import StribeckCurve, StribeckParams
-from hil.tomlreader import Table
+from friction.gms import GMSElementParams, GMSFriction
+from friction.lugre import LuGreFriction
+from friction.stribeck import StribeckCurve, StribeckParams
+from kernel.tables import Table
 
 
 @dataclass(frozen=True)
@@ -48,13 +48,11 @@ class LuGreParams:
 def read_stribeck_side(t: Table) -> StribeckParams:
     """One direction's Coulomb, static, viscous and Stribeck parameters."""
     p = StribeckParams(
-        coulomb=t.number("coulomb", minimum=0.0, unit="N"),
-        static=t.number("static", minimum=0.0, unit="N"),
-        viscous=t.number("viscous", 0.0, minimum=0.0, unit="N s/m"),
-        stribeck_velocity=t.number(
-            "stribeck_velocity", minimum=0.0, exclusive_minimum=True, unit="m/s"
-        ),
-        shape=t.number("shape", 2.0, minimum=0.0, exclusive_minimum=True),
+        coulomb=t.number("coulomb", at_least=0.0, unit="N"),
+        static=t.number("static", at_least=0.0, unit="N"),
+        viscous=t.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
+        stribeck_velocity=t.number("stribeck_velocity", above=0.0, unit="m/s"),
+        shape=t.number("shape", 2.0, above=0.0),
     )
     if p.static < p.coulomb:
         raise t.error(
@@ -77,19 +75,17 @@ def read_stribeck_curve(t: Table) -> StribeckCurve:
 def read_gms_elements(g: Table) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Stiffnesses [N/m] and fractions alpha_i (sum 1) of GMS elements, from ``stiffnesses``
     and exactly one of ``fractions`` or ``saturation_forces`` (W_i [N], alpha_i = W_i / sum W)."""
-    stiff = g.numbers("stiffnesses", min_length=1, minimum=0.0, exclusive_minimum=True, unit="N/m")
+    stiff = g.numbers("stiffnesses", min_length=1, above=0.0, unit="N/m")
     if g.has("fractions") == g.has("saturation_forces"):
         raise g.error(
             "fractions", "give exactly one of fractions (alpha_i) or saturation_forces (W_i)"
         )
     if g.has("fractions"):
-        fractions = g.numbers("fractions", length=len(stiff), minimum=0.0, exclusive_minimum=True)
+        fractions = g.numbers("fractions", length=len(stiff), above=0.0)
         if abs(sum(fractions) - 1.0) > 1e-6:
             raise g.error("fractions", f"must sum to 1, sum is {sum(fractions):.6g}")
     else:
-        w = g.numbers(
-            "saturation_forces", length=len(stiff), minimum=0.0, exclusive_minimum=True, unit="N"
-        )
+        w = g.numbers("saturation_forces", length=len(stiff), above=0.0, unit="N")
         fractions = tuple(x / sum(w) for x in w)
     return stiff, fractions
 
@@ -100,8 +96,8 @@ def read_gms(g: Table, *, finish: bool = True) -> GMSParams:
     params = GMSParams(
         stiffnesses=stiff,
         fractions=fractions,
-        attraction=g.number("attraction", minimum=0.0, exclusive_minimum=True, unit="N/s"),
-        presliding_damping=g.number("presliding_damping", 0.0, minimum=0.0, unit="N s/m"),
+        attraction=g.number("attraction", above=0.0, unit="N/s"),
+        presliding_damping=g.number("presliding_damping", 0.0, at_least=0.0, unit="N s/m"),
     )
     if finish:
         g.finish()
@@ -111,8 +107,8 @@ def read_gms(g: Table, *, finish: bool = True) -> GMSParams:
 def read_lugre(t: Table) -> LuGreParams:
     """A ``lugre`` table: sigma0 [N/m] and sigma1 [N s/m]."""
     params = LuGreParams(
-        sigma0=t.number("sigma0", minimum=0.0, exclusive_minimum=True, unit="N/m"),
-        sigma1=t.number("sigma1", 0.0, minimum=0.0, unit="N s/m"),
+        sigma0=t.number("sigma0", above=0.0, unit="N/m"),
+        sigma1=t.number("sigma1", 0.0, at_least=0.0, unit="N s/m"),
     )
     t.finish()
     return params

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import math
 
-from hil.errors import ModelError
-from hil.friction.base import FrictionModel
-from hil.friction.stribeck import StribeckCurve
+from friction.base import FrictionModel
+from friction.stribeck import StribeckCurve
+from kernel.errors import ModelError
 
 _EXP = math.exp
 

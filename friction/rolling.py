@@ -41,9 +41,9 @@ from __future__ import annotations
 
 import math
 
-from hil.errors import ModelError
-from hil.friction.base import FrictionModel
-from hil.friction.sinc import sinc_shape
+from friction.base import FrictionModel
+from friction.sinc import sinc_shape
+from kernel.errors import ModelError
 
 
 class RollingFriction(FrictionModel):

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from hil.errors import ModelError
-from hil.friction.base import FrictionModel
+from friction.base import FrictionModel
+from kernel.errors import ModelError
 
 _EXP = math.exp
 

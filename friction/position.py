@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from hil.errors import ModelError
+from kernel.errors import ModelError
 
 _COS = math.cos
 

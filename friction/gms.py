@@ -29,10 +29,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hil.errors import ModelError
-from hil.friction.base import FrictionModel
-from hil.friction.lugre import _check_curve_positive
-from hil.friction.stribeck import StribeckCurve
+from friction.base import FrictionModel
+from friction.lugre import _check_curve_positive
+from friction.stribeck import StribeckCurve
+from kernel.errors import ModelError
 
 _EXP = math.exp
 _ALPHA_TOL = 1e-6

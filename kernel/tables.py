@@ -1,20 +1,21 @@
 """Strict reading of TOML tables: every key checked, every error names file, key and range.
 
-Used by the preset loader (and reusable by trial files): a :class:`Table` hands out typed values,
-remembers which keys were read, and :meth:`Table.finish` rejects the keys nobody asked for, so a
-misspelt key never passes silently.
+Used by the plant presets, the trial files and the identified compensator parameters: a
+:class:`Table` hands out typed values (checked by :mod:`kernel.params`), remembers which keys
+were read, and :meth:`Table.finish` rejects the keys nobody asked for, so a misspelt key never
+passes silently.
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from hil.errors import ConfigError
+from kernel.errors import ConfigError
+from kernel.params import check_integer, check_number
 
 
 class ShippedFiles:
@@ -94,54 +95,38 @@ class Table:
     def number(
         self,
         name: str,
-        default: Any = None,
+        default: float | None = None,
         *,
-        minimum: float | None = None,
-        maximum: float | None = None,
-        exclusive_minimum: bool = False,
+        at_least: float | None = None,
+        above: float | None = None,
+        at_most: float | None = None,
+        below: float | None = None,
         unit: str = "",
     ) -> float:
-        """A real number within [minimum, maximum] (or (minimum, ...] when exclusive)."""
+        """A finite real number within the bounds (:func:`kernel.params.check_number`)."""
         value = self._raw(name, _REQUIRED if default is None else default)
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            allowed = _range(minimum, maximum, exclusive_minimum, unit)
-            raise self.error(name, f"expected a finite number{allowed}, got {value!r}")
-        low_bad = minimum is not None and (
-            value <= minimum if exclusive_minimum else value < minimum
-        )
-        high_bad = maximum is not None and value > maximum
-        if low_bad or high_bad:
-            allowed = _range(minimum, maximum, exclusive_minimum, unit)
-            raise self.error(name, f"{value!r} is out of range: expected{allowed}")
-        return float(value)
+        return check_number(
+            self._source, self.key(name), value, unit,
+            at_least=at_least, above=above, at_most=at_most, below=below,
+        )  # fmt: skip
 
     def integer(
         self,
         name: str,
         default: int | None = None,
         *,
-        minimum: int | None = None,
-        maximum: int | None = None,
+        at_least: int | None = None,
+        at_most: int | None = None,
     ) -> int:
+        """An integer within the bounds (:func:`kernel.params.check_integer`)."""
         value = self._raw(name, _REQUIRED if default is None else default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(
-                name, f"expected an integer{_range(minimum, maximum, False, '')}, got {value!r}"
-            )
-        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
-            raise self.error(
-                name, f"{value!r} is out of range: expected{_range(minimum, maximum, False, '')}"
-            )
-        return value
+        key = self.key(name)
+        return check_integer(self._source, key, value, at_least=at_least, at_most=at_most)
 
     def boolean(self, name: str, default: bool | None = None) -> bool:
         value = self._raw(name, _REQUIRED if default is None else default)
         if not isinstance(value, bool):
-            raise self.error(name, f"expected true or false, got {value!r}")
+            raise self.error(name, f"true or false, got {value!r}")
         return value
 
     def string(
@@ -149,7 +134,7 @@ class Table:
     ) -> str:
         value = self._raw(name, _REQUIRED if default is None else default)
         if not isinstance(value, str):
-            raise self.error(name, f"expected a string, got {value!r}")
+            raise self.error(name, f"a string, got {value!r}")
         if choices is not None and value not in choices:
             raise self.error(name, f"{value!r} is not one of: {', '.join(choices)}")
         return value
@@ -161,39 +146,37 @@ class Table:
         *,
         length: int | None = None,
         min_length: int = 0,
-        minimum: float | None = None,
-        exclusive_minimum: bool = False,
+        at_least: float | None = None,
+        above: float | None = None,
         unit: str = "",
     ) -> tuple[float, ...]:
+        """Finite numbers within the bounds, ``length`` of them or at least ``min_length``."""
         value = self._raw(name, _REQUIRED if default is None else default)
-        if not isinstance(value, list | tuple) or any(
-            isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
-            for v in value
-        ):
-            raise self.error(name, f"expected a list of numbers, got {value!r}")
+        if not isinstance(value, list | tuple):
+            raise self.error(name, f"a list of numbers, got {value!r}")
         if length is not None and len(value) != length:
-            raise self.error(name, f"expected {length} numbers, got {len(value)}")
+            raise self.error(name, f"{length} numbers, got {len(value)}")
         if len(value) < min_length:
-            raise self.error(name, f"expected at least {min_length} number(s), got {len(value)}")
-        for v in value:
-            if minimum is not None and (v <= minimum if exclusive_minimum else v < minimum):
-                allowed = _range(minimum, None, exclusive_minimum, unit)
-                raise self.error(name, f"{v!r} is out of range: every entry expected{allowed}")
-        return tuple(float(v) for v in value)
+            raise self.error(name, f"at least {min_length} number(s), got {len(value)}")
+        key = self.key(name)
+        return tuple(
+            check_number(self._source, f"{key}[{i}]", v, unit, at_least=at_least, above=above)
+            for i, v in enumerate(value)
+        )
 
     def table(self, name: str, *, required: bool = True) -> Table | None:
         value = self._raw(name, _REQUIRED if required else None)
         if value is None:
             return None
         if not isinstance(value, Mapping):
-            raise self.error(name, f"expected a table, got {value!r}")
+            raise self.error(name, f"a table, got {value!r}")
         return Table(value, self._source, self.key(name))
 
     def tables(self, name: str) -> list[Table]:
         """An array of tables (may be empty or absent)."""
         value = self._raw(name, [])
         if not isinstance(value, list) or any(not isinstance(v, Mapping) for v in value):
-            raise self.error(name, "expected an array of tables")
+            raise self.error(name, "an array of tables")
         return [Table(v, self._source, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
 
     def names(self) -> list[str]:
@@ -207,14 +190,3 @@ class Table:
 
 
 _REQUIRED: Any = object()
-
-
-def _range(minimum: float | None, maximum: float | None, exclusive: bool, unit: str) -> str:
-    u = f" {unit}" if unit else ""
-    if minimum is not None and maximum is not None:
-        return f" in {'(' if exclusive else '['}{minimum:g}, {maximum:g}]{u}"
-    if minimum is not None:
-        return f" {'>' if exclusive else '>='} {minimum:g}{u}"
-    if maximum is not None:
-        return f" <= {maximum:g}{u}"
-    return ""
