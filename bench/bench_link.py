@@ -1,4 +1,4 @@
-"""The CAN link across two processes on udp_multicast: lockstep speed and real-time timing.
+"""The CAN link across two processes on udp_loopback: lockstep speed and real-time timing.
 
 Starts ``python -m hil drive`` (HapticMaster preset) as its own process, runs a PD trial through
 the CiA 402 link and prints, for lockstep, the median cycles per second of several runs and the
@@ -41,7 +41,7 @@ def main() -> None:
             lost += stats.lost_feedback
         med = statistics.median(rates)
         print(
-            f"lockstep, {args.plan} PDOs, 2 processes, udp_multicast: {med:7.0f} cycles/s "
+            f"lockstep, {args.plan} PDOs, 2 processes, udp_loopback: {med:7.0f} cycles/s "
             f"median of {args.repeats} x {args.cycles} "
             f"({med / RATE:4.2f}x real time at {RATE:g} Hz; lost feedback {lost})"
         )

@@ -1,6 +1,6 @@
 """What recording costs a lockstep trial: cycles per second with and without recording.
 
-Runs the HapticMaster PD + GMS trial (emulated drive as its own process, udp_multicast) for
+Runs the HapticMaster PD + GMS trial (emulated drive as its own process, udp_loopback) for
 ``--duration`` simulated seconds, ``--repeats`` times each way, and prints the median cycle
 rate of the cycle loop alone (set-up excluded). "Without" replaces ``Recorder.record`` by a
 no-op: the loop does everything else the same, the writer thread idles.

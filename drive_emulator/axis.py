@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+from protocols.truth import AxisTruth
+
 
 @dataclass(frozen=True)
 class AxisFeedback:
@@ -25,26 +27,6 @@ class AxisFeedback:
     velocity: float
     torque: float
     load_position: float | None = None
-
-
-@dataclass(frozen=True)
-class AxisTruth:
-    """Ground truth at the end of a cycle (never visible to the controller over CAN).
-
-    time [s]; motor_position [m, linear equivalent at the nut, = angle * lead / 2 pi];
-    motor_velocity [m/s]; load_position [m]; load_velocity [m/s]; friction_force [N] (the force
-    opposing motion on the body it acts on); applied_force [N] (motor force including ripple,
-    linear equivalent); commanded_torque [N m].
-    """
-
-    time: float
-    motor_position: float
-    motor_velocity: float
-    load_position: float
-    load_velocity: float
-    friction_force: float
-    applied_force: float
-    commanded_torque: float
 
 
 class EmulatedAxis(Protocol):

@@ -126,13 +126,13 @@ def load(preset_name: str, first_node_id: int, seed: int) -> tuple[PlantPreset, 
 
 def truth_hook(sender: TruthSender, axes: Sequence[HostedAxis]) -> Callable[[], None]:
     """After each SYNC: one ground-truth record per axis whose plant advanced."""
-    last = {a.node_id: a.axis.truth().time for a in axes}
+    last = {a.node_id: a.axis.truth().t for a in axes}
 
     def hook() -> None:
         for a in axes:
             state = a.axis.truth()
-            if state.time != last[a.node_id]:
-                last[a.node_id] = state.time
+            if state.t != last[a.node_id]:
+                last[a.node_id] = state.t
                 sender.send(a.node_id, state)
 
     return hook

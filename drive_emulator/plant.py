@@ -21,12 +21,13 @@ import math
 from dataclasses import dataclass, replace
 
 from drive_emulator.actuator import TorqueRipple, saturate
-from drive_emulator.axis import AxisFeedback, AxisTruth
+from drive_emulator.axis import AxisFeedback
 from drive_emulator.mechanics import Discretization, MassChain, discretize
 from drive_emulator.params import AxisParams
 from drive_emulator.sensors import NoiseSource, Tacho, encoder_counts, linear_scale
 from drive_emulator.truth import FrictionTruth, build_friction_truth
 from kernel.errors import ConfigError
+from protocols.truth import AxisTruth
 
 TWO_PI = 2.0 * math.pi
 
@@ -218,7 +219,7 @@ class LeadScrewAxis:
             return replace(self._prepared_truth, commanded_torque=self._command)
         s, n = self._state, self._n
         return AxisTruth(
-            time=self._time,
+            t=self._time,
             motor_position=s[0],
             motor_velocity=s[n],
             load_position=s[n - 1],

@@ -14,8 +14,8 @@ import contextlib
 import socket
 import time
 
-from drive_emulator.axis import AxisTruth
 from protocols import truth
+from protocols.truth import AxisTruth
 
 
 class TruthSender:
@@ -54,20 +54,7 @@ class TruthSender:
                 return
         if not self._pending:
             self._oldest = time.monotonic()
-        self._pending += truth.encode(
-            (
-                node_id,
-                cycle,
-                state.time,
-                state.motor_position,
-                state.motor_velocity,
-                state.load_position,
-                state.load_velocity,
-                state.friction_force,
-                state.applied_force,
-                state.commanded_torque,
-            )
-        )
+        self._pending += truth.encode(state, cycle, node_id)
         self.sent += 1
         if len(self._pending) >= self._batch_bytes or (
             time.monotonic() - self._oldest >= self._batch_age

@@ -1,53 +1,78 @@
-"""The emulated drive's ground-truth records, as both ends read them.
+"""The emulated drive's ground truth, declared once, as both ends read it.
 
-An emulated drive can stream one record per drive cycle to the trial runner over a local
-stream socket (``hil drive --truth-socket PATH``), so that the recording holds what no real
-drive can tell: true positions and velocities, the true friction force, the applied force with
-ripple. Records are msgpack arrays in the order of :data:`FIELDS`, concatenated on the stream.
+An emulated axis reports an :class:`AxisTruth` at the end of every drive cycle: what no real
+drive can tell (true positions and velocities, the true friction force, the applied force with
+ripple). The drive streams one :class:`DriveTruth` (the axis truth with the cycle and the node
+id) per node and cycle to the trial runner over a local stream socket (``hil drive
+--truth-socket PATH``), which records it on ``/drive/truth``. On the stream a record is a
+msgpack array of its field values in declaration order (:func:`encode`, :class:`TruthDecoder`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+import operator
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Final
 
 import msgpack
 
-FIELDS: tuple[str, ...] = (
-    "node_id",
-    "cycle",
-    "t",  # s, drive time
-    "motor_position",  # m, linear equivalent at the nut
-    "motor_velocity",  # m/s
-    "load_position",  # m
-    "load_velocity",  # m/s
-    "friction_force",  # N, opposing motion
-    "applied_force",  # N, motor force with ripple
-    "commanded_torque",  # N m
-)
+from protocols.records import fields_of, from_values, integer, quantity
+
+__all__ = ["AxisTruth", "DriveTruth", "TruthDecoder", "encode"]
 
 
-def encode(values: Sequence[float | int]) -> bytes:
-    """One record (values in :data:`FIELDS` order) as bytes for the stream."""
-    if len(values) != len(FIELDS):
-        raise ValueError(f"a truth record has {len(FIELDS)} fields, got {len(values)}")
-    packed: bytes = msgpack.packb(list(values), use_bin_type=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AxisTruth:
+    """Ground truth of one emulated axis at the end of a drive cycle, SI; linear equivalents at
+    the nut (motor position = angle * lead / 2 pi). Never visible to the controller over CAN."""
+
+    t: float = quantity("s", "drive time since the start of the trial")
+    motor_position: float = quantity("m", "motor position, linear equivalent")
+    motor_velocity: float = quantity("m/s", "motor velocity, linear equivalent")
+    load_position: float = quantity("m", "load position")
+    load_velocity: float = quantity("m/s", "load velocity")
+    friction_force: float = quantity("N", "friction force of the plant (ground truth)")
+    applied_force: float = quantity("N", "force the actuator applied")
+    commanded_torque: float = quantity("N m", "torque the drive was commanded")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DriveTruth(AxisTruth):
+    """One drive cycle of the emulated plant as recorded: the axis truth, the cycle it ended
+    and the drive it belongs to."""
+
+    cycle: int = integer("drive cycle index", minimum=0)
+    node_id: int = integer("CANopen node id of the drive", minimum=1, maximum=127)
+
+
+_AXIS_VALUES: Final = operator.attrgetter(*(f.name for f in fields_of(AxisTruth)))
+_FIELDS: Final = len(fields_of(DriveTruth))
+
+
+def encode(state: AxisTruth, cycle: int, node_id: int) -> bytes:
+    """The stream bytes of one :class:`DriveTruth`: ``state``'s values, then ``cycle`` and
+    ``node_id`` (its declaration order)."""
+    packed: bytes = msgpack.packb([*_AXIS_VALUES(state), cycle, node_id], use_bin_type=True)
     return packed
 
 
-@dataclass
 class TruthDecoder:
-    """Turns stream bytes back into records; a partial record waits for the rest."""
+    """Turns stream bytes back into records; a partial record waits for the rest, a malformed
+    one is counted (:attr:`malformed`) and skipped."""
 
-    def __post_init__(self) -> None:
+    def __init__(self) -> None:
         self._unpacker = msgpack.Unpacker(raw=False)
         self.malformed = 0
 
-    def feed(self, data: bytes) -> Iterator[dict[str, float]]:
-        """The complete records that ``data`` finishes, as dicts keyed by :data:`FIELDS`."""
+    def feed(self, data: bytes) -> Iterator[DriveTruth]:
+        """The complete records that ``data`` finishes."""
         self._unpacker.feed(data)
         for item in self._unpacker:
-            if isinstance(item, list) and len(item) == len(FIELDS):
-                yield dict(zip(FIELDS, item, strict=True))
-            else:
+            if not (isinstance(item, list) and len(item) == _FIELDS):
+                self.malformed += 1
+                continue
+            try:
+                yield from_values(DriveTruth, item)
+            except (TypeError, ValueError):
                 self.malformed += 1

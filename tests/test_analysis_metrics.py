@@ -152,7 +152,7 @@ def test_feedback_losses() -> None:
 
 
 def test_bus_load_of_a_known_frame_list() -> None:
-    # Hand count, CAN 2.0 (see hil.busload): stuffed part g + 8n (g = 34 base, 54 extended),
+    # Hand count, CAN 2.0 (see hil.bus.load): stuffed part g + 8n (g = 34 base, 54 extended),
     # worst-case stuff bits floor((g + 8n - 1) / 4), 13 bits of tail.
     #   SYNC, base, 0 bytes:        34 + 0  + 8  + 13 =  55 worst,  47 nominal
     #   base, 8 bytes:              34 + 64 + 24 + 13 = 135 worst, 111 nominal

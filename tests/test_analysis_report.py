@@ -13,7 +13,7 @@ import pytest
 
 from hil.analysis import analyze, format_report
 from hil.analysis.metrics import period_jitter, reversal_errors
-from hil.busload import frame_bits
+from hil.bus.load import frame_bits
 from hil.recording import (
     CYCLE_TOPIC,
     FRAMES_TOPIC,

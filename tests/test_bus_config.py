@@ -19,16 +19,15 @@ import pytest
 from click.testing import CliRunner
 
 from hil.bus import (
-    DEFAULT_UDP_GROUP_IPV4,
-    DEFAULT_UDP_GROUP_IPV6,
+    DEFAULT_UDP_GROUP,
     DEFAULT_UDP_PORT,
     BusConfig,
-    ForwardingBus,
-    bus_options,
     free_udp_port,
     socketcan_available,
 )
-from hil.udp_loopback import LoopbackUdpMulticastBus
+from hil.bus.loopback import LoopbackUdpBus
+from hil.bus.wrappers import ForwardingBus, NoEchoBus
+from hil.cli.bus_options import bus_options
 from kernel.errors import ConfigError
 
 CAN_ENV = ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG")
@@ -73,10 +72,10 @@ def _frame(can_id: int = 0x181, data: bytes = b"\x01\x02\x03\x04") -> can.Messag
 # -- resolve ---------------------------------------------------------------------------------
 
 
-def test_defaults_are_udp_multicast_on_python_cans_group() -> None:
+def test_defaults_are_udp_loopback_on_python_cans_group() -> None:
     config = BusConfig.resolve()
-    assert config.interface == "udp_multicast"
-    assert config.channel in (DEFAULT_UDP_GROUP_IPV6, DEFAULT_UDP_GROUP_IPV4)
+    assert config.interface == "udp_loopback"
+    assert config.channel == DEFAULT_UDP_GROUP == "239.74.163.2"
     assert config.port == DEFAULT_UDP_PORT == 43113
     assert config.bitrate == 1_000_000
     assert dict(config.extra) == {}
@@ -103,11 +102,11 @@ def test_can_config_json_carries_port_and_extra(monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setenv("CAN_CHANNEL", "239.74.163.2")
     monkeypatch.setenv("CAN_CONFIG", '{"port": 24002, "hop_limit": 2}')
     config = BusConfig.resolve()  # no interface anywhere: the bench default
-    assert config.interface == "udp_multicast"
+    assert config.interface == "udp_loopback"
     assert (config.channel, config.port) == ("239.74.163.2", 24002)
     assert dict(config.extra) == {"hop_limit": 2}
     assert config.bus_kwargs() == {
-        "interface": "udp_multicast",
+        "interface": "udp_loopback",
         "channel": "239.74.163.2",
         "ignore_config": True,
         "port": 24002,
@@ -119,7 +118,7 @@ def test_context_selects_suffixed_variables(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setenv("CAN_INTERFACE_RIG", "virtual")
     monkeypatch.setenv("CAN_CHANNEL_RIG", "rig")
     assert BusConfig.resolve(context="RIG") == BusConfig("virtual", "rig")
-    assert BusConfig.resolve().interface == "udp_multicast"
+    assert BusConfig.resolve().interface == "udp_loopback"
 
 
 def test_config_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -190,7 +189,7 @@ def test_free_udp_port_and_for_trial() -> None:
     assert len(ports) == 20
     assert all(20_000 <= port < 32_768 for port in ports)
     first, second = BusConfig.for_trial(), BusConfig.for_trial(bitrate=500_000)
-    assert first.interface == second.interface == "udp_multicast"
+    assert first.interface == second.interface == "udp_loopback"
     assert first.port != second.port
     assert second.bitrate == 500_000
 
@@ -207,10 +206,10 @@ def test_virtual_bus_exchange() -> None:
         assert a.recv(0) is None  # python-can's virtual bus: no own messages by default
 
 
-def test_udp_multicast_exchange_without_own_echo() -> None:
+def test_udp_loopback_exchange_without_own_echo() -> None:
     config = BusConfig.for_trial()
     with config.open() as a, config.open() as b:
-        assert isinstance(a, LoopbackUdpMulticastBus)
+        assert isinstance(a, LoopbackUdpBus)
         a.send(_frame(0x080, b""))
         sync = b.recv(RECV_TIMEOUT)
         assert sync is not None and sync.arbitration_id == 0x080 and sync.dlc == 0
@@ -221,7 +220,7 @@ def test_udp_multicast_exchange_without_own_echo() -> None:
         assert b.recv(NOTHING_TIMEOUT) is None
 
 
-def test_udp_multicast_with_a_notifier() -> None:
+def test_udp_loopback_with_a_notifier() -> None:
     config = BusConfig.for_trial()
     with config.open() as a, config.open() as b:
         reader = can.BufferedReader()
@@ -234,7 +233,7 @@ def test_udp_multicast_with_a_notifier() -> None:
         assert heard is not None and heard.arbitration_id == 0x201
 
 
-def test_udp_multicast_trials_on_separate_ports_do_not_mix() -> None:
+def test_udp_loopback_trials_on_separate_ports_do_not_mix() -> None:
     first, second = BusConfig.for_trial(), BusConfig.for_trial()
     with first.open() as a, first.open() as a2, second.open() as b:
         a.send(_frame())
@@ -242,12 +241,12 @@ def test_udp_multicast_trials_on_separate_ports_do_not_mix() -> None:
         assert b.recv(NOTHING_TIMEOUT) is None
 
 
-def test_udp_multicast_stays_on_this_host() -> None:
-    """The bench's udp_multicast sends from 127.0.0.1 with TTL 0 and listens on loopback only."""
+def test_udp_loopback_stays_on_this_host() -> None:
+    """The bench's bus sends from 127.0.0.1 with TTL 0 and listens on loopback only."""
     config = BusConfig.for_trial()
     with config.open() as bus:
-        assert isinstance(bus, LoopbackUdpMulticastBus)
-        tx = bus._multicast._tx
+        assert isinstance(bus, LoopbackUdpBus)
+        tx = bus._tx
         assert tx.getsockname()[0] == "127.0.0.1"
         assert tx.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL) == 0
         interface = tx.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, 4)
@@ -255,10 +254,14 @@ def test_udp_multicast_stays_on_this_host() -> None:
 
 
 def test_plain_python_can_udp_multicast_is_still_available() -> None:
-    config = BusConfig(
-        "udp_multicast", DEFAULT_UDP_GROUP_IPV4, port=free_udp_port(), extra={"loopback": False}
-    )
-    assert config.bus_kwargs()["loopback"] is False  # popped by open(): python-can's own bus
+    config = BusConfig("udp_multicast", DEFAULT_UDP_GROUP, port=free_udp_port())
+    assert config.bus_kwargs()["interface"] == "udp_multicast"  # python-can's own bus
+    try:
+        bus = config.open()
+    except ConfigError as err:  # joining on the default interface needs a multicast route
+        pytest.skip(f"python-can's udp_multicast cannot open here: {err}")
+    with bus:
+        assert isinstance(bus, NoEchoBus)  # a multicast socket hears itself; a CAN node not
 
 
 def test_forwarding_bus_passes_filters_down() -> None:
@@ -315,7 +318,7 @@ def show(bus_config: BusConfig, cycles: int) -> None:
 def test_bus_options_defaults() -> None:
     result = CliRunner().invoke(show, [])
     assert result.exit_code == 0, result.output
-    assert result.output.startswith("udp_multicast:")
+    assert result.output.startswith("udp_loopback:")
     assert ":43113 @ 1000000 bit/s cycles=1" in result.output
 
 
@@ -347,3 +350,107 @@ def test_bus_options_bad_interface_is_a_usage_error() -> None:
     assert result.exit_code == 2
     assert "'interface'" in result.output and "nope" in result.output
     assert "Traceback" not in result.output
+
+
+# -- the udp_loopback plugin ------------------------------------------------------------------
+
+
+def test_python_can_opens_the_loopback_bus_by_its_interface_name() -> None:
+    config = BusConfig.for_trial()
+    assert "udp_loopback" in can.VALID_INTERFACES  # the can.interface entry point
+    with (
+        can.Bus(interface="udp_loopback", channel=config.channel, port=str(config.port),
+                spin_window="0", ignore_config=True) as plain,
+        config.open() as ours,
+    ):  # fmt: skip
+        assert isinstance(plain, LoopbackUdpBus) and plain.spin_window == 0.0
+        ours.send(_frame(0x181, b"\x07"))
+        heard = plain.recv(RECV_TIMEOUT)
+        assert heard is not None and heard.data == b"\x07" and heard.channel == config.channel
+        plain.send(_frame(0x201, b"\x08\x09"))
+        answer = ours.recv(RECV_TIMEOUT)
+        assert answer is not None and answer.arbitration_id == 0x201
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"channel": "10.0.0.1"}, "IPv4 multicast group"),
+        ({"channel": "ff15::1"}, "IPv4 multicast group"),
+        ({"channel": "239.74.163.2", "port": "eighty"}, "port must be an integer"),
+        ({"channel": "239.74.163.2", "port": 0}, "1..65535"),
+        ({"channel": "239.74.163.2", "spin_window": "-1"}, "spin_window must be >= 0"),
+    ],
+)
+def test_loopback_bus_refuses_bad_arguments_in_one_line(
+    kwargs: dict[str, object], words: str
+) -> None:
+    with pytest.raises(can.CanInitializationError, match=words) as info:
+        LoopbackUdpBus(**kwargs)  # type: ignore[arg-type]
+    assert "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match="'channel'"):
+        BusConfig("udp_loopback", "10.0.0.1")
+
+
+def test_datagrams_that_are_not_frames_are_skipped_and_counted() -> None:
+    config = BusConfig.for_trial()
+    with config.open() as bus, config.open() as sender:
+        assert isinstance(bus, LoopbackUdpBus)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
+            raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+            raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
+            for junk in (b"\xc1", b"not msgpack", b"\x81\xa3foo\x01"):
+                raw.sendto(junk, (config.channel, config.port))
+        sender.send(_frame(0x181, b"\x01"))
+        heard = bus.recv(RECV_TIMEOUT)
+        assert heard is not None and heard.arbitration_id == 0x181
+        assert bus.undecodable == 3
+
+
+def test_can_logger_listens_to_a_trial_bus() -> None:
+    """python-can's own logger opens the plugin by name and prints what the bench sends."""
+    import subprocess
+    import sys
+
+    config = BusConfig.for_trial()
+    logger = subprocess.Popen(
+        [sys.executable, "-m", "can.logger", "-i", "udp_loopback", "-c", config.channel,
+         "--bus-kwargs", f"port={config.port}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(logger.stdout.readline, "")))  # type: ignore[union-attr]
+    reader.start()
+    try:
+        with config.open() as bus:
+            deadline = time.monotonic() + 20.0  # until the logger has started and heard one
+            while time.monotonic() < deadline and not any("1a5" in x.lower() for x in lines):
+                bus.send(_frame(0x1A5, b"\xca\xfe"))
+                time.sleep(0.05)
+    finally:
+        logger.terminate()
+        logger.wait(timeout=10.0)
+        reader.join()
+    heard = [x for x in lines if "1a5" in x.lower()]
+    assert heard, "".join(lines)
+    assert "ca fe" in heard[0].lower()
+
+
+# -- the whole configuration to another process -----------------------------------------------
+
+
+def test_a_config_goes_to_json_and_back_whole() -> None:
+    config = BusConfig(
+        "udp_loopback", "239.74.163.2", 500_000, port=24011,
+        extra={"spin_window": 0.0, "receive_own_messages": False, "wire_time": True},
+    )  # fmt: skip
+    text = config.to_json()
+    assert "\n" not in text
+    copy = BusConfig.from_json(text)
+    assert copy == config and dict(copy.extra) == dict(config.extra)
+    assert pickle.loads(pickle.dumps(config)).extra["spin_window"] == 0.0
+    with pytest.raises(ConfigError, match="a BusConfig in JSON"):
+        BusConfig.from_json('{"interface": "virtual"}')
+    with pytest.raises(ConfigError, match="'extra'"):
+        BusConfig("virtual", "x", extra={"thing": object()}).to_json()

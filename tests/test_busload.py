@@ -13,17 +13,17 @@ import can
 import can.interfaces.virtual
 import pytest
 
-from hil.busload import (
+from hil.bus.load import (
     BusLoad,
     BusLoadWarning,
     FrameSpec,
     LoadLevel,
-    WireTimeBus,
     check_bus_load,
     cycle_load,
     frame_bits,
     frame_time,
 )
+from hil.bus.wrappers import WireTimeBus
 from kernel.errors import ConfigError
 
 # -- leak check ------------------------------------------------------------------------------

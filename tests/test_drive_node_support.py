@@ -14,8 +14,9 @@ import can
 import can.interfaces.virtual
 import pytest
 
-from drive_emulator.axis import AxisFeedback, AxisTruth
+from drive_emulator.axis import AxisFeedback
 from drive_emulator.node import DriveNode
+from protocols.truth import AxisTruth
 
 NODE_ID = 5
 COUNTS_PER_REV = 4096
@@ -94,8 +95,10 @@ class RigidInertia:
 
     def truth(self) -> AxisTruth:
         return AxisTruth(
-            self.time, self.angle, self.velocity, self.angle, self.velocity, 0.0, 0.0, self.command
-        )
+            t=self.time, motor_position=self.angle, motor_velocity=self.velocity,
+            load_position=self.angle, load_velocity=self.velocity, friction_force=0.0,
+            applied_force=0.0, commanded_torque=self.command,
+        )  # fmt: skip
 
 
 class ManualClock:

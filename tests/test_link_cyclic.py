@@ -10,8 +10,9 @@ import time
 import can
 import pytest
 
-from hil.bus import BusConfig, ForwardingBus, socketcan_available
-from hil.busload import BusLoadWarning
+from hil.bus import BusConfig, socketcan_available
+from hil.bus.load import BusLoadWarning
+from hil.bus.wrappers import ForwardingBus
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CyclicMaster, Mode, stop_drives
 from hil.link.pdo_plan import COMPACT, STANDARD, check_plans

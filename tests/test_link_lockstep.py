@@ -1,5 +1,5 @@
 """The controller's CiA 402 link against the emulated drive: in one process over a virtual bus
-and across two processes over udp_multicast, in lockstep."""
+and across two processes over udp_loopback, in lockstep."""
 
 from __future__ import annotations
 

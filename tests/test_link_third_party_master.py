@@ -1,6 +1,6 @@
 """A third-party CANopen master (canopen's Network + BaseNode402, built from the shipped EDS)
 drives the emulated drive running as its own process (``python -m hil drive``) over
-udp_multicast: NMT, SDO, CiA 402 state machine to OPERATION ENABLED in CST, position back."""
+udp_loopback: NMT, SDO, CiA 402 state machine to OPERATION ENABLED in CST, position back."""
 
 from __future__ import annotations
 
@@ -82,10 +82,21 @@ def test_drive_process_prints_how_to_reach_it_and_stops_cleanly(sig: signal.Sign
         assert drive.stop() == 0
         out = "\n".join(drive.output)
     banner = "\n".join(drive.banner)
-    assert f"udp_multicast:{config.channel}:{config.port}" in banner
+    assert f"udp_loopback:{config.channel}:{config.port}" in banner
     assert "node 5: xy-stage axis x" in banner and "node 6: xy-stage axis y" in banner
     assert f"port={config.port}" in banner
     assert "stopped" in out
+
+
+def test_the_drive_process_opens_the_whole_bus_configuration_it_is_given() -> None:
+    """Every keyword argument of the runner's bus reaches the drive's bus, not just the
+    interface, channel and port."""
+    config = BusConfig.for_trial().with_extra(spin_window=0.0, wire_time=True)
+    with drive_process(config, "hapticmaster-z") as drive:
+        assert drive.stop() == 0
+    banner = "\n".join(drive.banner)
+    assert f"udp_loopback:{config.channel}:{config.port} @ 1000000 bit/s" in banner
+    assert "bus keyword arguments: spin_window=0.0 wire_time=True" in banner
 
 
 def test_a_burst_of_signals_still_stops_the_drive_process() -> None:

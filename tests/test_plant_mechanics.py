@@ -154,15 +154,15 @@ def test_prepare_takes_the_period_of_the_coming_cycle() -> None:
     period = axis.period
     axis.command_torque(0.01)
     axis.advance(period)
-    start = axis.truth().time
+    start = axis.truth().t
     axis.prepare(2 * period)
     axis.advance(2 * period)
-    assert axis.truth().time == pytest.approx(start + 2 * period)
+    assert axis.truth().t == pytest.approx(start + 2 * period)
     axis.prepare(2 * period)
     axis.advance(period)  # prepared for 2 periods: finishes that one
-    assert axis.truth().time == pytest.approx(start + 4 * period)
+    assert axis.truth().t == pytest.approx(start + 4 * period)
     axis.advance(period)
-    assert axis.truth().time == pytest.approx(start + 5 * period)
+    assert axis.truth().t == pytest.approx(start + 5 * period)
 
 
 def test_truth_between_prepare_and_advance_shows_the_new_command() -> None:

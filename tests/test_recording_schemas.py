@@ -23,6 +23,7 @@ from hil.recording.schemas import (
     DriveTruth,
     encode_record,
     frame_from_message,
+    to_json,
 )
 
 _FOXGLOVE_TYPES = {"boolean", "string", "number", "integer", "object", "array"}
@@ -59,8 +60,8 @@ def test_the_exact_field_names_per_topic() -> None:
         "u_extra", "u_total", "torque", "fresh", "slack",
     ]  # fmt: skip
     assert [f.name for f in TOPICS[TRUTH_TOPIC].fields] == [
-        "cycle", "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
-        "friction_force", "applied_force", "commanded_torque", "node_id",
+        "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
+        "friction_force", "applied_force", "commanded_torque", "cycle", "node_id",
     ]  # fmt: skip
 
 
@@ -73,7 +74,7 @@ def test_dataclass_json_and_schema_list_the_same_fields(topic: str, record: obje
     names = [f.name for f in spec.fields]
     assert spec.record_type is type(record)
     assert [f.name for f in dataclasses.fields(spec.record_type)] == names
-    assert list(record.to_json()) == names  # type: ignore[attr-defined]
+    assert list(to_json(record)) == names  # type: ignore[arg-type]
     schema = spec.json_schema()
     assert list(schema["properties"]) == names  # type: ignore[call-overload]
     assert schema["required"] == names
@@ -95,7 +96,7 @@ def test_schemas_are_json_schema_that_foxglove_parses() -> None:
 
 
 def test_non_finite_floats_become_null() -> None:
-    obj = _cycle(error=math.nan, u_total=math.inf, slack=-math.inf).to_json()
+    obj = to_json(_cycle(error=math.nan, u_total=math.inf, slack=-math.inf))
     assert obj["error"] is None and obj["u_total"] is None and obj["slack"] is None
     assert obj["t"] == 1.0
     text = encode_record(_cycle(error=math.nan)).decode()
@@ -103,7 +104,7 @@ def test_non_finite_floats_become_null() -> None:
 
 
 def test_frame_json_has_hex_data_and_null_cycle() -> None:
-    assert _frame().to_json() == {
+    assert to_json(_frame()) == {
         "cycle": None,
         "id": 0x181,
         "extended": False,
@@ -135,7 +136,7 @@ def test_frame_from_a_python_can_message() -> None:
 
 
 def test_fast_encoders_write_exactly_what_json_writes() -> None:
-    """encode_record's direct JSON text equals json's for to_json(), NaN and inf included."""
+    """encode_record's direct JSON text equals json's for to_json, NaN and inf included."""
     import json
     import random
 
@@ -170,5 +171,5 @@ def test_fast_encoders_write_exactly_what_json_writes() -> None:
             ),
         ]  # fmt: skip
         for record in records:
-            expected = json.dumps(record.to_json(), separators=(",", ":"), allow_nan=False)
+            expected = json.dumps(to_json(record), separators=(",", ":"), allow_nan=False)
             assert encode_record(record) == expected.encode()

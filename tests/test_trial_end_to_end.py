@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hil.busload import frame_bits
+from hil.bus.load import frame_bits
 from hil.cli.main import cli
 from hil.recording import read_recording
 from hil.trial.runner import run_trial

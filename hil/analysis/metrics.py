@@ -12,7 +12,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hil.busload import frame_bits
+from hil.bus.load import frame_bits
 from kernel.errors import ConfigError
 
 __all__ = [
@@ -336,7 +336,7 @@ def bus_load(
     duration_s: float,
     bitrate: int,
 ) -> BusLoadStats:
-    """Bus load of a list of CAN 2.0 frames, from :func:`hil.busload.frame_bits`.
+    """Bus load of a list of CAN 2.0 frames, from :func:`hil.bus.load.frame_bits`.
 
     A remote frame carries no data bytes; a DLC above 8 means 8 bytes (CAN 2.0).
 

@@ -7,14 +7,14 @@ import gc
 import os
 import signal
 import sys
-from dataclasses import replace
 from types import FrameType
 
 import click
 
 from drive_emulator import host
 from drive_emulator.truth_stream import TruthSender
-from hil.bus import BusConfig, bus_options
+from hil.bus import BusConfig
+from hil.cli.bus_options import bus_options
 from hil.cli.common import friendly_errors
 from hil.stop import StopFlag
 
@@ -45,7 +45,12 @@ def _stop_with_parent(parent_pid: int) -> None:
 )  # fmt: skip
 @click.option(
     "--spin-window", type=click.FloatRange(min=0.0), default=None, metavar="SECONDS",
-    help="udp_multicast: poll for this long after a frame instead of sleeping [default 0.002]",
+    help="udp_loopback: poll for this long after a frame instead of sleeping [default 0.002]",
+)  # fmt: skip
+@click.option(
+    "--resolved-bus", default=None, hidden=True, metavar="JSON",
+    help="the whole bus configuration as the trial runner resolved it (BusConfig.to_json); "
+    "the bus options are then not used",
 )  # fmt: skip
 @click.option(
     "--parent-pid", type=int, default=None, hidden=True,
@@ -59,6 +64,7 @@ def drive_command(
     seed: int,
     truth_socket: str | None,
     spin_window: float | None,
+    resolved_bus: str | None,
     parent_pid: int | None,
     bus_config: BusConfig,
 ) -> None:
@@ -66,8 +72,10 @@ def drive_command(
     master can drive them: one node per axis, cyclic synchronous torque, SYNC-paced."""
     if parent_pid is not None:
         _stop_with_parent(parent_pid)
+    if resolved_bus is not None:
+        bus_config = BusConfig.from_json(resolved_bus, "--resolved-bus")
     if spin_window is not None:
-        bus_config = replace(bus_config, extra={**bus_config.extra, "spin_window": spin_window})
+        bus_config = bus_config.with_extra(spin_window=spin_window)
     preset, axes = host.load(plant, node_id, seed)
     if node_id + len(axes) - 1 > 127:
         raise click.BadParameter(f"{len(axes)} axes do not fit from node id {node_id}")
@@ -83,6 +91,9 @@ def drive_command(
             click.echo(f"emulated {preset.name} on {bus_config.describe()}")
             for line in host.describe(preset.name, axes):
                 click.echo(f"  {line}")
+            if bus_config.extra:
+                options = " ".join(f"{k}={v!r}" for k, v in sorted(bus_config.extra.items()))
+                click.echo(f"  bus keyword arguments: {options}")
             click.echo(
                 "  reach it with python-can: "
                 f"interface={bus_config.interface} channel={bus_config.channel}"

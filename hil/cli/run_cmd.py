@@ -11,7 +11,8 @@ import click
 from click.core import ParameterSource
 
 from hil.analysis.report import analyze, format_report
-from hil.bus import BusConfig, bus_options
+from hil.bus import BusConfig
+from hil.cli.bus_options import bus_options
 from hil.cli.common import friendly_errors
 from hil.link.cyclic import Mode
 from hil.recording.reader import read_recording
@@ -38,7 +39,7 @@ from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, load_trial
 @click.option("--force", is_flag=True, help="overwrite an existing recording")
 @click.option(
     "--spin-window", type=click.FloatRange(min=0.0), default=None, metavar="SECONDS",
-    help="udp_multicast: poll this long after a frame instead of sleeping (default 0.002; "
+    help="udp_loopback: poll this long after a frame instead of sleeping (default 0.002; "
     "0 when trials share the cores)",
 )  # fmt: skip
 @click.option(
@@ -97,7 +98,7 @@ def run_command(
     fresh = BusConfig.for_trial(bitrate=bus_config.bitrate)
     bus = bus_config if real_drive or explicit else fresh
     if spin_window is not None:
-        bus = replace(bus, extra={**bus.extra, "spin_window": spin_window})
+        bus = bus.with_extra(spin_window=spin_window)
     prepared = prepare_trial(spec, output=output, force=force, bus_config=bus)
     stop = StopFlag()  # set by a signal handler: no lock (see hil.stop)
 

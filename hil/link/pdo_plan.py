@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hil.busload import BusLoad, FrameSpec, check_bus_load, cycle_load
+from hil.bus.load import BusLoad, FrameSpec, check_bus_load, cycle_load
 from protocols.codec import MappedObject, PdoMapping, mapping_length
 from protocols.datatypes import DataType
 from protocols.od import Index
@@ -101,7 +101,7 @@ def check_plans(
     plans: Sequence[PdoPlan], cycle_rate: float, bitrate: int, *, source: str = "bus"
 ) -> BusLoad:
     """The bus load of a cycle of these plans; warns above 80 %, refuses above 100 % with a
-    message saying what would fit (:func:`hil.busload.check_bus_load`)."""
+    message saying what would fit (:func:`hil.bus.load.check_bus_load`)."""
     load = cycle_load(cycle_frames(plans), cycle_rate, bitrate)
     check_bus_load(load, source=source)
     return load

@@ -14,7 +14,7 @@ Columns (see :mod:`hil.recording.schemas` for the fields of each topic): every f
 topic's records plus ``log_time_ns`` (int64, ns). ``integer`` fields are int64 (the frames'
 ``cycle`` holds :data:`NO_CYCLE` where the record had null); ``number`` fields are float64 with
 NaN where the record had null; ``boolean`` fields are bool; ``data`` is an object array of
-``bytes``; ``direction`` holds ``"tx"``/``"rx"``.
+``bytes``; ``direction`` holds ``"tx"``/``"rx"`` (a choice field, its strings).
 """
 
 from __future__ import annotations
@@ -48,7 +48,6 @@ from hil.recording.schemas import (
     MESSAGE_ENCODING,
     TOPICS,
     TRUTH_TOPIC,
-    Direction,
     FieldSpec,
     Kind,
     TopicSpec,
@@ -72,7 +71,6 @@ NO_CYCLE: Final = -1
 _MAGIC: Final = b"\x89MCAP0\r\n"
 _FOOTER_LENGTH: Final = 8 + 8 + 4  # summary start, summary offset start, summary CRC
 _FOOTER_RECORD: Final = 1 + 8 + _FOOTER_LENGTH
-_DIRECTIONS: Final = frozenset(d.value for d in Direction)
 
 # What the mcap library and the decompressors raise on bytes that are not a valid record.
 _BROKEN: tuple[type[Exception], ...] = (
@@ -469,8 +467,9 @@ class _TopicBuilder:
                 column = np.empty(len(values), dtype=object)
                 column[:] = [bytes.fromhex(v) for v in values]
                 return column
-            if kind is Kind.DIRECTION and types <= {str} and set(values) <= _DIRECTIONS:
-                return np.array(values, dtype="<U2")
+            if kind is Kind.CHOICE and types <= {str} and set(values) <= set(spec.choices):
+                longest = max(map(len, spec.choices))
+                return np.array(values, dtype=f"<U{longest}")
         except (ValueError, OverflowError) as err:
             raise self._field_error(spec) from err
         raise self._field_error(spec)

@@ -18,11 +18,13 @@ READY = "ready"
 
 
 class EmulatedDriveProcess:
-    """``python -m hil drive`` for ``plant`` on ``bus``'s port, as a context manager.
+    """``python -m hil drive`` for ``plant`` on ``bus``, as a context manager.
 
-    On entry it waits (at most ``ready_timeout`` s) for the drive to say it is ready and keeps
-    the lines it printed before (:attr:`banner`); on exit it sends SIGTERM, waits, and kills it
-    if it does not stop. stderr is collected in :attr:`errors`.
+    The drive gets the whole bus configuration (every keyword argument in ``bus.extra``, e.g.
+    ``spin_window``), so that it opens the very bus this side opens. On entry it waits (at most
+    ``ready_timeout`` s) for the drive to say it is ready and keeps the lines it printed before
+    (:attr:`banner`); on exit it sends SIGTERM, waits, and kills it if it does not stop. stderr
+    is collected in :attr:`errors`.
     """
 
     def __init__(
@@ -33,19 +35,13 @@ class EmulatedDriveProcess:
         seed: int = 0,
         node_id: int = 1,
         truth_socket: str | None = None,
-        spin_window: float | None = None,
         ready_timeout: float = 30.0,
     ) -> None:
         self.args = [sys.executable, "-m", "hil", "drive", "--plant", plant, "--seed", str(seed)]
-        self.args += ["--node-id", str(node_id), "--interface", bus.interface]
+        self.args += ["--node-id", str(node_id), "--resolved-bus", bus.to_json()]
         self.args += ["--parent-pid", str(os.getpid())]  # it stops when this process dies
-        self.args += ["--channel", bus.channel]
-        if bus.port is not None:
-            self.args += ["--port", str(bus.port)]
         if truth_socket is not None:
             self.args += ["--truth-socket", truth_socket]
-        if spin_window is not None:
-            self.args += ["--spin-window", repr(spin_window)]
         self.ready_timeout = ready_timeout
         self.banner: list[str] = []
         self.output: list[str] = []

@@ -267,18 +267,6 @@ def execute_trial(
         return _Session(trial, recorder).run(stop, progress)
 
 
-def _spin_window(bus: BusConfig) -> float | None:
-    value = bus.extra.get("spin_window")
-    if value is None:
-        return None
-    try:
-        return float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as err:
-        raise ConfigError(
-            f"bus {bus.describe()}", "spin_window", f"a time in s, got {value!r}"
-        ) from err
-
-
 class _Session:
     """One run of a prepared trial with its recorder: the taps and the loop."""
 
@@ -291,23 +279,8 @@ class _Session:
         self.receiver: TruthReceiver | None = None
         self.quiet = QuietWindow()
 
-    def on_truth(self, r: dict[str, float]) -> None:
-        self.recorder.record(
-            TRUTH_TOPIC,
-            time.time_ns(),
-            DriveTruth(
-                cycle=int(r["cycle"]),
-                t=float(r["t"]),
-                motor_position=float(r["motor_position"]),
-                motor_velocity=float(r["motor_velocity"]),
-                load_position=float(r["load_position"]),
-                load_velocity=float(r["load_velocity"]),
-                friction_force=float(r["friction_force"]),
-                applied_force=float(r["applied_force"]),
-                commanded_torque=float(r["commanded_torque"]),
-                node_id=int(r["node_id"]),
-            ),
-        )
+    def on_truth(self, record: DriveTruth) -> None:
+        self.recorder.record(TRUTH_TOPIC, time.time_ns(), record)
 
     def write_while_waiting(self) -> bool:
         """Idle work of a lockstep wait. In its quiet part (:class:`QuietWindow`: the drive
@@ -362,10 +335,9 @@ class _Session:
         emulator = None
         if trial.emulated:
             assert receiver is not None
-            spin = _spin_window(trial.bus)  # the emulator waits as this side does
             emulator = EmulatedDriveProcess(
                 trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
-                truth_socket=receiver.path, spin_window=spin,
+                truth_socket=receiver.path,
             )  # fmt: skip
         stats = CycleStats(spec.mode, 1.0 / plan.rate)
         sent = received = 0

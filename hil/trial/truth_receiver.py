@@ -16,9 +16,9 @@ import tempfile
 import threading
 from collections.abc import Callable, Iterator
 
-from protocols.truth import TruthDecoder
+from protocols.truth import DriveTruth, TruthDecoder
 
-TruthCallback = Callable[[dict[str, float]], None]
+TruthCallback = Callable[[DriveTruth], None]
 
 
 class TruthReceiver:
@@ -37,7 +37,7 @@ class TruthReceiver:
         self._decoder = TruthDecoder()
         self._deferred = deferred
         self._chunks: collections.deque[bytes] = collections.deque()
-        self._pending: Iterator[dict[str, float]] = iter(())
+        self._pending: Iterator[DriveTruth] = iter(())
         self.records = 0
         self._thread = threading.Thread(target=self._run, name="truth-receiver")
         self._thread.start()

@@ -1,4 +1,4 @@
-"""Bus-load accounting from the CAN 2.0 frame format, and a bus that honours the bit rate.
+"""Bus-load accounting from the CAN 2.0 frame format.
 
 Frame lengths follow the data-frame layout of the Bosch CAN Specification 2.0 (1991), part A
 (base frame, 11-bit identifier) and part B (extended frame, 29-bit identifier), and its bit
@@ -22,26 +22,22 @@ All times are in s, rates in Hz, bit rates in bit/s.
 from __future__ import annotations
 
 import math
-import threading
-import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Final
 
-import can
-
-from hil.bus import ForwardingBus
 from kernel.errors import ConfigError
 
 __all__ = [
     "ERROR_FRAME_BITS",
+    "MAX_DLC",
     "BusLoad",
     "BusLoadWarning",
     "FrameSpec",
     "LoadLevel",
-    "WireTimeBus",
+    "check_bitrate",
     "check_bus_load",
     "cycle_load",
     "frame_bits",
@@ -59,7 +55,7 @@ _UNSTUFFED_TAIL: Final = 1 + 1 + 1 + 7 + 3  # 13
 #: Longest error frame on the wire, bits: error flag 6 superposed with up to 6 more, error
 #: delimiter 8, intermission 3.
 ERROR_FRAME_BITS: Final = 12 + 8 + 3
-_MAX_DLC: Final = 8
+MAX_DLC: Final = 8
 
 
 def frame_bits(dlc: int, extended: bool = False, worst_case_stuffing: bool = True) -> int:
@@ -74,8 +70,8 @@ def frame_bits(dlc: int, extended: bool = False, worst_case_stuffing: bool = Tru
     Base frames: nominal 47 + 8 dlc, worst case 55 (dlc 0) to 135 (dlc 8). Extended frames:
     nominal 67 + 8 dlc, worst case 80 to 160.
     """
-    if isinstance(dlc, bool) or not isinstance(dlc, int) or not 0 <= dlc <= _MAX_DLC:
-        raise ConfigError("frame_bits", "dlc", f"0..{_MAX_DLC} data bytes (CAN 2.0), got {dlc!r}")
+    if isinstance(dlc, bool) or not isinstance(dlc, int) or not 0 <= dlc <= MAX_DLC:
+        raise ConfigError("frame_bits", "dlc", f"0..{MAX_DLC} data bytes (CAN 2.0), got {dlc!r}")
     stuffed = (_STUFFED_HEADER_EXTENDED if extended else _STUFFED_HEADER_BASE) + 8 * dlc
     stuff_bits = (stuffed - 1) // 4 if worst_case_stuffing else 0
     return stuffed + stuff_bits + _UNSTUFFED_TAIL
@@ -85,11 +81,11 @@ def frame_time(
     dlc: int, bitrate: int, extended: bool = False, worst_case_stuffing: bool = True
 ) -> float:
     """Return the time one data frame holds the bus, s (:func:`frame_bits` / ``bitrate``)."""
-    _check_bitrate("frame_time", bitrate)
+    check_bitrate("frame_time", bitrate)
     return frame_bits(dlc, extended, worst_case_stuffing) / bitrate
 
 
-def _check_bitrate(source: str, bitrate: int) -> None:
+def check_bitrate(source: str, bitrate: int) -> None:
     if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
         raise ConfigError(source, "bitrate", f"a positive integer in bit/s, got {bitrate!r}")
 
@@ -176,7 +172,7 @@ def cycle_load(frames: Sequence[FrameSpec], cycle_rate_hz: float, bitrate: int) 
     :param cycle_rate_hz: cycle (SYNC) rate, Hz, > 0.
     :param bitrate: bit rate, bit/s.
     """
-    _check_bitrate("cycle_load", bitrate)
+    check_bitrate("cycle_load", bitrate)
     if not (isinstance(cycle_rate_hz, int | float) and math.isfinite(cycle_rate_hz)):
         raise ConfigError(
             "cycle_load", "cycle_rate_hz", f"a finite rate in Hz, got {cycle_rate_hz!r}"
@@ -234,77 +230,3 @@ def check_bus_load(
         warnings.warn(BusLoadWarning(f"{source}: {summary}, above {warn_above:.0%}"), stacklevel=2)
         return LoadLevel.HIGH
     return LoadLevel.OK
-
-
-def _wait_until(deadline: float, spin_s: float) -> None:
-    """Wait until ``time.perf_counter() >= deadline``: sleep, then spin the last ``spin_s``, s.
-
-    ``time.sleep`` alone overshoots by tens of microseconds on Linux and more elsewhere; the
-    spin yields the GIL (``sleep(0)``) so that receiver threads keep running.
-    """
-    while True:
-        left = deadline - time.perf_counter()
-        if left <= 0.0:
-            return
-        time.sleep(left - spin_s if left > spin_s else 0.0)
-
-
-class WireTimeBus(ForwardingBus):
-    """A bus wrapper whose ``send`` takes as long as the frame would on a real CAN wire.
-
-    Each ``send`` waits the frame's time at ``bitrate`` (worst-case stuffing by default) and
-    then hands the frame to the inner bus, so the receiver gets it when its last bit would
-    have passed; sends from several threads are serialised as on one wire. This models only the
-    frames sent through this object: two processes each wrapping their own bus do not see each
-    other's wire time (no arbitration). Receiving, filters and shutdown go to the inner bus.
-
-    :param inner: bus to wrap (e.g. a ``udp_multicast`` or ``virtual`` bus); owned from now on.
-    :param bitrate: bit rate to emulate, bit/s.
-    :param worst_case_stuffing: charge worst-case stuff bits (default) or none (nominal).
-    :param spin_s: last part of each wait that is spent polling the clock, s.
-    """
-
-    def __init__(
-        self,
-        inner: can.BusABC,
-        bitrate: int,
-        *,
-        worst_case_stuffing: bool = True,
-        spin_s: float = 200e-6,
-    ) -> None:
-        _check_bitrate("WireTimeBus", bitrate)
-        if not spin_s >= 0.0:
-            raise ConfigError("WireTimeBus", "spin_s", f"a time >= 0 s, got {spin_s!r}")
-        super().__init__(inner)
-        self.bitrate = bitrate
-        self.worst_case_stuffing = worst_case_stuffing
-        self.spin_s = spin_s
-        self._wire = threading.Lock()
-
-    def frame_time_s(self, msg: can.Message) -> float:
-        """Return the time ``msg`` holds the wire at this bus' bit rate, s."""
-        if msg.is_error_frame:
-            bits = ERROR_FRAME_BITS
-        else:
-            data_bytes = 0 if msg.is_remote_frame else min(msg.dlc, _MAX_DLC)
-            bits = frame_bits(data_bytes, msg.is_extended_id, self.worst_case_stuffing)
-        return bits / self.bitrate
-
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        """Hold the wire for the frame's time, then send ``msg`` on the inner bus.
-
-        :param timeout: longest wait for the wire while another thread sends, s; ``None``
-            waits as long as needed.
-        :raises can.CanOperationError: for CAN FD frames (not modelled).
-        :raises can.CanTimeoutError: if the wire stays busy longer than ``timeout``.
-        """
-        if msg.is_fd:
-            raise can.CanOperationError("WireTimeBus models CAN 2.0 frames, not CAN FD")
-        duration = self.frame_time_s(msg)
-        if not self._wire.acquire(timeout=-1.0 if timeout is None else timeout):
-            raise can.CanTimeoutError(f"wire busy for more than {timeout} s")
-        try:
-            _wait_until(time.perf_counter() + duration, self.spin_s)
-            self.inner.send(msg, timeout)
-        finally:
-            self._wire.release()

@@ -1,0 +1,243 @@
+"""``udp_loopback``: python-can's ``udp_multicast`` datagrams, confined to this host, without
+self-reception; a python-can interface plugin.
+
+python-can's ``udp_multicast`` joins its multicast group on the default network interface and
+sends with a hop limit of 1, so its frames reach the local network segment; and every socket
+hears its own datagrams back. Between the processes of one bench run on one machine (the
+controller and the emulated drive) the traffic should never leave the host, and a node should
+behave like a CAN controller, which does not receive what it sent.
+
+:class:`LoopbackUdpBus` speaks the same datagrams (python-can's msgpack packing,
+:func:`can.interfaces.udp_multicast.utils.pack_message` / ``unpack_message``) on an IPv4 group
+and port, with its own two sockets: it receives on one that joins the group on the loopback
+interface only, and sends from a second one bound to 127.0.0.1 with a TTL of 0, so that no
+datagram leaves the host; datagrams from its own sending socket are dropped on arrival, before
+they are decoded. It is registered under the ``can.interface`` entry point as ``udp_loopback``::
+
+    bus = can.Bus(interface="udp_loopback", channel="239.74.163.2", port=24000)
+    python -m can.logger -i udp_loopback -c 239.74.163.2 --bus-kwargs port=24000
+
+Datagrams that are not CAN frames (another program on the port) are counted in
+:attr:`LoopbackUdpBus.undecodable` and skipped, as a CAN controller never sees them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ipaddress
+import os
+import select
+import socket
+import struct
+import time
+from typing import Any, Final
+
+import can
+from can.interfaces.udp_multicast.utils import pack_message, unpack_message
+from can.typechecking import AutoDetectedConfig
+
+__all__ = ["DEFAULT_GROUP", "DEFAULT_PORT", "SPIN_WINDOW", "LoopbackUdpBus"]
+
+LOOPBACK: Final = "127.0.0.1"
+DEFAULT_GROUP: Final = "239.74.163.2"
+"""python-can's IPv4 ``udp_multicast`` group (administratively scoped)."""
+DEFAULT_PORT: Final = 43113
+"""python-can's ``udp_multicast`` port."""
+SPIN_WINDOW: Final = 0.002
+"""[s] after a datagram during which a waiting receiver polls instead of sleeping."""
+RECEIVE_BUFFER: Final = 1 << 20
+"""[bytes] socket receive buffer: a burst of frames waits there instead of being dropped."""
+MAX_DATAGRAM: Final = 4096
+"""[bytes] largest datagram read (a packed CAN FD frame is well below)."""
+
+_yield = os.sched_yield
+
+
+def _refused(why: str) -> can.CanInitializationError:
+    return can.CanInitializationError(f"udp_loopback: {why}")
+
+
+def _float(name: str, value: object) -> float:
+    """A keyword argument as a float (config files and ``--bus-kwargs`` give strings)."""
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise _refused(f"{name} must be a number, got {value!r}") from err
+    if not number >= 0.0:
+        raise _refused(f"{name} must be >= 0, got {value!r}")
+    return number
+
+
+def _receiver(group: str, port: int) -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if hasattr(socket, "SO_REUSEPORT"):
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+        sock.bind(("", port))
+        membership = socket.inet_aton(group) + socket.inet_aton(LOOPBACK)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+        sock.setblocking(False)
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+def _sender() -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, struct.pack("@I", 0))
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(LOOPBACK))
+        sock.bind((LOOPBACK, 0))
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+class LoopbackUdpBus(can.BusABC):
+    """A CAN bus between the processes of this host: an IPv4 multicast ``channel`` (group) and
+    UDP ``port`` (what keeps one trial's bus apart from another's).
+
+    :param channel: IPv4 multicast group, default python-can's 239.74.163.2.
+    :param port: UDP port, default python-can's 43113.
+    :param spin_window: [s] how long after a datagram a waiting receiver polls the socket
+        instead of sleeping in ``select`` (a process woken by the kernel costs tens of
+        microseconds, most of a lockstep cycle); 0: always sleep (processes sharing cores).
+    :param fd: carry CAN FD frames (else they are refused on send and dropped on receipt).
+    :param can_filters: see :meth:`can.BusABC.set_filters` (applied in Python).
+    """
+
+    def __init__(
+        self,
+        channel: str = DEFAULT_GROUP,
+        port: int | str = DEFAULT_PORT,
+        *,
+        spin_window: float | str = SPIN_WINDOW,
+        fd: bool = True,
+        can_filters: can.typechecking.CanFilters | None = None,
+        **kwargs: Any,
+    ) -> None:
+        try:
+            group = ipaddress.ip_address(channel)
+        except ValueError:
+            group = None
+        if group is None or group.version != 4 or not group.is_multicast:
+            raise _refused(
+                f"channel must be an IPv4 multicast group (224.0.0.0/4), got {channel!r}"
+            )
+        try:
+            number = int(port)
+        except (TypeError, ValueError) as err:
+            raise can.CanInitializationError(
+                f"udp_loopback: port must be an integer, got {port!r}"
+            ) from err
+        if not 0 < number < 65536:
+            raise can.CanInitializationError(
+                f"udp_loopback: port must be in 1..65535, got {port!r}"
+            )
+        self.group, self.port = str(group), number
+        self.spin_window = _float("spin_window", spin_window)
+        self.undecodable = 0
+        try:
+            self._rx = _receiver(self.group, self.port)
+        except OSError as err:
+            raise can.CanInitializationError(
+                f"udp_loopback: cannot join {channel}:{port} ({err})"
+            ) from err
+        try:
+            self._tx = _sender()
+        except OSError as err:
+            self._rx.close()
+            raise can.CanInitializationError(
+                f"udp_loopback: cannot send on loopback ({err})"
+            ) from err
+        self._own = self._tx.getsockname()
+        self._destination = (self.group, self.port)
+        self._last_arrival = -1.0  # [s, monotonic]
+        self._closed = False
+        super().__init__(channel=self.group, can_filters=can_filters, **kwargs)
+        self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
+        self.channel_info = f"udp_loopback {self.group}:{self.port}"
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Send ``msg`` to every other bus on this group and port (``timeout`` is unused: a
+        datagram to loopback does not block)."""
+        if msg.is_fd and self._can_protocol is not can.CanProtocol.CAN_FD:
+            raise can.CanOperationError("udp_loopback: CAN FD is off on this bus")
+        data = pack_message(msg)
+        try:
+            sent = self._tx.sendto(data, self._destination)
+        except OSError as err:
+            raise can.CanOperationError(f"udp_loopback: send failed ({err})") from err
+        if sent < len(data):
+            raise can.CanTimeoutError("udp_loopback: datagram cut short")
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        while True:
+            datagram = self._datagram(timeout)
+            if datagram is None:
+                return None, False
+            data, stamp = datagram
+            try:
+                msg = unpack_message(data, replace={"timestamp": stamp}, check=True)
+            except Exception:  # whatever msgpack or can.Message make of foreign bytes
+                self.undecodable += 1
+                continue
+            if msg.is_fd and self._can_protocol is not can.CanProtocol.CAN_FD:
+                continue
+            msg.channel = self.group
+            return msg, False
+
+    def _datagram(self, timeout: float | None) -> tuple[bytes, float] | None:
+        """The next datagram from another socket and its arrival time [s, epoch], waiting at
+        most ``timeout`` [s]: polling while traffic flows (within ``spin_window`` of the last
+        arrival), else asleep in ``select``."""
+        now = time.monotonic()
+        deadline = None if timeout is None else now + timeout
+        sock = self._rx
+        while True:
+            try:
+                data, sender = sock.recvfrom(MAX_DATAGRAM)
+            except BlockingIOError:
+                now = time.monotonic()
+                remaining = None if deadline is None else deadline - now
+                if remaining is not None and remaining <= 0.0:
+                    return None
+                if now - self._last_arrival < self.spin_window:
+                    _yield()  # let a process waiting for this core run (others' trials)
+                    continue
+                try:
+                    ready, _, _ = select.select([sock], [], [], remaining)
+                except OSError as err:
+                    raise can.CanOperationError(f"udp_loopback: wait failed ({err})") from err
+                if not ready:
+                    return None
+                continue
+            except OSError as err:
+                raise can.CanOperationError(f"udp_loopback: receive failed ({err})") from err
+            if sender == self._own:
+                continue  # our own datagram, looped back: a CAN controller does not see it
+            self._last_arrival = time.monotonic()
+            return data, time.time()
+
+    def fileno(self) -> int:
+        """The receiving socket (for ``can.Notifier``)."""
+        return self._rx.fileno()
+
+    def shutdown(self) -> None:
+        """Close both sockets; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        super().shutdown()
+        for sock in (self._rx, self._tx):
+            with contextlib.suppress(OSError):
+                sock.close()
+
+    @staticmethod
+    def _detect_available_configs() -> list[AutoDetectedConfig]:
+        return [{"interface": "udp_loopback", "channel": DEFAULT_GROUP}]
