@@ -1,10 +1,11 @@
 """How fast lockstep trials run: one alone (both cores), and two at once, each pinned to a core.
 
 Runs the shipped HapticMaster PD + GMS trial (12 s simulated, recorded, emulated drive as its
-own process) through ``hil run`` and reads its "x real time" line (the cycle loop alone, set-up
-and the final analysis excluded). Alone it polls (spin window 2 ms) on the two cores; in the
-parallel case two trials run together, each pinned to its own core with the spin window 0, as
-``hil reproduce --jobs 2`` runs them on two cores. Prints the medians of ``--repeats`` runs.
+own process) through ``hil run`` and reads its speed from the recording (the ``"run"``
+metadata: the cycle loop alone, set-up and the final analysis excluded). Alone it polls (spin
+window 2 ms) on the two cores; in the parallel case two trials run together, each pinned to its
+own core with the spin window 0, as ``hil reproduce --jobs 2`` runs them on two cores. Prints
+the medians of ``--repeats`` runs.
 
     python bench/bench_trials.py [--repeats R] [--trial NAME]
 """
@@ -19,7 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from hil.trial.matrix import REAL_TIME_FACTOR
+from hil.recording.reader import read_recording
+from hil.trial.runner import recorded_real_time_factor
 
 
 def _start(trial: str, out: Path, core: int | None) -> subprocess.Popen[str]:
@@ -35,12 +37,11 @@ def _start(trial: str, out: Path, core: int | None) -> subprocess.Popen[str]:
     )
 
 
-def _factor(process: subprocess.Popen[str]) -> float:
+def _factor(process: subprocess.Popen[str], out: Path) -> float:
     output, _ = process.communicate()
-    found = REAL_TIME_FACTOR.search(output)
-    if process.returncode != 0 or found is None:
+    if process.returncode != 0:
         raise SystemExit(f"trial failed:\n{output}")
-    return float(found.group(1))
+    return recorded_real_time_factor(read_recording(out).metadata)
 
 
 def main() -> None:
@@ -53,10 +54,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for k in range(args.repeats):
-            alone.append(_factor(_start(args.trial, folder / f"alone{k}.mcap", None)))
+            out = folder / f"alone{k}.mcap"
+            alone.append(_factor(_start(args.trial, out, None), out))
             if len(cores) >= 2:
-                pair = [_start(args.trial, folder / f"p{k}-{c}.mcap", c) for c in cores[:2]]
-                parallel += [_factor(p) for p in pair]
+                outs = [folder / f"p{k}-{c}.mcap" for c in cores[:2]]
+                pair = [_start(args.trial, o, c) for o, c in zip(outs, cores[:2], strict=True)]
+                parallel += [_factor(p, o) for p, o in zip(pair, outs, strict=True)]
     print(
         f"{args.trial}, lockstep, recorded: alone {statistics.median(alone):.2f}x real time "
         f"(median of {len(alone)}: {', '.join(f'{x:.2f}' for x in alone)})"

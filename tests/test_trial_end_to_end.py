@@ -22,7 +22,7 @@ from click.testing import CliRunner
 from hil.bus.load import frame_bits
 from hil.cli.main import cli
 from hil.recording import read_recording
-from hil.trial.runner import run_trial
+from hil.trial.runner import recorded_real_time_factor, run_trial
 from hil.trial.spec import DobSpec, load_trial, parse_trial
 from tests.conftest import child_processes, process_state
 
@@ -73,6 +73,12 @@ def test_hil_run_records_every_frame_cycle_and_truth_and_analyze_agrees(tmp_path
     assert rec.metadata["trial"]["seed"] == "1"
     assert "hapticmaster-z" in rec.metadata["plant"]["preset_toml"]
     assert rec.attachments[0].data.decode() == spec.text
+    # what the run came to, written as the recording closed (hil reproduce reads its speed)
+    run = rec.metadata["run"]
+    assert (run["cycles"], run["planned_cycles"], run["aborted"]) == ("2500", "2500", "")
+    assert float(run["wall_time_s"]) == result.wall_time
+    assert recorded_real_time_factor(rec.metadata) == result.real_time_factor
+    assert result.real_time_factor == pytest.approx(1.0 / result.wall_time)  # 1 s simulated
     # the controller's terms add up, and the drive got what was sent
     cycles = rec.cycles
     total = cycles["u_inertia"] + cycles["u_friction"] + cycles["u_feedback"] + cycles["u_extra"]
@@ -280,7 +286,7 @@ def test_every_shipped_trial_prepares_and_an_override_takes_the_plants_parameter
     from friction import GMSFriction, LuGreFriction
     from friction.arctan import OneSidedArctanFriction
     from hil.compensation import ClassicCompensator, ModelFeedforward, SincCompensator
-    from hil.trial.runner import prepare_trial
+    from hil.trial.prepare import prepare_trial
     from hil.trial.spec import trial_names
 
     expected = {"none": type(None), "classic": ClassicCompensator, "gms": GMSFriction,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hil.trial.quiet_window import HISTORY, LONGEST, MARGIN, QuietWindow
+from hil.recording.quiet_window import HISTORY, LONGEST, MARGIN, QuietWindow
 
 
 class Clock:

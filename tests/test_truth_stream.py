@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from drive_emulator.truth_stream import TruthSender
-from hil.trial.truth_receiver import TruthReceiver
+from hil.recording.truth_receiver import TruthReceiver
 from protocols.truth import AxisTruth, DriveTruth, TruthDecoder, encode
 
 

@@ -17,7 +17,8 @@ from hil.cli.common import friendly_errors
 from hil.link.cyclic import Mode
 from hil.recording.reader import read_recording
 from hil.stop import StopFlag
-from hil.trial.runner import execute_trial, prepare_trial
+from hil.trial.prepare import prepare_trial
+from hil.trial.runner import execute_trial
 from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, load_trial
 
 

@@ -211,6 +211,7 @@ class Recorder:
         self._write_lock = threading.Lock()  # the MCAP writer: the thread or write_some
         self._stop = threading.Event()
         self._chunk_opened: float | None = None  # monotonic time of the oldest unwritten msg
+        self._closing_metadata: dict[str, dict[str, str]] = {}  # add_metadata, for close
         self._started_ns = time.time_ns()
 
         self._file = self._open(overwrite)
@@ -221,6 +222,7 @@ class Recorder:
             self._mcap.start(library=f"friction-hil-bench/{hil.__version__} {LIBRARY_IDENTIFIER}")
             for name, data in meta.items():
                 self._mcap.add_metadata(name, data)
+            self._started_metadata = frozenset(meta)
             for name, blob, media_type in files:
                 self._mcap.add_attachment(
                     self._started_ns, self._started_ns, name, media_type, blob
@@ -316,6 +318,20 @@ class Recorder:
             return 0
         finally:
             self._write_lock.release()
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """A metadata record to write when the recorder closes (before its own ``"recorder"``
+        record), e.g. what the trial's run came to; the same name again replaces it.
+
+        :raises ConfigError: for a malformed record or a name already written at the start.
+        :raises RecorderClosedError: after :meth:`close`.
+        """
+        if self._closing:
+            raise RecorderClosedError(self.path, "the recorder is closed; no more metadata")
+        checked = _check_metadata(f"Recorder({self.path})", {name: data})
+        if name in self._started_metadata:
+            raise ConfigError(f"Recorder({self.path})", f"metadata[{name!r}]", "a new name")
+        self._closing_metadata.update(checked)
 
     @property
     def stats(self) -> RecorderStats:
@@ -433,6 +449,8 @@ class Recorder:
     def _finish_locked(self) -> None:
         try:
             if self._error is None:
+                for name, data in self._closing_metadata.items():
+                    self._mcap.add_metadata(name, data)
                 self._mcap.add_metadata(RECORDER_METADATA, self._summary_metadata())
                 self._mcap.finish()  # type: ignore[no-untyped-call]
                 os.fsync(self._file.fileno())

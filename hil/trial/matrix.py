@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import re
 import subprocess
 import sys
 import time
@@ -34,6 +33,7 @@ from pathlib import Path
 from hil.analysis.compare import ComparisonRow, comparison_row
 from hil.recording.errors import RecordingExistsError
 from hil.recording.reader import read_recording
+from hil.trial.runner import recorded_real_time_factor
 from kernel.errors import BenchError, ConfigError
 
 
@@ -74,7 +74,7 @@ class MatrixResult:
     wall_time_s: float
     error: str = ""
     real_time_factor: float = math.nan
-    """Simulated over wall time of the trial's cycle loop, as ``hil run`` printed it."""
+    """Simulated over wall time of the trial's cycle loop, as its recording says."""
 
     @property
     def position_um(self) -> float:
@@ -204,10 +204,6 @@ def run_matrix(
     return [results[r.trial] for r in rows]
 
 
-REAL_TIME_FACTOR = re.compile(r"\((\d+(?:\.\d+)?)x real time\)")
-"""How ``hil run`` reports the speed of its cycle loop (group 1: the factor)."""
-
-
 def _log(output: Path) -> Path:
     """What a trial's ``hil run`` printed: beside its recording."""
     return output.with_suffix(".log")
@@ -222,13 +218,12 @@ def _result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixRes
     if code != 0:
         lines = [line for line in text.strip().splitlines() if line.strip()]
         return MatrixResult(row, None, wall, lines[-1] if lines else f"exit status {code}")
-    speed = REAL_TIME_FACTOR.search(text)
-    factor = float(speed.group(1)) if speed else math.nan
     try:
         recording = read_recording(output)
         measured = comparison_row(recording)
     except BenchError as err:
-        return MatrixResult(row, None, wall, str(err), factor)
+        return MatrixResult(row, None, wall, str(err))
+    factor = recorded_real_time_factor(recording.metadata)
     planned = recording.metadata.get("trial", {}).get("cycles", "")
     if measured.truncated or not planned.isdigit() or measured.cycles < int(planned):
         why = "cut short" if measured.truncated else f"{measured.cycles} of {planned} cycles"

@@ -1,83 +1,56 @@
-"""Run one trial: emulated drive (or a real one), CiA 402 link, controller, recording.
+"""Run one prepared trial: emulated drive (or a real one), CiA 402 link, controller, recording.
 
-Data flows one way: the reference and the controller make a force, the link turns it into a
-torque command, the drive answers with feedback; a tap on the link records every CAN frame,
-the cycle observer records every controller cycle, and (emulated drive) a stream from the
-drive process records its ground truth. The recorder never blocks the loop.
+Data flows one way: the reference and the control law make a force, the link commands it, the
+drive answers with feedback; the recording taps (:class:`hil.recording.trial_taps.TrialTaps`)
+record every CAN frame, every controller cycle and (emulated drive) the drive's ground truth.
+The recorder never blocks the loop.
 
 Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary;
 then, whatever happened, the drive gets zero torque and is disabled, the emulator is stopped
-and the recording is finished.
+and the recording is finished (with what the run came to, metadata record ``"run"``).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import platform
-import socket
-import sys
-import time
-from collections import deque
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass
 from pathlib import Path
 
-import can
-
-import hil
 from hil.bus import BusConfig
-from hil.compensation import Compensator, build_compensator
-from hil.compensation.presets import identified_parameters, preset_source
-from hil.control.dob import DisturbanceObserver
-from hil.control.factory import build_controller
-from hil.control.law import ControlLaw, ControlTerms
+from hil.control.law import ControlTerms
 from hil.link.base import Feedback
 from hil.link.cia402 import CiA402Link
-from hil.link.cyclic import (
-    CycleRecord,
-    CycleStats,
-    CyclicMaster,
-    Mode,
-    StopSignal,
-    stop_drives,
-)
-from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
+from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
-from hil.recording import (
-    CYCLE_TOPIC,
-    FRAMES_TOPIC,
-    TRUTH_TOPIC,
-    ControllerCycle,
-    Direction,
-    DriveTruth,
-    Recorder,
-    frame_from_message,
-)
-from hil.recording.errors import RecordingExistsError
-from hil.reference.base import Reference
-from hil.reference.factory import build_reference
+from hil.recording import ControllerCycle, Recorder
+from hil.recording.trial_taps import TrialTaps
+from hil.reference.base import ReferenceSample
 from hil.trial.emulator import EmulatedDriveProcess
-from hil.trial.quiet_window import QuietWindow
-from hil.trial.spec import DobSpec, TrialSpec
-from hil.trial.truth_receiver import TruthReceiver
-from kernel.errors import ConfigError
+from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
+from hil.trial.spec import TrialSpec
+
+__all__ = ["RUN_METADATA", "TrialResult", "execute_trial", "recorded_real_time_factor", "run_trial"]
 
 Progress = Callable[[int, int], None]
 
+RUN_METADATA = "run"
+"""Metadata record of a recording that says what the run came to (written when it closes)."""
 
-@dataclass(frozen=True)
-class TrialPlan:
-    """What a trial resolves to before anything starts: rate [Hz], cycles, output file."""
+LOCKSTEP_THREAD_BACKLOG = 2048
+"""Records (about 400 cycles) a lockstep trial's recorder thread leaves queued for the waits
+of the cycle loop to write: the thread's turns take the GIL from the loop at random moments,
+so it writes only what the waits do not get to (and everything once they stop writing)."""
 
-    rate: float
-    cycles: int
-    output: Path
+TRUTH_CLOSE_TIMEOUT = 5.0
+"""[s] how long the end of a trial waits for the emulated drive to end its truth stream."""
 
 
 @dataclass(frozen=True)
 class TrialResult:
-    """What a finished (or stopped) trial did: the recording and the cycle statistics."""
+    """What a finished (or stopped) trial did: the recording and the cycle statistics; times
+    in s."""
 
     output: Path
     cycles: int
@@ -90,148 +63,38 @@ class TrialResult:
     frames_sent: int
     frames_received: int
     dropped_records: int
+    rate: float = math.nan
+    """Cycle rate [Hz]."""
     aborted: str = ""
     """Why the trial ended early on its own (the drive faulted or fell silent; the emulator
     died), empty otherwise; a stop by the operator is not an abort."""
 
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time over the wall time of the cycle loop (NaN before a cycle ran)."""
+        if not self.wall_time > 0.0:
+            return math.nan
+        return self.cycles / self.rate / self.wall_time
 
-LOCKSTEP_THREAD_BACKLOG = 2048
-"""Records (about 400 cycles) a lockstep trial's recorder thread leaves queued for the waits
-of the cycle loop to write: the thread's turns take the GIL from the loop at random moments,
-so it writes only what the waits do not get to (and everything once they stop writing)."""
-
-
-def default_output(spec: TrialSpec, folder: Path = Path("recordings")) -> Path:
-    """``recordings/NAME-YYYYmmdd-HHMMSS.mcap``."""
-    return folder / f"{spec.name}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
-
-
-def _plant_rate(spec: TrialSpec) -> float:
-    if spec.rate is not None:
-        return spec.rate
-    if spec.bus is not None:
-        raise ConfigError(spec.source, "rate", "a cycle rate in Hz for a drive on a given bus")
-    from drive_emulator.presets import load_preset  # the emulated plant's own rate
-
-    return load_preset(spec.plant).axis(spec.axis).cycle_rate
+    def metadata(self) -> dict[str, str]:
+        """The recording's ``"run"`` metadata record."""
+        return {
+            "cycles": str(self.cycles),
+            "planned_cycles": str(self.planned_cycles),
+            "wall_time_s": repr(self.wall_time),
+            "real_time_factor": repr(self.real_time_factor),
+            "lost_feedback": str(self.lost_feedback),
+            "missed_deadlines": str(self.missed_deadlines),
+            "aborted": self.aborted,
+        }
 
 
-def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> TrialPlan:
-    rate = _plant_rate(spec)
-    duration = spec.duration if spec.duration is not None else reference.duration
-    cycles = max(1, round(duration * rate))
-    return TrialPlan(rate, cycles, output or spec.output or default_output(spec))
-
-
-def _metadata(spec: TrialSpec, plan: TrialPlan) -> dict[str, dict[str, str]]:
-    resolved = asdict(spec)
-    resolved.pop("text")
-    trial = {
-        "name": spec.name,
-        "source": spec.source,
-        "resolved": json.dumps(resolved, default=str, sort_keys=True),
-        "rate_hz": repr(plan.rate),
-        "cycles": str(plan.cycles),
-        "mode": spec.mode.value,
-        "seed": str(spec.seed),
-        "pdo": spec.pdo,
-    }
-    plant = {"preset": spec.plant, "axis": spec.axis or ""}
-    if spec.bus is None:
-        from drive_emulator.presets import preset_path
-
-        plant["preset_toml"] = preset_path(spec.plant).read_text(encoding="utf-8")
-    return {
-        "trial": trial,
-        "plant": plant,
-        "software": {
-            "hil": hil.__version__,
-            "python": sys.version.split()[0],
-            "python-can": can.__version__,
-        },
-        "host": {"name": socket.gethostname(), "platform": platform.platform()},
-    }
-
-
-@dataclass(frozen=True)
-class PreparedTrial:
-    """A trial checked and built, nothing started yet: every bad input fails before this."""
-
-    spec: TrialSpec
-    plan: TrialPlan
-    reference: Reference
-    law: ControlLaw
-    pdo: PdoPlan
-    bus: BusConfig
-    emulated: bool
-    force: bool
-
-
-def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
-    """The trial's compensator, and the trial with the parameters it got: a ``[compensator]``
-    table with only the kind takes those identified for the plant (``hil/compensation/
-    presets``; errors then name that file), and the recording says which they were."""
-    if spec.compensator:
-        params, source = dict(spec.compensator), spec.source
-    else:
-        params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
-        source = preset_source(spec.plant) if params else spec.source
-    compensator = build_compensator(spec.compensator_kind, params, source, h)
-    return compensator, replace(spec, compensator=params)
-
-
-def _observer(spec: TrialSpec, dob: DobSpec, h: float) -> DisturbanceObserver:
-    mass = dob.mass if dob.mass is not None else spec.feedforward_mass
-    if not mass > 0.0:
-        raise ConfigError(
-            spec.source, "dob.mass", "the nominal mass in kg (no [feedforward] mass to take)"
-        )
+def recorded_real_time_factor(metadata: Mapping[str, Mapping[str, str]]) -> float:
+    """The real-time factor a recording's ``"run"`` record gives (NaN if it gives none)."""
     try:
-        return DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit)
-    except ConfigError as err:
-        raise ConfigError(spec.source, f"dob.{err.key}", err.expected) from err
-
-
-def prepare_trial(
-    spec: TrialSpec,
-    *,
-    output: Path | None = None,
-    force: bool = False,
-    bus_config: BusConfig | None = None,
-) -> PreparedTrial:
-    """Check and build everything a trial needs (reference, controller, compensator, bus, bus
-    load, output file) without starting anything.
-
-    The drive is emulated unless the trial has a ``[bus]`` table (or ``--real-drive`` gave it
-    one); ``bus_config`` is the bus to use, by default a fresh port for an emulated drive and
-    the ``[bus]`` table resolved the python-can way for a real one."""
-    base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
-    reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)
-    plan = plan_trial(spec, reference, output)
-    if plan.output.exists() and not force:
-        raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
-    h = 1.0 / plan.rate
-    controller = build_controller(spec.controller_kind, spec.controller, h, spec.source)
-    compensator, spec = _compensator(spec, h)
-    law = ControlLaw(
-        controller,
-        h,
-        use_velocity_error=controller.uses_velocity_error,
-        mass=spec.feedforward_mass,
-        compensator=compensator,
-        extra_terms=[] if spec.dob is None else [_observer(spec, spec.dob, h)],
-    )
-    pdo = PLANS[spec.pdo]
-    emulated = spec.bus is None
-    if bus_config is not None:
-        config = bus_config
-    elif spec.bus is None:
-        config = BusConfig.for_trial()
-    else:
-        b = spec.bus
-        config = BusConfig.resolve(b.interface, b.channel, b.bitrate, port=b.port)
-    check_plans([pdo], plan.rate, config.bitrate, source=spec.source)
-    return PreparedTrial(spec, plan, reference, law, pdo, config, emulated, force)
+        return float(metadata[RUN_METADATA]["real_time_factor"])
+    except (KeyError, ValueError):
+        return math.nan
 
 
 def run_trial(
@@ -254,205 +117,145 @@ def execute_trial(
     """Start the emulated drive (if any), connect, enable, run the cycles and record them;
     whatever happens, the drive ends disabled and the recording finished."""
     spec, plan = trial.spec, trial.plan
+    lockstep = spec.mode is Mode.LOCKSTEP
     plan.output.parent.mkdir(parents=True, exist_ok=True)
     attachments = [(Path(spec.source).name, spec.text.encode("utf-8"), "application/toml")]
     with Recorder(
         plan.output,
-        metadata=_metadata(spec, plan),
+        metadata=recording_metadata(spec, plan),
         attachments=attachments,
         overwrite=trial.force,
-        poll_s=0.05 if spec.mode is Mode.LOCKSTEP else 0.002,  # lockstep: see write_some
-        thread_backlog=LOCKSTEP_THREAD_BACKLOG if spec.mode is Mode.LOCKSTEP else 0,
+        poll_s=0.05 if lockstep else 0.002,  # lockstep: the loop writes (see TrialTaps.idle)
+        thread_backlog=LOCKSTEP_THREAD_BACKLOG if lockstep else 0,
     ) as recorder:
-        return _Session(trial, recorder).run(stop, progress)
+        result = _run(trial, TrialTaps(recorder, deferred=lockstep, truth=trial.emulated),
+                      stop, progress)  # fmt: skip
+        recorder.add_metadata(RUN_METADATA, result.metadata())
+        return result
 
 
-class _Session:
-    """One run of a prepared trial with its recorder: the taps and the loop."""
-
-    def __init__(self, trial: PreparedTrial, recorder: Recorder) -> None:
-        self.trial = trial
-        self.recorder = recorder
-        self.cycle = -1  # the cycle frames belong to (-1: set-up, outside the cycles)
-        self.frames: deque[tuple[can.Message, bool, int]] = deque()  # tapped, not recorded
-        self.defer_frames = trial.spec.mode is Mode.LOCKSTEP  # recorded in the wait
-        self.receiver: TruthReceiver | None = None
-        self.quiet = QuietWindow()
-
-    def on_truth(self, record: DriveTruth) -> None:
-        self.recorder.record(TRUTH_TOPIC, time.time_ns(), record)
-
-    def write_while_waiting(self) -> bool:
-        """Idle work of a lockstep wait. In its quiet part (:class:`QuietWindow`: the drive
-        cannot have answered yet) as much as there is; after that one piece a call, since an
-        answer that arrives waits for the piece in hand."""
-        if not self.quiet.quiet():
-            return self._record_one()
-        worked = False
-        while self._record_one():
-            worked = True
-            if not self.quiet.quiet():
-                break
-        return worked
-
-    def _record_one(self) -> bool:
-        """One piece of recording work, a few microseconds: a tapped frame, else a truth
-        record, else a record written to the file; False if there was none."""
-        if self.frames:
-            self.record_frame()
-            return True
-        if self.receiver is not None and self.receiver.pump(1):
-            return True
-        return self.recorder.write_some(1) > 0
-
-    def tap(self, msg: can.Message, sent: bool) -> None:
-        """Every frame: kept (cheaply) to be recorded while waiting, or recorded now."""
-        self.frames.append((msg, sent, self.cycle))
-        if not self.defer_frames:
-            self.record_frames()
-
-    def record_frames(self) -> None:
-        """Record every tapped frame."""
-        frames, self.frames = self.frames, deque()
-        for frame in frames:
-            self._record(*frame)
-
-    def record_frame(self) -> None:
-        """Record the oldest tapped frame."""
-        self._record(*self.frames.popleft())
-
-    def _record(self, msg: can.Message, sent: bool, cycle: int) -> None:
-        direction = Direction.TX if sent else Direction.RX
-        log_time, record = frame_from_message(msg, direction, cycle if cycle >= 0 else None)
-        self.recorder.record(FRAMES_TOPIC, log_time, record)
-
-    def run(self, stop: StopSignal | None, progress: Progress | None) -> TrialResult:
-        trial, spec, plan = self.trial, self.trial.spec, self.trial.plan
-        receiver = (
-            TruthReceiver(self.on_truth, deferred=self.defer_frames) if trial.emulated else None
-        )
-        self.receiver = receiver
-        emulator = None
+def _run(
+    trial: PreparedTrial, taps: TrialTaps, stop: StopSignal | None, progress: Progress | None
+) -> TrialResult:
+    """The trial's resources, opened in order and closed in the reverse order whatever
+    happens (the truth stream last, so that it holds every record the drive sent)."""
+    spec, plan = trial.spec, trial.plan
+    stats = CycleStats(spec.mode, 1.0 / plan.rate)
+    problems: list[str] = []
+    port: FramePort | None = None
+    with ExitStack() as stack:
+        started = [False]  # the emulated drive (if any) is up: its truth stream will end
+        stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started[0] else 0.0))
         if trial.emulated:
-            assert receiver is not None
             emulator = EmulatedDriveProcess(
                 trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
-                truth_socket=receiver.path,
+                truth_socket=taps.truth_socket,
             )  # fmt: skip
-        stats = CycleStats(spec.mode, 1.0 / plan.rate)
-        sent = received = 0
-        problems: list[str] = []
-        started = False
-        try:
-            if emulator is not None:
-                emulator.__enter__()
-            started = True
-            with trial.bus.open() as bus:
-                # in lockstep the wait for feedback writes the recording, so that the writer
-                # thread seldom takes the GIL from the loop
-                idle = self.write_while_waiting if spec.mode is Mode.LOCKSTEP else None
-                port = FramePort(bus, tap=self.tap, idle=idle)
-                link = CiA402Link(port, spec.node_id, plan=trial.pdo)
-                master = CyclicMaster(port, [link], period=1.0 / plan.rate, mode=spec.mode)
-                link.sync_loss_cycles = master.watchdog_cycles()
-                try:
-                    info = link.connect()
-                    link.configure(1.0 / plan.rate, spec.position_limits)
-                    link.enable()
-                    stats = self._cycles(master, info.lead, stop, progress)
-                finally:
-                    problems += stop_drives([link])
-                    port.drain()
-                    self.record_frames()
-                    sent, received = port.sent, port.received
-        finally:
-            if emulator is not None:
-                status = emulator.stop()
-                if started and status not in (0, None):
-                    detail = emulator.errors[-1] if emulator.errors else "no message"
-                    problems.append(f"emulated drive exited with status {status} ({detail})")
-            if receiver is not None:
-                receiver.close(timeout=5.0 if started else 0.0)
-        aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
-        return TrialResult(
-            output=plan.output,
-            cycles=stats.cycles,
-            planned_cycles=plan.cycles,
-            stopped_early=stats.cycles < plan.cycles,
-            lost_feedback=stats.lost_feedback,
-            missed_deadlines=stats.missed_deadlines,
-            wall_time=stats.wall_time,
-            truth_records=receiver.records if receiver is not None else 0,
-            frames_sent=sent,
-            frames_received=received,
-            dropped_records=self.recorder.stats.dropped,
-            aborted=aborted,
-        )
+            stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
+            stack.enter_context(emulator)
+        started[0] = True
+        bus = stack.enter_context(trial.bus.open())
+        idle = taps.idle if spec.mode is Mode.LOCKSTEP else None
+        port = FramePort(bus, tap=taps.tap, idle=idle)
+        link = CiA402Link(port, spec.node_id, plan=trial.pdo)
+        master = CyclicMaster(port, [link], period=1.0 / plan.rate, mode=spec.mode)
+        link.sync_loss_cycles = master.watchdog_cycles()
+        stack.callback(_stop, link, port, taps, problems)
+        info = link.connect()
+        link.configure(1.0 / plan.rate, spec.position_limits)
+        link.enable()
+        stats = _Cycles(trial, taps, info.lead).run(master, stop, progress)
+    aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
+    return TrialResult(
+        output=plan.output,
+        cycles=stats.cycles,
+        planned_cycles=plan.cycles,
+        stopped_early=stats.cycles < plan.cycles,
+        lost_feedback=stats.lost_feedback,
+        missed_deadlines=stats.missed_deadlines,
+        wall_time=stats.wall_time,
+        truth_records=taps.truth_records,
+        frames_sent=0 if port is None else port.sent,
+        frames_received=0 if port is None else port.received,
+        dropped_records=taps.recorder.stats.dropped,
+        rate=plan.rate,
+        aborted=aborted,
+    )
 
-    def _cycles(
-        self,
-        master: CyclicMaster,
-        lead: float,
-        stop: StopSignal | None,
-        progress: Progress | None,
+
+def _stop(link: CiA402Link, port: FramePort, taps: TrialTaps, problems: list[str]) -> None:
+    """Zero torque and disable the drive, then record the frames of that."""
+    problems += stop_drives([link])
+    port.drain()
+    taps.record_frames()
+
+
+def _exit_problems(emulator: EmulatedDriveProcess) -> list[str]:
+    """The emulated drive's exit, if it was not a clean one (it has been stopped)."""
+    status = emulator.proc.returncode if emulator.proc is not None else None
+    if status in (0, None):
+        return []
+    detail = emulator.errors[-1] if emulator.errors else "no message"
+    return [f"emulated drive exited with status {status} ({detail})"]
+
+
+class _Cycles:
+    """The controller and the observer of one trial's cycle loop."""
+
+    def __init__(self, trial: PreparedTrial, taps: TrialTaps, lead: float) -> None:
+        self.trial = trial
+        self.taps = taps
+        self.h = 1.0 / trial.plan.rate
+        self.newton_metres_per_newton = lead / (2.0 * math.pi)
+        self.terms: ControlTerms | None = None  # of the cycle being observed
+        self.ref: ReferenceSample = trial.reference.sample(0.0)
+
+    def run(
+        self, master: CyclicMaster, stop: StopSignal | None, progress: Progress | None
     ) -> CycleStats:
-        plan, law, reference, recorder = (
-            self.trial.plan, self.trial.law, self.trial.reference, self.recorder
-        )  # fmt: skip
-        h = 1.0 / plan.rate
-        newton_metres_per_newton = lead / (2.0 * math.pi)
-        terms: list[ControlTerms | None] = [None]
-        refs = [reference.sample(0.0)]
-        every = max(1, plan.cycles // 200)
-
-        quiet = self.quiet
-
-        def controller(k: int, feedback: Sequence[Feedback]) -> list[float]:
-            fb = feedback[0]
-            if fb.fresh:
-                quiet.feedback_arrived()
-            ref = reference.sample(k * h)
-            out = law.step(ref, fb.position, fb.velocity)
-            terms[0] = out
-            refs[0] = ref
-            return [out.total * newton_metres_per_newton]
+        cycles = self.trial.plan.cycles
+        every = max(1, cycles // 200)
 
         def observe(record: CycleRecord) -> None:
-            out, ref, fb = terms[0], refs[0], record.feedback[0]
-            assert out is not None
-            recorder.record(
-                CYCLE_TOPIC,
-                time.time_ns(),
-                ControllerCycle(
-                    cycle=record.index,
-                    t=record.index * h,
-                    ref_position=ref.position,
-                    ref_velocity=ref.velocity,
-                    ref_acceleration=ref.acceleration,
-                    position=fb.position,
-                    velocity=fb.velocity,
-                    error=out.error,
-                    velocity_error=out.velocity_error,
-                    u_inertia=out.inertia,
-                    u_friction=out.friction,
-                    u_feedback=out.feedback,
-                    u_extra=sum(out.extra),
-                    u_total=out.total,
-                    torque=record.torques[0],
-                    fresh=fb.fresh,
-                    slack=record.slack,
-                ),
-            )
-            last = record.index == plan.cycles - 1
-            if progress is not None and (record.index % every == 0 or last):
-                progress(record.index + 1, plan.cycles)
-
-        def starting(k: int) -> None:
-            self.cycle = k
-            quiet.sync_sent()
+            self.taps.record_cycle(self.record(record))
+            if progress is not None and (record.index % every == 0 or record.index == cycles - 1):
+                progress(record.index + 1, cycles)
 
         stats = master.run(
-            controller, plan.cycles, stop=stop, observer=observe, before_sync=starting
+            self.control, cycles, stop=stop, observer=observe, before_sync=self.taps.cycle_starting
         )
-        self.cycle = -1
+        self.taps.cycles_ended()
         return stats
+
+    def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
+        """Cycle ``k``'s torque command [N m] from its feedback."""
+        fb = feedback[0]
+        if fb.fresh:
+            self.taps.feedback_arrived()
+        self.ref = ref = self.trial.reference.sample(k * self.h)
+        self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
+        return [out.total * self.newton_metres_per_newton]
+
+    def record(self, record: CycleRecord) -> ControllerCycle:
+        """The recorded cycle: reference, feedback, the law's terms, what was sent."""
+        out, ref, fb = self.terms, self.ref, record.feedback[0]
+        assert out is not None
+        return ControllerCycle(
+            cycle=record.index,
+            t=record.index * self.h,
+            ref_position=ref.position,
+            ref_velocity=ref.velocity,
+            ref_acceleration=ref.acceleration,
+            position=fb.position,
+            velocity=fb.velocity,
+            error=out.error,
+            velocity_error=out.velocity_error,
+            u_inertia=out.inertia,
+            u_friction=out.friction,
+            u_feedback=out.feedback,
+            u_extra=sum(out.extra),
+            u_total=out.total,
+            torque=record.torques[0],
+            fresh=fb.fresh,
+            slack=record.slack,
+        )

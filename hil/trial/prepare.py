@@ -1,0 +1,184 @@
+"""A trial checked and built before anything starts: reference, controller, compensator, bus,
+bus load, cycle plan and output file. Every bad input fails here, in one line, before a drive is
+started or a recording is opened."""
+
+from __future__ import annotations
+
+import json
+import platform
+import socket
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import can
+
+import hil
+from hil.bus import BusConfig
+from hil.compensation import Compensator, build_compensator
+from hil.compensation.presets import identified_parameters, preset_source
+from hil.control.dob import DisturbanceObserver
+from hil.control.factory import build_controller
+from hil.control.law import ControlLaw
+from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
+from hil.recording.errors import RecordingExistsError
+from hil.reference.base import Reference
+from hil.reference.factory import build_reference
+from hil.trial.spec import DobSpec, TrialSpec
+from kernel.errors import ConfigError
+
+__all__ = [
+    "PreparedTrial",
+    "TrialPlan",
+    "default_output",
+    "plan_trial",
+    "prepare_trial",
+    "recording_metadata",
+]
+
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """What a trial resolves to before anything starts: rate [Hz], cycles, output file."""
+
+    rate: float
+    cycles: int
+    output: Path
+
+
+def default_output(spec: TrialSpec, folder: Path = Path("recordings")) -> Path:
+    """``recordings/NAME-YYYYmmdd-HHMMSS.mcap``."""
+    return folder / f"{spec.name}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+
+
+def _plant_rate(spec: TrialSpec) -> float:
+    if spec.rate is not None:
+        return spec.rate
+    if spec.bus is not None:
+        raise ConfigError(spec.source, "rate", "a cycle rate in Hz for a drive on a given bus")
+    from drive_emulator.presets import load_preset  # the emulated plant's own rate
+
+    return load_preset(spec.plant).axis(spec.axis).cycle_rate
+
+
+def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> TrialPlan:
+    """The cycle rate (the trial's, else the emulated plant's), the cycles of the duration (the
+    trial's, else the reference's) and the output file (given, the trial's, else dated)."""
+    rate = _plant_rate(spec)
+    duration = spec.duration if spec.duration is not None else reference.duration
+    cycles = max(1, round(duration * rate))
+    return TrialPlan(rate, cycles, output or spec.output or default_output(spec))
+
+
+def recording_metadata(spec: TrialSpec, plan: TrialPlan) -> dict[str, dict[str, str]]:
+    """The metadata records a trial's recording starts with: the trial (resolved), the plant
+    (and an emulated plant's preset text), the software and the host."""
+    resolved = asdict(spec)
+    resolved.pop("text")
+    trial = {
+        "name": spec.name,
+        "source": spec.source,
+        "resolved": json.dumps(resolved, default=str, sort_keys=True),
+        "rate_hz": repr(plan.rate),
+        "cycles": str(plan.cycles),
+        "mode": spec.mode.value,
+        "seed": str(spec.seed),
+        "pdo": spec.pdo,
+    }
+    plant = {"preset": spec.plant, "axis": spec.axis or ""}
+    if spec.bus is None:
+        from drive_emulator.presets import preset_path
+
+        plant["preset_toml"] = preset_path(spec.plant).read_text(encoding="utf-8")
+    return {
+        "trial": trial,
+        "plant": plant,
+        "software": {
+            "hil": hil.__version__,
+            "python": sys.version.split()[0],
+            "python-can": can.__version__,
+        },
+        "host": {"name": socket.gethostname(), "platform": platform.platform()},
+    }
+
+
+@dataclass(frozen=True)
+class PreparedTrial:
+    """A trial checked and built, nothing started yet: every bad input fails before this."""
+
+    spec: TrialSpec
+    plan: TrialPlan
+    reference: Reference
+    law: ControlLaw
+    pdo: PdoPlan
+    bus: BusConfig
+    emulated: bool
+    force: bool
+
+
+def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
+    """The trial's compensator, and the trial with the parameters it got: a ``[compensator]``
+    table with only the kind takes those identified for the plant (``hil/compensation/
+    presets``; errors then name that file), and the recording says which they were."""
+    if spec.compensator:
+        params, source = dict(spec.compensator), spec.source
+    else:
+        params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
+        source = preset_source(spec.plant) if params else spec.source
+    compensator = build_compensator(spec.compensator_kind, params, source, h)
+    return compensator, replace(spec, compensator=params)
+
+
+def _observer(spec: TrialSpec, dob: DobSpec, h: float) -> DisturbanceObserver:
+    mass = dob.mass if dob.mass is not None else spec.feedforward_mass
+    if not mass > 0.0:
+        raise ConfigError(
+            spec.source, "dob.mass", "the nominal mass in kg (no [feedforward] mass to take)"
+        )
+    try:
+        return DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit)
+    except ConfigError as err:
+        raise ConfigError(spec.source, f"dob.{err.key}", err.expected) from err
+
+
+def prepare_trial(
+    spec: TrialSpec,
+    *,
+    output: Path | None = None,
+    force: bool = False,
+    bus_config: BusConfig | None = None,
+) -> PreparedTrial:
+    """Check and build everything a trial needs (reference, controller, compensator, bus, bus
+    load, output file) without starting anything.
+
+    The drive is emulated unless the trial has a ``[bus]`` table (or ``--real-drive`` gave it
+    one); ``bus_config`` is the bus to use, by default a fresh port for an emulated drive and
+    the ``[bus]`` table resolved the python-can way for a real one."""
+    base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
+    reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)
+    plan = plan_trial(spec, reference, output)
+    if plan.output.exists() and not force:
+        raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
+    h = 1.0 / plan.rate
+    controller = build_controller(spec.controller_kind, spec.controller, h, spec.source)
+    compensator, spec = _compensator(spec, h)
+    law = ControlLaw(
+        controller,
+        h,
+        use_velocity_error=controller.uses_velocity_error,
+        mass=spec.feedforward_mass,
+        compensator=compensator,
+        extra_terms=[] if spec.dob is None else [_observer(spec, spec.dob, h)],
+    )
+    pdo = PLANS[spec.pdo]
+    emulated = spec.bus is None
+    if bus_config is not None:
+        config = bus_config
+    elif spec.bus is None:
+        config = BusConfig.for_trial()
+    else:
+        b = spec.bus
+        config = BusConfig.resolve(b.interface, b.channel, b.bitrate, port=b.port)
+    check_plans([pdo], plan.rate, config.bitrate, source=spec.source)
+    return PreparedTrial(spec, plan, reference, law, pdo, config, emulated, force)
