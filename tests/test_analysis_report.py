@@ -10,10 +10,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
-from hil.analysis import analyze, format_report
+from hil.analysis import AnalysisResult, analyze, format_report
 from hil.analysis.metrics import period_jitter, reversal_errors
 from hil.busload import frame_bits
+from hil.cli.analyze_cmd import analyze_command
 from hil.recording import (
     CYCLE_TOPIC,
     FRAMES_TOPIC,
@@ -25,6 +27,7 @@ from hil.recording import (
     Recorder,
     read_recording,
 )
+from kernel.errors import ConfigError
 
 N = 2000
 PERIOD_NS = 1_000_000
@@ -134,58 +137,119 @@ def test_analyze_equals_direct_computation(trial: tuple[Path, dict[str, Any]]) -
     report = analyze(read_recording(path), bitrate=500_000)
     finite_error = raw["error"][np.isfinite(raw["error"])]
 
-    assert report["file"] == str(path)
-    assert report["truncated"] is False and report["problem"] == ""
-    assert (report["cycles"], report["truth_cycles"]) == (N, N)
-    assert report["frames"] == len(raw["frames"]) == 3 * N + N // 100
-    assert report["duration_s"] == pytest.approx(1.999)
-    assert report["peak_position_error_m"] == pytest.approx(12e-6)
-    assert report["rms_position_error_m"] == pytest.approx(np.sqrt(np.mean(finite_error**2)))
-    assert report["peak_velocity_error_m_per_s"] == pytest.approx(1e-4)
+    integrity = report.integrity
+    assert report.file == str(path)
+    assert integrity.truncated is False and integrity.problem == ""
+    assert (integrity.cycles, integrity.truth_cycles) == (N, N)
+    assert integrity.frames == len(raw["frames"]) == 3 * N + N // 100
+    assert integrity.duration_s == pytest.approx(1.999)
+    tracking = report.tracking
+    assert tracking.peak_position_error_m == pytest.approx(12e-6)
+    assert tracking.rms_position_error_m == pytest.approx(np.sqrt(np.mean(finite_error**2)))
+    assert tracking.peak_velocity_error_m_per_s == pytest.approx(1e-4)
 
     expected = reversal_errors(raw["t"], raw["ref_velocity"], raw["error"], 0.1)
-    assert report["reversal_count"] == len(expected) == 8
-    assert [r["t_s"] for r in report["reversals"]] == pytest.approx(
+    reversals = report.reversals
+    assert reversals.count == len(expected) == 8
+    assert [r.t_s for r in reversals.each] == pytest.approx(
         [0.125 + 0.25 * i for i in range(8)], abs=1e-9
     )
-    assert [r["peak_error_m"] for r in report["reversals"]] == pytest.approx(
+    assert [r.peak_error_m for r in reversals.each] == pytest.approx(
         [r.peak_error_m for r in expected]
     )
-    assert report["reversals"][0]["peak_error_m"] == pytest.approx(9e-6)
-    assert report["reversals"][0]["t_peak_s"] == pytest.approx(0.130)
-    assert report["worst_reversal_error_m"] == pytest.approx(12e-6)
-    assert report["worst_reversal_t_s"] == pytest.approx(1.375, abs=1e-9)
+    assert reversals.each[0].peak_error_m == pytest.approx(9e-6)
+    assert reversals.each[0].t_peak_s == pytest.approx(0.130)
+    assert reversals.worst_error_m == pytest.approx(12e-6)
+    assert reversals.worst_t_s == pytest.approx(1.375, abs=1e-9)
 
-    assert report["missed_deadlines"] == 3
-    assert report["min_slack_s"] == pytest.approx(-3e-4)
-    assert (report["stale_feedback_cycles"], report["longest_stale_run"]) == (5, 3)
+    timing = report.timing
+    assert timing.missed_deadlines == 3
+    assert timing.min_slack_s == pytest.approx(-3e-4)
+    assert (timing.stale_feedback_cycles, timing.longest_stale_run) == (5, 3)
 
     cycle_jitter = period_jitter(raw["cycle_times"])
-    assert cycle_jitter is not None and report["cycle_jitter_source"] == "cycle_log_time"
-    assert report["cycle_period_s"] == pytest.approx(cycle_jitter.nominal_s)
-    assert report["cycle_jitter_p50_s"] == pytest.approx(cycle_jitter.p50_s)
-    assert report["cycle_jitter_p99_s"] == pytest.approx(cycle_jitter.p99_s)
-    assert report["cycle_jitter_max_s"] == pytest.approx(cycle_jitter.max_s)
+    assert cycle_jitter is not None and timing.cycle_jitter_source == "cycle_log_time"
+    assert timing.cycle_jitter.period_s == pytest.approx(cycle_jitter.nominal_s)
+    assert timing.cycle_jitter.p50_s == pytest.approx(cycle_jitter.p50_s)
+    assert timing.cycle_jitter.p99_s == pytest.approx(cycle_jitter.p99_s)
+    assert timing.cycle_jitter.max_s == pytest.approx(cycle_jitter.max_s)
     assert 0 < cycle_jitter.max_s < 20e-6
     sync_jitter = period_jitter(raw["sync_times"])
-    assert sync_jitter is not None and report["sync_frames"] == N
-    assert report["sync_jitter_max_s"] == pytest.approx(sync_jitter.max_s)
-    assert report["sync_jitter_p99_s"] == pytest.approx(sync_jitter.p99_s)
+    assert sync_jitter is not None and timing.sync_frames == N
+    assert timing.sync_jitter.max_s == pytest.approx(sync_jitter.max_s)
+    assert timing.sync_jitter.p99_s == pytest.approx(sync_jitter.p99_s)
 
     frames = raw["frames"]
     times = [log_time for log_time, _ in frames]
     span_s = (max(times) - min(times)) * 1e-9
     worst = sum(frame_bits(f.dlc, f.extended) for _, f in frames)
     nominal = sum(frame_bits(f.dlc, f.extended, worst_case_stuffing=False) for _, f in frames)
-    assert (report["bus_bits_worst"], report["bus_bits_nominal"]) == (worst, nominal)
-    assert report["bus_duration_s"] == pytest.approx(span_s)
-    assert report["bus_bits_per_s_worst"] == pytest.approx(worst / span_s)
-    assert report["bus_load_worst"] == pytest.approx(worst / span_s / 500_000)
-    assert report["bus_load_nominal"] == pytest.approx(nominal / span_s / 500_000)
-    assert report["bus_bitrate_bit_per_s"] == 500_000
+    bus = report.bus
+    assert (bus.bits_worst, bus.bits_nominal) == (worst, nominal)
+    assert bus.duration_s == pytest.approx(span_s)
+    assert bus.bits_per_s_worst == pytest.approx(worst / span_s)
+    assert bus.load_worst == pytest.approx(worst / span_s / 500_000)
+    assert bus.load_nominal == pytest.approx(nominal / span_s / 500_000)
+    assert bus.bitrate_bit_per_s == 500_000
 
-    assert (report["recorder_written"], report["recorder_dropped"]) == (len(frames) + 2 * N, 0)
-    json.dumps(report, allow_nan=False)  # plain JSON values only
+    assert (report.recorder.written, report.recorder.dropped) == (len(frames) + 2 * N, 0)
+    json.dumps(report.as_dict(), allow_nan=False)  # plain JSON values only
+
+
+#: The keys of ``hil analyze --json``, in the order of ``as_dict()`` (the flat dict of before
+#: the typed result).
+JSON_KEYS = [
+    "file", "truncated", "problem", "cycles", "truth_cycles", "frames", "duration_s",
+    "peak_position_error_m", "rms_position_error_m", "peak_velocity_error_m_per_s",
+    "reversal_window_s", "reversal_count", "worst_reversal_error_m", "worst_reversal_t_s",
+    "reversal_velocity_error_m_per_s", "reversals",
+    "missed_deadlines", "min_slack_s", "stale_feedback_cycles", "longest_stale_run",
+    "cycle_jitter_source", "cycle_period_s", "cycle_jitter_p50_s", "cycle_jitter_p99_s",
+    "cycle_jitter_max_s", "sync_frames", "sync_period_s", "sync_jitter_p50_s",
+    "sync_jitter_p99_s", "sync_jitter_max_s",
+    "mode", "rate_hz",
+    "bus_time_base", "bus_bitrate_bit_per_s", "bus_duration_s", "bus_bits_worst",
+    "bus_bits_nominal", "bus_bits_per_s_worst", "bus_bits_per_s_nominal", "bus_load_worst",
+    "bus_load_nominal",
+    "recorder_written", "recorder_dropped", "recorder_rejected",
+]  # fmt: skip
+REVERSAL_KEYS = ["t_s", "direction", "peak_error_m", "t_peak_s", "peak_velocity_error_m_per_s"]
+
+
+def test_the_json_has_exactly_the_keys_of_the_flat_dict(
+    trial: tuple[Path, dict[str, Any]],
+) -> None:
+    path, _ = trial
+    report = analyze(read_recording(path), bitrate=500_000)
+    flat = report.as_dict()
+    assert list(flat) == JSON_KEYS
+    entries = flat["reversals"]
+    assert isinstance(entries, list) and len(entries) == 8
+    assert all(list(r) == REVERSAL_KEYS for r in entries)
+    # the flat values are the attributes'
+    assert flat["peak_position_error_m"] == report.tracking.peak_position_error_m
+    assert flat["reversal_count"] == report.reversals.count
+    assert flat["cycle_jitter_p99_s"] == report.timing.cycle_jitter.p99_s
+    assert flat["bus_load_worst"] == report.bus.load_worst
+    assert flat["recorder_written"] == report.recorder.written
+    # hil analyze --json prints that dict, keys sorted
+    result = CliRunner().invoke(analyze_command, [str(path), "--json", "--bitrate", "500000"])
+    assert result.exit_code == 0, result.output
+    assert result.output == json.dumps(flat, indent=2, sort_keys=True) + "\n"
+    assert sorted(json.loads(result.output)) == sorted(JSON_KEYS)
+
+
+def test_the_json_reads_back_into_the_same_result(trial: tuple[Path, dict[str, Any]]) -> None:
+    path, _ = trial
+    report = analyze(read_recording(path))
+    again = AnalysisResult.from_dict(json.loads(json.dumps(report.as_dict())))
+    assert again == report
+    broken = {**report.as_dict(), "cycles": "many"}
+    with pytest.raises(ConfigError, match="'cycles': an integer, got 'many'"):
+        AnalysisResult.from_dict(broken)
+    missing = {k: v for k, v in report.as_dict().items() if k != "bus_time_base"}
+    with pytest.raises(ConfigError, match=r"'bus_time_base'.*missing"):
+        AnalysisResult.from_dict(missing)
 
 
 def test_format_report_is_aligned_and_in_micrometres(trial: tuple[Path, dict[str, Any]]) -> None:
@@ -196,7 +260,8 @@ def test_format_report_is_aligned_and_in_micrometres(trial: tuple[Path, dict[str
     assert all(len(line) > 20 and line[19] == " " and line[20] != " " for line in lines)
     assert "peak 12.000 µm" in text and "complete" in text and "3 missed" in text
     # The same text from the report after a JSON round trip.
-    again = format_report(json.loads(json.dumps(analyze(read_recording(path)))))
+    flat = json.loads(json.dumps(analyze(read_recording(path)).as_dict()))
+    again = format_report(AnalysisResult.from_dict(flat))
     assert again == text
 
 
@@ -208,14 +273,15 @@ def test_truncated_or_empty_recordings_still_analyse(
     data = path.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
     report = analyze(read_recording(cut))
-    assert report["truncated"] is True and "no summary or footer" in str(report["problem"])
-    assert 0 < int(report["cycles"]) < N  # type: ignore[call-overload]
-    assert report["recorder_written"] is None  # the final metadata record was lost
+    assert report.integrity.truncated is True
+    assert "no summary or footer" in report.integrity.problem
+    assert 0 < report.integrity.cycles < N
+    assert report.recorder.written is None  # the final metadata record was lost
     assert "TRUNCATED" in format_report(report)
 
     cut.write_bytes(data[:200])
     empty = analyze(read_recording(cut))
-    assert empty["cycles"] == 0 and empty["frames"] == 0
-    assert empty["peak_position_error_m"] is None and empty["bus_load_worst"] is None
-    json.dumps(empty, allow_nan=False)
+    assert empty.integrity.cycles == 0 and empty.integrity.frames == 0
+    assert empty.tracking.peak_position_error_m is None and empty.bus.load_worst is None
+    json.dumps(empty.as_dict(), allow_nan=False)
     assert "n/a" in format_report(empty)

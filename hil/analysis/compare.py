@@ -44,8 +44,8 @@ def _float(value: Any) -> float:
     return float(value) if isinstance(value, int | float) else math.nan
 
 
-def _int(value: Any) -> int:
-    return int(value) if isinstance(value, int | float) else 0
+def _or_nan(value: float | None) -> float:
+    return math.nan if value is None else value
 
 
 def _resolved(recording: Recording) -> Mapping[str, Any]:
@@ -68,14 +68,14 @@ def comparison_row(recording: Recording) -> ComparisonRow:
         controller=str(resolved.get("controller_kind", "")),
         compensator=str(resolved.get("compensator_kind", "")),
         dob_hz=_float(dob.get("bandwidth")) if isinstance(dob, dict) else math.nan,
-        cycles=_int(report["cycles"]),
-        truncated=bool(report["truncated"]),
-        peak_position_error_m=_float(report["peak_position_error_m"]),
-        rms_position_error_m=_float(report["rms_position_error_m"]),
-        peak_velocity_error_m_per_s=_float(report["peak_velocity_error_m_per_s"]),
-        reversal_count=_int(report["reversal_count"]),
-        reversal_position_error_m=_float(report["worst_reversal_error_m"]),
-        reversal_velocity_error_m_per_s=_float(report["reversal_velocity_error_m_per_s"]),
+        cycles=report.integrity.cycles,
+        truncated=report.integrity.truncated,
+        peak_position_error_m=_or_nan(report.tracking.peak_position_error_m),
+        rms_position_error_m=_or_nan(report.tracking.rms_position_error_m),
+        peak_velocity_error_m_per_s=_or_nan(report.tracking.peak_velocity_error_m_per_s),
+        reversal_count=report.reversals.count,
+        reversal_position_error_m=_or_nan(report.reversals.worst_error_m),
+        reversal_velocity_error_m_per_s=_or_nan(report.reversals.peak_velocity_error_m_per_s),
     )
 
 

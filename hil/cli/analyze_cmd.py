@@ -22,6 +22,6 @@ def analyze_command(recording: Path, as_json: bool, bitrate: int) -> None:
     cycles, missed deadlines and jitter, bus load."""
     report = analyze(read_recording(recording), bitrate=bitrate)
     if as_json:
-        click.echo(json.dumps(report, indent=2, sort_keys=True))
+        click.echo(json.dumps(report.as_dict(), indent=2, sort_keys=True))
     else:
         click.echo(format_report(report))

@@ -1,0 +1,134 @@
+"""An :class:`~hil.analysis.result.AnalysisResult` as a few aligned lines for humans
+(position errors in µm, times in µs; ``n/a`` where a metric has no value)."""
+
+from __future__ import annotations
+
+from typing import Final
+
+from hil.analysis.result import (
+    AnalysisResult,
+    BusLoad,
+    Integrity,
+    Jitter,
+    RecorderCounts,
+    ReversalErrors,
+    Timing,
+    TrackingErrors,
+)
+
+__all__ = ["format_report"]
+
+_LABEL: Final = 20
+
+
+def _um(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1e6:.3f} µm"
+
+
+def _us(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1e6:.1f} µs"
+
+
+def _g(value: float | None, unit: str = "", fmt: str = ".4g") -> str:
+    return "n/a" if value is None else f"{value:{fmt}}{' ' + unit if unit else ''}"
+
+
+def _pct(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2%}"
+
+
+def _n(value: int | None) -> str:
+    return "n/a" if value is None else str(value)
+
+
+def _status(integrity: Integrity) -> str:
+    if integrity.truncated:
+        return f"TRUNCATED: {integrity.problem}"
+    if integrity.problem:
+        return f"complete; note: {integrity.problem}"
+    return "complete"
+
+
+def _records(integrity: Integrity) -> str:
+    return (
+        f"{integrity.cycles} controller cycles, {integrity.truth_cycles} drive cycles,"
+        f" {integrity.frames} frames; {_g(integrity.duration_s, 's', '.3f')}"
+    )
+
+
+def _position(tracking: TrackingErrors) -> str:
+    peak, rms = tracking.peak_position_error_m, tracking.rms_position_error_m
+    return f"peak {_um(peak)}, rms {_um(rms)}"
+
+
+def _reversals(reversals: ReversalErrors) -> str:
+    worst = (
+        f", worst {_um(reversals.worst_error_m)} at t = {_g(reversals.worst_t_s, 's')}"
+        if reversals.worst_error_m is not None
+        else ""
+    )
+    return (
+        f"{reversals.count}{worst};"
+        f" velocity error peak {_g(reversals.peak_velocity_error_m_per_s, 'm/s')}"
+    )
+
+
+def _feedback(timing: Timing) -> str:
+    return f"{timing.stale_feedback_cycles} stale cycles (longest run {timing.longest_stale_run})"
+
+
+def _jitter(jitter: Jitter) -> str:
+    return f"p50 {_us(jitter.p50_s)}, p99 {_us(jitter.p99_s)}, max {_us(jitter.max_s)}"
+
+
+def _cycle_jitter(timing: Timing) -> str:
+    source = timing.cycle_jitter_source or "n/a"
+    return (
+        f"{_jitter(timing.cycle_jitter)}"
+        f" (from {source}, period {_us(timing.cycle_jitter.period_s)})"
+    )
+
+
+def _bus(bus: BusLoad) -> str:
+    return (
+        f"{_pct(bus.load_worst)} worst case, {_pct(bus.load_nominal)} nominal"
+        f" of {bus.bitrate_bit_per_s} bit/s"
+        f" ({_g(bus.bits_per_s_worst, 'bit/s', '.0f')} worst case, {bus.time_base} time)"
+    )
+
+
+def _recorder(recorder: RecorderCounts) -> str:
+    return f"{_n(recorder.written)} written, {_n(recorder.dropped)} dropped"
+
+
+def _lines(report: AnalysisResult) -> list[tuple[str, str]]:
+    tracking, timing = report.tracking, report.timing
+    return [
+        ("file", report.file),
+        ("status", _status(report.integrity)),
+        ("records", _records(report.integrity)),
+        ("position error", _position(tracking)),
+        ("velocity error", f"peak {_g(tracking.peak_velocity_error_m_per_s, 'm/s')}"),
+        (f"reversals ±{_g(report.reversals.window_s, 's', '.3g')}", _reversals(report.reversals)),
+        ("deadlines", f"{timing.missed_deadlines} missed, min slack {_us(timing.min_slack_s)}"),
+        ("feedback", _feedback(timing)),
+        ("cycle jitter", _cycle_jitter(timing)),
+        ("SYNC jitter", f"{_jitter(timing.sync_jitter)} ({timing.sync_frames} SYNC frames)"),
+        ("bus load", _bus(report.bus)),
+        ("recorder", _recorder(report.recorder)),
+    ]
+
+
+def format_report(report: AnalysisResult) -> str:
+    """A few aligned lines for humans from :func:`hil.analysis.report.analyze`'s result.
+
+    A result read back from JSON (:meth:`AnalysisResult.from_dict`) gives the same text.
+    """
+    lines = _lines(report)
+    if report.mode == "lockstep":
+        # lockstep is not paced by a clock: its cycle timing says how fast it ran, not jitter
+        lines = [
+            (label, f"{text} (lockstep: not paced)" if "jitter" in label else text)
+            for label, text in lines
+        ]
+    return "\n".join(f"{label:<{_LABEL}}{text}" for label, text in lines)
