@@ -2,7 +2,7 @@
 
 from friction.base import FrictionModel
 from friction.dahl import DahlFriction
-from friction.gms import DirectionalGMSFriction, GMSElementParams, GMSFriction
+from friction.gms import GMSElementParams, GMSFriction
 from friction.lugre import LuGreFriction
 from friction.position import FrictionProfile
 from friction.rolling import RollingFriction
@@ -10,7 +10,6 @@ from friction.stribeck import StaticFriction, StribeckCurve, StribeckParams
 
 __all__ = [
     "DahlFriction",
-    "DirectionalGMSFriction",
     "FrictionModel",
     "FrictionProfile",
     "GMSElementParams",

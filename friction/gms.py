@@ -21,6 +21,29 @@ until it reaches alpha_i g; it is clipped there at that instant and, since its a
 the clip level, it stays there for the rest of the step. An element that is already beyond its
 level (g fell because |v| grew) or slipping decays exponentially, exp(-C dt / g). Both are the
 exact solutions, so one step of any length equals any number of smaller steps.
+
+Directional element sets (002 section 8.2): optionally the negative direction has its own set
+(k_i^-, alpha_i^-) beside the positive one (k_i^+, alpha_i^+), of equal length N (element i of
+one set is the same asperity as element i of the other), each set's fractions summing to 1.
+
+* A slipping element moving in direction d sits at (and is attracted to) d alpha_i^d g(v): the
+  set of the current direction of motion governs sliding, so steady sliding follows the Stribeck
+  curve in both directions and the virgin curve in direction d is the one-set virgin curve of
+  that set.
+* A sticking element is a bilinear spring: stiffness k_i^+ while it carries positive force,
+  k_i^- while it carries negative force. The spring thus stays path-independent in stick, so
+  small presliding loops close and a dithering element cannot ratchet, as it would if the
+  stiffness followed the direction of motion. After a reversal the element first relaxes with
+  the stiffness of the side it is loaded on, down to F_i = 0, then loads the other side with
+  the other set's stiffness: two linear pieces, still exact for constant v.
+* The presliding damping term uses K = sum k_i of the set of the current direction.
+
+One set is the directional model with both sets equal. The split at F_i = 0 is then
+mathematically void, so the stick update splits only if some k_i^+ != k_i^- (a flag fixed at
+construction); otherwise it loads F_i + s k_i |v| dt (s = sign(v)), the one-set update, so one
+set gives the one-set model's numbers bit for bit. That is also s (s F_i + k_i |v| dt), the
+load in the direction of motion turned back, bit for bit (negation is exact and rounding to
+nearest is symmetric), so split and unsplit stick updates share one line of code.
 """
 
 from __future__ import annotations
@@ -36,6 +59,10 @@ from kernel.errors import ModelError
 
 _EXP = math.exp
 _ALPHA_TOL = 1e-6
+
+# per direction of motion: k_i of the side it loads, k_i of the other side, alpha_i, 1/K [1/(N/m)]
+# and the viscous coefficient [N s/m]
+_Side = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], float, float]
 
 
 @dataclass(frozen=True)
@@ -107,28 +134,29 @@ class GMSFriction(FrictionModel):
     """Generalized Maxwell-slip friction with N elements on a :class:`StribeckCurve`.
 
     curve: g(v) [N] (both sides need g > 0) and the viscous force Fv(v) v [N];
-    elements: at least one :class:`GMSElementParams`, fractions summing to 1 (within 1e-6);
-    attraction: C [N/s] (> 0); presliding_damping: sigma1 [N s/m] (>= 0, default 0).
+    elements: at least one :class:`GMSElementParams`, fractions summing to 1 (within 1e-6), the
+    set of both directions or, with ``negative``, of the positive one; attraction: C [N/s]
+    (> 0); presliding_damping: sigma1 [N s/m] (>= 0, default 0); negative: the negative
+    direction's set (as many elements as ``elements``), default ``elements`` (one set).
 
     The virgin state is all F_i = 0, all elements sticking. ``state()`` returns the N element
     forces F_i [N] followed by N slip flags (1.0 slipping, 0.0 sticking): length 2 N.
     """
 
     __slots__ = (
-        "_alpha",
         "_attraction",
+        "_bilinear",
         "_dir",
         "_f",
         "_g",
-        "_inv_k_total",
-        "_k",
         "_n",
+        "_neg",
+        "_pos",
         "_sigma1",
         "_stuck",
-        "_vneg",
-        "_vpos",
         "curve",
         "elements",
+        "negative",
     )
 
     def __init__(
@@ -137,21 +165,36 @@ class GMSFriction(FrictionModel):
         elements: Sequence[GMSElementParams],
         attraction: float,
         presliding_damping: float = 0.0,
+        *,
+        negative: Sequence[GMSElementParams] | None = None,
     ) -> None:
-        _check_curve_positive(curve, "GMSFriction")
-        _check_elements(elements, "GMSFriction", "elements")
-        _check_common(attraction, presliding_damping, "GMSFriction")
+        owner = "GMSFriction"
+        _check_curve_positive(curve, owner)
+        _check_elements(elements, owner, "elements")
+        if negative is not None:
+            _check_elements(negative, owner, "negative")
+            if len(negative) != len(elements):
+                raise ModelError(
+                    f"{owner}: elements ({len(elements)}) and negative ({len(negative)}) must "
+                    "have the same number of elements"
+                )
+        _check_common(attraction, presliding_damping, owner)
         self.curve = curve
         self.elements: tuple[GMSElementParams, ...] = tuple(elements)
+        self.negative: tuple[GMSElementParams, ...] = (
+            self.elements if negative is None else tuple(negative)
+        )
         self._n = len(self.elements)
-        self._k = [e.stiffness for e in self.elements]
-        self._alpha = [e.fraction for e in self.elements]
-        self._inv_k_total = 1.0 / math.fsum(self._k)
+        k_pos = tuple(e.stiffness for e in self.elements)
+        k_neg = tuple(e.stiffness for e in self.negative)
+        a_pos = tuple(e.fraction for e in self.elements)
+        a_neg = tuple(e.fraction for e in self.negative)
+        self._pos: _Side = (k_pos, k_neg, a_pos, 1.0 / math.fsum(k_pos), curve.positive.viscous)
+        self._neg: _Side = (k_neg, k_pos, a_neg, 1.0 / math.fsum(k_neg), curve.negative.viscous)
+        self._bilinear = k_pos != k_neg  # split the stick update at F_i = 0
         self._attraction = float(attraction)
         self._sigma1 = float(presliding_damping)
         self._g = curve.g
-        self._vpos = curve.positive.viscous
-        self._vneg = curve.negative.viscous
         self._f = [0.0] * self._n
         self._stuck = [True] * self._n
         self._dir = 0.0
@@ -164,13 +207,25 @@ class GMSFriction(FrictionModel):
         saturation_forces: Sequence[float],
         attraction: float,
         presliding_damping: float = 0.0,
+        *,
+        negative_stiffnesses: Sequence[float] | None = None,
+        negative_saturation_forces: Sequence[float] | None = None,
     ) -> GMSFriction:
         """Build from stiffnesses k_i [N/m] and saturation forces W_i [N] (002 Table 6.1):
-        alpha_i = W_i / sum(W)."""
-        elements = _elements_from_saturation(
-            stiffnesses, saturation_forces, "GMSFriction", "elements"
+        alpha_i = W_i / sum(W); the ``negative_`` pair (both or neither) is the negative
+        direction's set, alpha_i^- = W_i^- / sum(W^-)."""
+        owner = "GMSFriction"
+        elements = _elements_from_saturation(stiffnesses, saturation_forces, owner, "elements")
+        if negative_stiffnesses is None and negative_saturation_forces is None:
+            return cls(curve, elements, attraction, presliding_damping)
+        if negative_stiffnesses is None or negative_saturation_forces is None:
+            raise ModelError(
+                f"{owner}: give both negative_stiffnesses and negative_saturation_forces or neither"
+            )
+        negative = _elements_from_saturation(
+            negative_stiffnesses, negative_saturation_forces, owner, "negative"
         )
-        return cls(curve, elements, attraction, presliding_damping)
+        return cls(curve, elements, attraction, presliding_damping, negative=negative)
 
     @property
     def attraction(self) -> float:
@@ -184,8 +239,9 @@ class GMSFriction(FrictionModel):
 
     @property
     def total_stiffness(self) -> float:
-        """K = sum k_i [N/m], the presliding stiffness from the virgin state."""
-        return 1.0 / self._inv_k_total
+        """K = sum k_i [N/m] of ``elements``, the presliding stiffness from the virgin state
+        (in the positive direction if the sets differ)."""
+        return 1.0 / self._pos[3]
 
     def step(self, velocity: float, dt: float) -> float:
         """Advance over ``dt`` [s] at ``velocity`` [m/s]; return the force [N] at the end."""
@@ -205,10 +261,10 @@ class GMSFriction(FrictionModel):
             return total0
         if velocity > 0.0:
             s = 1.0
-            viscous = self._vpos * velocity
+            k_s, k_o, alpha, inv_k, viscous = self._pos
         else:
             s = -1.0
-            viscous = self._vneg * velocity
+            k_s, k_o, alpha, inv_k, viscous = self._neg
         if s != self._dir:
             for i in range(n):
                 stuck[i] = True
@@ -217,19 +273,31 @@ class GMSFriction(FrictionModel):
         rate = self._attraction / g
         decay = _EXP(-rate * dt)
         dx = s * velocity * dt  # travelled distance |v| dt [m]
-        k = self._k
-        alpha = self._alpha
+        bilinear = self._bilinear
         total = 0.0
         dsum = 0.0
         for i in range(n):
             fi = f[i]
             lim = alpha[i] * g
             if stuck[i]:
-                room = lim - s * fi
-                ki = k[i]
-                if ki * dx < room:
-                    fi += s * ki * dx
-                    dsum += ki * velocity
+                sf = s * fi  # force in the direction of motion
+                ks = k_s[i]
+                if bilinear and sf < 0.0:  # loaded on the other side: relax it with k_o first
+                    ko = k_o[i]
+                    if ko * dx < -sf:  # still relaxing at the end of the step
+                        fi += s * ko * dx
+                        f[i] = fi
+                        total += fi
+                        dsum += ko * velocity
+                        continue
+                    load = ks * (dx + sf / ko)  # then load this side over the rest
+                    sf = fi = 0.0
+                else:
+                    load = ks * dx
+                room = lim - sf
+                if load < room:
+                    fi += s * load
+                    dsum += ks * velocity
                 elif room > 0.0:
                     fi = s * lim  # reaches its level inside the step and stays there
                     stuck[i] = False
@@ -244,205 +312,7 @@ class GMSFriction(FrictionModel):
                 dsum += rate * (target - fi)
             f[i] = fi
             total += fi
-        return total + self._sigma1 * dsum * self._inv_k_total + viscous
-
-    def reset(self) -> None:
-        for i in range(self._n):
-            self._f[i] = 0.0
-            self._stuck[i] = True
-        self._dir = 0.0
-
-    def state(self) -> tuple[float, ...]:
-        return (*self._f, *(0.0 if st else 1.0 for st in self._stuck))
-
-
-class DirectionalGMSFriction(FrictionModel):
-    """GMS friction with separate element sets for the two directions (002 section 8.2).
-
-    ``positive`` and ``negative`` are element sets (k_i^+, alpha_i^+) and (k_i^-, alpha_i^-) of
-    equal length N (element i of one set is the same asperity as element i of the other); each
-    set's fractions sum to 1. Design:
-
-    * A slipping element moving in direction d sits at (and is attracted to) d alpha_i^d g(v):
-      the set of the current direction of motion governs sliding, so steady sliding follows the
-      Stribeck curve in both directions and the virgin curve in direction d is exactly the
-      one-set GMS virgin curve of that set.
-    * A sticking element is a bilinear spring: stiffness k_i^+ while it carries positive force,
-      k_i^- while it carries negative force (the stick update is split at F_i = 0). The spring
-      thus stays path-independent in stick, so small presliding loops close and a dithering
-      element cannot ratchet, as it would if the stiffness followed the direction of motion.
-      After a reversal the element first relaxes with the stiffness of the side it is loaded
-      on, then loads up the other side with the other set's stiffness.
-    * The presliding damping term uses K = sum k_i of the set of the current direction.
-
-    With identical sets this is exactly :class:`GMSFriction`. ``state()`` is as for
-    :class:`GMSFriction`: N element forces [N] then N slip flags.
-    """
-
-    __slots__ = (
-        "_aneg",
-        "_apos",
-        "_attraction",
-        "_dir",
-        "_f",
-        "_g",
-        "_inv_kneg",
-        "_inv_kpos",
-        "_kneg",
-        "_kpos",
-        "_n",
-        "_sigma1",
-        "_stuck",
-        "_vneg",
-        "_vpos",
-        "curve",
-        "negative",
-        "positive",
-    )
-
-    def __init__(
-        self,
-        curve: StribeckCurve,
-        positive: Sequence[GMSElementParams],
-        negative: Sequence[GMSElementParams],
-        attraction: float,
-        presliding_damping: float = 0.0,
-    ) -> None:
-        owner = "DirectionalGMSFriction"
-        _check_curve_positive(curve, owner)
-        _check_elements(positive, owner, "positive")
-        _check_elements(negative, owner, "negative")
-        if len(positive) != len(negative):
-            raise ModelError(
-                f"{owner}: positive ({len(positive)}) and negative ({len(negative)}) element "
-                "sets must have the same number of elements"
-            )
-        _check_common(attraction, presliding_damping, owner)
-        self.curve = curve
-        self.positive: tuple[GMSElementParams, ...] = tuple(positive)
-        self.negative: tuple[GMSElementParams, ...] = tuple(negative)
-        self._n = len(self.positive)
-        self._kpos = [e.stiffness for e in self.positive]
-        self._kneg = [e.stiffness for e in self.negative]
-        self._apos = [e.fraction for e in self.positive]
-        self._aneg = [e.fraction for e in self.negative]
-        self._inv_kpos = 1.0 / math.fsum(self._kpos)
-        self._inv_kneg = 1.0 / math.fsum(self._kneg)
-        self._attraction = float(attraction)
-        self._sigma1 = float(presliding_damping)
-        self._g = curve.g
-        self._vpos = curve.positive.viscous
-        self._vneg = curve.negative.viscous
-        self._f = [0.0] * self._n
-        self._stuck = [True] * self._n
-        self._dir = 0.0
-
-    @classmethod
-    def from_saturation_forces(
-        cls,
-        curve: StribeckCurve,
-        positive_stiffnesses: Sequence[float],
-        positive_saturation_forces: Sequence[float],
-        negative_stiffnesses: Sequence[float],
-        negative_saturation_forces: Sequence[float],
-        attraction: float,
-        presliding_damping: float = 0.0,
-    ) -> DirectionalGMSFriction:
-        """Build from k_i [N/m] and W_i [N] per direction; alpha_i = W_i / sum(W) per set."""
-        owner = "DirectionalGMSFriction"
-        pos = _elements_from_saturation(
-            positive_stiffnesses, positive_saturation_forces, owner, "positive"
-        )
-        neg = _elements_from_saturation(
-            negative_stiffnesses, negative_saturation_forces, owner, "negative"
-        )
-        return cls(curve, pos, neg, attraction, presliding_damping)
-
-    @property
-    def attraction(self) -> float:
-        """C [N/s]."""
-        return self._attraction
-
-    @property
-    def presliding_damping(self) -> float:
-        """sigma1 [N s/m]."""
-        return self._sigma1
-
-    def step(self, velocity: float, dt: float) -> float:
-        """Advance over ``dt`` [s] at ``velocity`` [m/s]; return the force [N] at the end."""
-        if dt < 0.0:
-            raise ModelError(f"DirectionalGMSFriction.step: dt must be >= 0 s, got {dt!r}")
-        f = self._f
-        stuck = self._stuck
-        n = self._n
-        if velocity == 0.0:
-            if self._dir != 0.0:
-                for i in range(n):
-                    stuck[i] = True
-                self._dir = 0.0
-            total0 = 0.0
-            for fi in f:
-                total0 += fi
-            return total0
-        if velocity > 0.0:
-            s = 1.0
-            viscous = self._vpos * velocity
-            k_s = self._kpos  # stiffness on the loaded side of the motion direction
-            k_o = self._kneg  # stiffness on the other side
-            alpha = self._apos
-            inv_k = self._inv_kpos
-        else:
-            s = -1.0
-            viscous = self._vneg * velocity
-            k_s = self._kneg
-            k_o = self._kpos
-            alpha = self._aneg
-            inv_k = self._inv_kneg
-        if s != self._dir:
-            for i in range(n):
-                stuck[i] = True
-            self._dir = s
-        g = self._g(velocity)
-        rate = self._attraction / g
-        decay = _EXP(-rate * dt)
-        dx = s * velocity * dt
-        total = 0.0
-        dsum = 0.0
-        for i in range(n):
-            fi = f[i]
-            lim = alpha[i] * g
-            if stuck[i]:
-                sf = s * fi  # force in the direction of motion
-                rem = dx
-                if sf < 0.0:
-                    ko = k_o[i]
-                    if ko * rem < -sf:  # still relaxing the other side at the end
-                        f[i] = fi + s * ko * rem
-                        total += f[i]
-                        dsum += ko * velocity
-                        continue
-                    rem -= -sf / ko
-                    sf = 0.0
-                ks = k_s[i]
-                room = lim - sf
-                if ks * rem < room:
-                    fi = s * (sf + ks * rem)
-                    dsum += ks * velocity
-                elif room > 0.0:
-                    fi = s * lim
-                    stuck[i] = False
-                else:
-                    stuck[i] = False
-                    target = s * lim
-                    fi = target + (fi - target) * decay
-                    dsum += rate * (target - fi)
-            else:
-                target = s * lim
-                fi = target + (fi - target) * decay
-                dsum += rate * (target - fi)
-            f[i] = fi
-            total += fi
-        return total + self._sigma1 * dsum * inv_k + viscous
+        return total + self._sigma1 * dsum * inv_k + viscous * velocity
 
     def reset(self) -> None:
         for i in range(self._n):

@@ -10,7 +10,7 @@ from scipy.optimize import brentq
 
 from drive_emulator.presets import load_preset
 from drive_emulator.truth import build_friction_truth
-from friction import DirectionalGMSFriction, GMSFriction, StribeckCurve, StribeckParams
+from friction import GMSFriction, StribeckCurve, StribeckParams
 from friction.arctan import ArctanFriction, OneSidedArctanFriction
 from friction.sinc import released_displacement, sinc, sinc_shape, solve_sinc_ratio
 from hil.compensation import (
@@ -357,7 +357,9 @@ def test_every_kind_builds_from_the_identified_parameters_or_says_what_is_missin
         H,
     )
     assert isinstance(directional, ModelFeedforward)
-    assert type(directional.model) is DirectionalGMSFriction  # the library's class
+    assert type(directional.model) is GMSFriction  # the library's class, with two sets
+    assert [e.stiffness for e in directional.model.negative] == [1e7, 1e6, 2e5, 5e4]
+    assert directional.model.negative != directional.model.elements
     with pytest.raises(ConfigError, match=r"'compensator\.gms_negative\.stiffnesses'"):
         build_compensator(
             "gms-directional",

@@ -7,13 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from friction import (
-    DirectionalGMSFriction,
-    GMSElementParams,
-    GMSFriction,
-    StribeckCurve,
-    StribeckParams,
-)
+from friction import GMSElementParams, GMSFriction, StribeckCurve, StribeckParams
 
 # 002 Table 5.1 (curve) and Table 6.1 (elements)
 POS = StribeckParams(coulomb=33.0, static=43.0, viscous=150.0, stribeck_velocity=0.0025, shape=0.7)
@@ -29,7 +23,7 @@ def hapticmaster(presliding_damping: float = 0.0) -> GMSFriction:
     return GMSFriction.from_saturation_forces(CURVE, K, W, C, presliding_damping)
 
 
-def move(model: GMSFriction | DirectionalGMSFriction, dx: float, speed: float, steps: int) -> float:
+def move(model: GMSFriction, dx: float, speed: float, steps: int) -> float:
     """Travel dx [m] at |v| = speed in ``steps`` equal steps; return the last force."""
     v = math.copysign(speed, dx)
     dt = abs(dx) / speed / steps
@@ -218,8 +212,10 @@ W_NEG = [12.0, 8.0, 13.0, 6.0]
 ALPHA_NEG = [w / sum(W_NEG) for w in W_NEG]
 
 
-def directional() -> DirectionalGMSFriction:
-    return DirectionalGMSFriction.from_saturation_forces(CURVE, K, W, K_NEG, W_NEG, C)
+def directional() -> GMSFriction:
+    return GMSFriction.from_saturation_forces(
+        CURVE, K, W, C, negative_stiffnesses=K_NEG, negative_saturation_forces=W_NEG
+    )
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
@@ -265,13 +261,17 @@ def test_directional_dither_in_stick_does_not_ratchet() -> None:
 
 
 def test_directional_with_identical_sets_is_plain_gms() -> None:
-    same = DirectionalGMSFriction.from_saturation_forces(CURVE, K, W, K, W, C, 1000.0)
+    same = GMSFriction.from_saturation_forces(
+        CURVE, K, W, C, 1000.0, negative_stiffnesses=K, negative_saturation_forces=W
+    )
     plain = hapticmaster(1000.0)
+    assert same.negative == plain.negative == plain.elements  # one set: the same for both
     rng = np.random.default_rng(7)
     for _ in range(400):
         v = float(rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-5, -1))
         dt = float(rng.uniform(1e-5, 1e-3))
-        assert same.step(v, dt) == pytest.approx(plain.step(v, dt), rel=1e-9, abs=1e-9)
+        assert same.step(v, dt) == plain.step(v, dt)  # no split at F_i = 0: the same numbers
+        assert same.state() == plain.state()
 
 
 def test_directional_one_big_step_equals_many_small_steps() -> None:
@@ -308,14 +308,20 @@ def test_directional_one_big_step_equals_many_small_steps() -> None:
             "curve.negative",
         ),
         (
-            lambda: DirectionalGMSFriction.from_saturation_forces(CURVE, K, W, K[:2], W[:2], C),
+            lambda: GMSFriction.from_saturation_forces(
+                CURVE, K, W, C, negative_stiffnesses=K[:2], negative_saturation_forces=W[:2]
+            ),
             "same number",
         ),
         (
-            lambda: DirectionalGMSFriction(
-                CURVE, [GMSElementParams(1e5, 1.0)], [GMSElementParams(1e5, 0.9)], C
+            lambda: GMSFriction(
+                CURVE, [GMSElementParams(1e5, 1.0)], C, negative=[GMSElementParams(1e5, 0.9)]
             ),
             "negative",
+        ),
+        (
+            lambda: GMSFriction.from_saturation_forces(CURVE, K, W, C, negative_stiffnesses=K),
+            "both negative_stiffnesses and negative_saturation_forces",
         ),
     ],
 )

@@ -30,7 +30,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from friction import DirectionalGMSFriction, GMSElementParams, StaticFriction
+from friction import GMSElementParams, GMSFriction, StaticFriction
 from friction.arctan import ArctanFriction, OneSidedArctanFriction
 from friction.config import read_gms, read_gms_elements, read_lugre, read_stribeck_curve
 from hil.compensation.base import Compensator, CompensatorSum, ModelFeedforward
@@ -103,12 +103,12 @@ def _build(kind: str, t: Table, h: float) -> Compensator | None:
                 f"{len(positive.stiffnesses)} elements, as in the positive set, got "
                 f"{len(neg_stiff)}",
             )
-        model = DirectionalGMSFriction(
+        model = GMSFriction(
             curve,
             _elements(positive.stiffnesses, positive.fractions),
-            _elements(neg_stiff, neg_fractions),
             positive.attraction,
             positive.presliding_damping,
+            negative=_elements(neg_stiff, neg_fractions),
         )
         return ModelFeedforward(model, h)
     if kind == "static+gms":
