@@ -1,0 +1,108 @@
+"""The package layers, read from the imports of every module (nothing is imported to check).
+
+Lowest first: ``kernel`` (errors, parameter checks, TOML tables) and ``friction`` stand on
+nothing of the bench; ``protocols`` (what both ends of the link read) on the kernel; the
+emulated drive on those three; ``hil`` (the controller application) on all of them, but only
+its trial set-up reads the emulated plant's presets and only ``hil drive`` runs the emulator.
+Inside ``hil`` the pure layers (references, compensators, controllers, analysis) touch no bus,
+socket, process or file format library, and no module imports its way back round to itself.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.import_graph import PACKAGES, Module, cycles, graph, modules
+
+MODULES = modules()
+EDGES = graph(MODULES)
+
+ALLOWED: dict[str, set[str]] = {
+    "kernel": set(),
+    "friction": {"kernel"},
+    "protocols": {"kernel"},
+    "drive_emulator": {"kernel", "friction", "protocols"},
+    "hil": {"kernel", "friction", "protocols", "drive_emulator"},
+}
+"""Top-level package -> the bench packages it may import."""
+
+HIL_LAYERS: dict[str, set[str]] = {
+    "hil.bus": set(),
+    "hil.reference": set(),
+    "hil.compensation": {"hil.reference"},
+    "hil.control": {"hil.reference", "hil.compensation"},
+    "hil.link": {"hil.bus"},
+    "hil.recording": set(),
+    "hil.analysis": {"hil.recording", "hil.bus"},
+    "hil.trial": {
+        "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
+        "hil.recording", "hil.analysis",
+    },
+    "hil.cli": {
+        "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
+        "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
+    },
+}  # fmt: skip
+"""Sub-package of ``hil`` -> the other sub-packages it may import (``hil`` itself, the
+version, is open to all)."""
+
+DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
+    "hil.cli.drive_cmd": {"drive_emulator.host", "drive_emulator.truth_stream"},
+    "hil.cli.presets_cmd": {"drive_emulator.presets"},
+    "hil.trial.prepare": {"drive_emulator.presets"},
+    "hil.trial.spec": {"drive_emulator.preset_files"},
+}
+"""The only modules of ``hil`` that import the emulated drive, and what they import of it."""
+
+PURE = ("friction", "hil.reference", "hil.compensation", "hil.control", "hil.analysis")
+"""Packages of stepped or computed numbers only."""
+IO_LIBRARIES = frozenset(
+    {"can", "socket", "subprocess", "threading", "multiprocessing", "mcap", "msgpack", "click",
+     "select", "signal"}
+)  # fmt: skip
+"""Libraries a pure package must not import itself."""
+
+
+def _bench(name: str) -> str | None:
+    top = name.split(".")[0]
+    return top if top in PACKAGES else None
+
+
+def _hil_layer(name: str) -> str:
+    return ".".join(name.split(".")[:2])
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_each_module_imports_only_the_layers_below_it(module: str) -> None:
+    m: Module = MODULES[module]
+    for target in sorted(EDGES[module]):
+        package = _bench(target)
+        assert package == m.package or package in ALLOWED[m.package], f"{module} -> {target}"
+        if m.package == "hil" and package == "hil":
+            own, other = _hil_layer(module), _hil_layer(target)
+            allowed = HIL_LAYERS.get(own, set())
+            if own != other and other != "hil" and module != "hil.__main__":
+                assert other in allowed, f"{module} -> {target}"
+        if m.package == "hil" and package == "drive_emulator":
+            assert target in DRIVE_EMULATOR_USERS.get(module, set()), f"{module} -> {target}"
+
+
+@pytest.mark.parametrize("package", PURE)
+def test_pure_layers_touch_no_io(package: str) -> None:
+    for name, m in MODULES.items():
+        if name == package or name.startswith(package + "."):
+            used = {imported.split(".")[0].split(":")[0] for imported in m.imports} & IO_LIBRARIES
+            assert not used, f"{name} imports {sorted(used)}"
+
+
+def test_no_import_cycles() -> None:
+    assert cycles(EDGES) == []
+
+
+def test_the_graph_sees_what_it_must() -> None:
+    """The reading finds relative, nested and TYPE_CHECKING imports, so the checks above can
+    fail."""
+    assert "kernel.errors" in EDGES["friction.gms"]
+    assert "protocols.truth" in EDGES["drive_emulator.truth_stream"]
+    assert "drive_emulator.presets" in EDGES["hil.trial.prepare"]  # inside a function
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
