@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, cast
 
 from drive_emulator.params import (
@@ -29,9 +28,12 @@ from drive_emulator.params import (
     TimingParams,
     TransmissionParams,
 )
+from drive_emulator.preset_files import PRESETS, preset_names, preset_path
 from friction.config import read_gms, read_lugre, read_stribeck_curve
 from kernel.errors import ConfigError
-from kernel.tables import ShippedFiles, Table, read_toml
+from kernel.tables import Table, read_toml
+
+__all__ = ["PRESETS", "PlantPreset", "load_preset", "parse_preset", "preset_names", "preset_path"]
 
 FRICTION_MODELS: tuple[str, ...] = ("gms", "lugre", "rolling", "static", "none")
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
@@ -62,19 +64,6 @@ class PlantPreset:
                 self.source, f"axes.{name}", f"no such axis; this preset has {', '.join(self.axes)}"
             )
         return self.axes[name]
-
-
-PRESETS = ShippedFiles("drive_emulator", "presets", "plant preset")
-
-
-def preset_names() -> list[str]:
-    """Names of the presets shipped with the package."""
-    return PRESETS.names()
-
-
-def preset_path(name: str) -> Path:
-    """The file of a shipped preset, or of a path to a preset file."""
-    return PRESETS.path(name)
 
 
 def load_preset(name: str) -> PlantPreset:

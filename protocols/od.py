@@ -23,12 +23,14 @@ from dataclasses import dataclass
 from enum import Enum, IntEnum
 from pathlib import Path
 from types import MappingProxyType
-
-from canopen import objectdictionary as canopen_od
+from typing import TYPE_CHECKING
 
 from protocols.codec import check_node_id
 from protocols.datatypes import DataType, Value
 from protocols.errors import DecodeError
+
+if TYPE_CHECKING:  # canopen parses the EDS; loaded when a dictionary is (the names are light)
+    from canopen import objectdictionary as canopen_od
 
 EDS_NAME = "drive.eds"
 
@@ -173,6 +175,8 @@ def eds_text() -> str:
 
 def load_canopen(node_id: int) -> canopen_od.ObjectDictionary:
     """The shipped EDS parsed by ``canopen`` for ``node_id`` (what a canopen master uses)."""
+    from canopen import objectdictionary as canopen_od
+
     check_node_id(node_id)
     with eds_path() as path:
         return canopen_od.import_od(str(path), node_id)
@@ -193,6 +197,8 @@ def load(node_id: int) -> ObjectDictionary:
 def _variables(
     obj: canopen_od.ODVariable | canopen_od.ODRecord | canopen_od.ODArray,
 ) -> list[canopen_od.ODVariable]:
+    from canopen import objectdictionary as canopen_od
+
     if isinstance(obj, canopen_od.ODVariable):
         return [obj]
     return [obj[sub] for sub in obj]

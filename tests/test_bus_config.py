@@ -27,7 +27,7 @@ from hil.bus import (
 )
 from hil.bus.loopback import LoopbackUdpBus
 from hil.bus.wrappers import ForwardingBus, NoEchoBus
-from hil.cli.bus_options import bus_options
+from hil.cli.bus_options import BusOptions, bus_options
 from kernel.errors import ConfigError
 
 CAN_ENV = ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG")
@@ -311,8 +311,8 @@ def test_socketcan_available_reports_a_reason() -> None:
 @click.command()
 @click.option("--cycles", type=int, default=1)
 @bus_options
-def show(bus_config: BusConfig, cycles: int) -> None:
-    click.echo(f"{bus_config.describe()} cycles={cycles}")
+def show(bus: BusOptions, cycles: int) -> None:
+    click.echo(f"{bus.resolve().describe()} cycles={cycles}{' explicit' if bus.explicit else ''}")
 
 
 def test_bus_options_defaults() -> None:
@@ -325,11 +325,11 @@ def test_bus_options_defaults() -> None:
 def test_bus_options_explicit() -> None:
     result = CliRunner().invoke(show, ["-i", "virtual", "-c", "x", "-b", "500000", "--cycles", "3"])
     assert result.exit_code == 0, result.output
-    assert result.output == "virtual:x @ 500000 bit/s cycles=3\n"
+    assert result.output == "virtual:x @ 500000 bit/s cycles=3 explicit\n"
     result = CliRunner().invoke(
         show, ["--interface", "udp_multicast", "--channel", "239.74.163.2", "--port", "24004"]
     )
-    assert result.output == "udp_multicast:239.74.163.2:24004 @ 1000000 bit/s cycles=1\n"
+    assert result.output == "udp_multicast:239.74.163.2:24004 @ 1000000 bit/s cycles=1 explicit\n"
 
 
 def test_bus_options_config_file_and_environment(

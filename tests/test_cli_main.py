@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from hil.cli.main import COMMANDS, cli
@@ -28,6 +30,40 @@ def test_the_drive_command_does_not_load_the_controller_side() -> None:
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--plant", "nosuch"], "Error: plant presets: 'nosuch': unknown plant preset; available:"),
+        (["TRIAL"], "Error: TRIAL: 'speling': unknown key"),
+    ],
+)
+def test_hil_run_reports_a_bad_plant_or_key_before_loading_the_heavy_parts(
+    tmp_path: Path, args: list[str], message: str
+) -> None:
+    """The trial and the plant are checked with the TOML reader and the preset names alone
+    (no controllers, recorder, analysis, scipy, mcap or python-can loaded), so the answer
+    comes at once."""
+    trial = tmp_path / "t.toml"
+    trial.write_text(
+        'name = "t"\nplant = "hapticmaster-z"\nspeling = 1\n'
+        '[controller]\nkind = "pd"\n[reference]\nkind = "reversal"\n',
+        encoding="utf-8",
+    )
+    args = [str(trial) if a == "TRIAL" else a for a in args]
+    probe = (
+        "import sys; from hil.cli.main import cli\n"
+        f"try: cli.main({['run', *args]!r}, standalone_mode=True)\n"
+        "except SystemExit as e: code = e.code\n"
+        "heavy = sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('scipy', 'mcap', 'can', 'numpy', 'canopen') or m.startswith(('hil.control', "
+        "'hil.analysis', 'hil.recording', 'hil.trial.prepare', 'hil.trial.runner')))\n"
+        "print(code, heavy)"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "1 []", out.stdout + out.stderr
+    assert out.stderr.strip().replace(str(trial), "TRIAL").startswith(message), out.stderr
 
 
 def test_an_unknown_subcommand_is_a_usage_error() -> None:

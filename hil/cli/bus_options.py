@@ -1,27 +1,60 @@
-"""The bus options every command that touches a bus shares (python-can's names)."""
+"""The bus options every command that touches a bus shares (python-can's names), resolved when
+the command needs the bus, so that a command can check its other input first."""
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
+from click.core import ParameterSource
 
-from hil.bus import BusConfig
 from kernel.errors import ConfigError
+
+if TYPE_CHECKING:
+    from hil.bus import BusConfig
+
+__all__ = ["BusOptions", "bus_options"]
 
 R = TypeVar("R")
 
 
-def bus_options(func: Callable[..., R]) -> Callable[..., R]:
-    """Add python-can bus options to a click command and pass it one resolved ``bus_config``.
+@dataclass(frozen=True)
+class BusOptions:
+    """The bus options as given (None: not given) and whether any of interface, channel and
+    port was given on the command line."""
 
-    Options: ``--interface/-i``, ``--channel/-c``, ``--bitrate/-b`` (bit/s), ``--port`` (UDP
-    port of the UDP buses), ``--can-config FILE`` (python-can config file). Unset options
-    are filled by :meth:`BusConfig.resolve`; a bad combination is a click usage error.
-    """
+    interface: str | None
+    channel: str | None
+    bitrate: int | None
+    port: int | None
+    can_config: Path | None
+    explicit: bool
+
+    def resolve(self) -> BusConfig:
+        """The bus: unset options filled from python-can's sources, then the bench defaults
+        (:meth:`hil.bus.BusConfig.resolve`).
+
+        :raises click.UsageError: for a bad combination, in one line.
+        """
+        from hil.bus import BusConfig  # python-can: loaded when a bus is needed
+
+        try:
+            return BusConfig.resolve(
+                self.interface, self.channel, self.bitrate, port=self.port,
+                config_file=self.can_config,
+            )  # fmt: skip
+        except ConfigError as err:
+            raise click.UsageError(str(err)) from err
+
+
+def bus_options(func: Callable[..., R]) -> Callable[..., R]:
+    """Add python-can bus options to a click command and pass it one :class:`BusOptions` as
+    ``bus``: ``--interface/-i``, ``--channel/-c``, ``--bitrate/-b`` (bit/s), ``--port`` (UDP
+    port of the UDP buses), ``--can-config FILE`` (python-can config file)."""
 
     @click.option(
         "--interface", "-i", default=None, help="python-can interface [default: udp_loopback]"
@@ -51,12 +84,12 @@ def bus_options(func: Callable[..., R]) -> Callable[..., R]:
         can_config: Path | None,
         **kwargs: Any,
     ) -> R:
-        try:
-            config = BusConfig.resolve(
-                interface, channel, bitrate, port=port, config_file=can_config
-            )
-        except ConfigError as err:
-            raise click.UsageError(str(err)) from err
-        return func(*args, bus_config=config, **kwargs)
+        ctx = click.get_current_context()
+        explicit = any(
+            ctx.get_parameter_source(name) is ParameterSource.COMMANDLINE
+            for name in ("interface", "channel", "port")
+        )
+        options = BusOptions(interface, channel, bitrate, port, can_config, explicit)
+        return func(*args, bus=options, **kwargs)
 
     return wrapper

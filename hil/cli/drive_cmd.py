@@ -14,7 +14,7 @@ import click
 from drive_emulator import host
 from drive_emulator.truth_stream import TruthSender
 from hil.bus import BusConfig
-from hil.cli.bus_options import bus_options
+from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
 from hil.stop import StopFlag
 
@@ -66,7 +66,7 @@ def drive_command(
     spin_window: float | None,
     resolved_bus: str | None,
     parent_pid: int | None,
-    bus_config: BusConfig,
+    bus: BusOptions,
 ) -> None:
     """Run the emulated CiA 402 drive(s) of a plant preset on a CAN bus, so that any CANopen
     master can drive them: one node per axis, cyclic synchronous torque, SYNC-paced."""
@@ -74,6 +74,8 @@ def drive_command(
         _stop_with_parent(parent_pid)
     if resolved_bus is not None:
         bus_config = BusConfig.from_json(resolved_bus, "--resolved-bus")
+    else:
+        bus_config = bus.resolve()
     if spin_window is not None:
         bus_config = bus_config.with_extra(spin_window=spin_window)
     preset, axes = host.load(plant, node_id, seed)
@@ -86,8 +88,8 @@ def drive_command(
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with bus_config.open() as bus:
-            nodes = host.make_nodes(bus, axes)
+        with bus_config.open() as can_bus:
+            nodes = host.make_nodes(can_bus, axes)
             click.echo(f"emulated {preset.name} on {bus_config.describe()}")
             for line in host.describe(preset.name, axes):
                 click.echo(f"  {line}")
@@ -107,7 +109,7 @@ def drive_command(
             # full collection need not walk it again (each would stall the drive ~30 ms)
             gc.freeze()
             try:
-                host.serve(bus, nodes, stop, after_sync=hook)
+                host.serve(can_bus, nodes, stop, after_sync=hook)
             finally:
                 if sender is not None:
                     sender.close()

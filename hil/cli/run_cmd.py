@@ -1,4 +1,8 @@
-"""``hil run``: run a trial on the emulated drive (default) or a real one, record it to MCAP."""
+"""``hil run``: run a trial on the emulated drive (default) or a real one, record it to MCAP.
+
+The trial file, the overrides and the plant are checked before anything heavy is loaded (the
+controllers, the recorder, the bus), so that a bad input is reported at once.
+"""
 
 from __future__ import annotations
 
@@ -6,20 +10,20 @@ import signal
 from dataclasses import replace
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
 import click
-from click.core import ParameterSource
 
-from hil.analysis.report import analyze, format_report
-from hil.bus import BusConfig
-from hil.cli.bus_options import bus_options
+from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
-from hil.link.cyclic import Mode
-from hil.recording.reader import read_recording
+from hil.link.mode import Mode
 from hil.stop import StopFlag
-from hil.trial.prepare import prepare_trial
-from hil.trial.runner import execute_trial
-from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, load_trial
+from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, TrialSpec, check_plant, load_trial
+
+if TYPE_CHECKING:
+    from hil.bus import BusConfig
+    from hil.trial.prepare import PreparedTrial
+    from hil.trial.runner import TrialResult
 
 
 @click.command("run")
@@ -64,7 +68,7 @@ def run_command(
     force: bool,
     spin_window: float | None,
     real_drive: bool,
-    bus_config: BusConfig,
+    bus: BusOptions,
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
     with GMS feedforward) and record it; prints a summary of the recording."""
@@ -83,24 +87,34 @@ def run_command(
     if dob_bandwidth is not None:
         dob = replace(spec.dob or DobSpec(dob_bandwidth), bandwidth=dob_bandwidth)
         spec = replace(spec, dob=dob if dob_bandwidth > 0.0 else None)
+    if not real_drive:
+        check_plant(spec)
+    config = _bus(bus, real_drive, spin_window)
     if real_drive:
         spec = spec.with_overrides(
-            bus=BusSpec(
-                bus_config.interface, bus_config.channel, bus_config.bitrate, bus_config.port
-            )
+            bus=BusSpec(config.interface, config.channel, config.bitrate, config.port)
         )
-    ctx = click.get_current_context()
-    explicit = any(
-        ctx.get_parameter_source(name) is ParameterSource.COMMANDLINE
-        for name in ("interface", "channel", "port")
-    )
-    # the drive (real, or emulated on the bus asked for) is reached on the bus options' bus;
-    # otherwise the emulator gets a port of its own
-    fresh = BusConfig.for_trial(bitrate=bus_config.bitrate)
-    bus = bus_config if real_drive or explicit else fresh
-    if spin_window is not None:
-        bus = bus.with_extra(spin_window=spin_window)
-    prepared = prepare_trial(spec, output=output, force=force, bus_config=bus)
+    from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
+
+    prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
+    result = _execute(prepared, spec)
+    _summary(prepared, result)
+
+
+def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> BusConfig:
+    """The drive (real, or emulated on a bus asked for) is reached on the bus options' bus;
+    otherwise the emulated drive gets a port of its own."""
+    from hil.bus import BusConfig
+
+    asked = options.resolve()
+    config = asked if real_drive or options.explicit else BusConfig.for_trial(asked.bitrate)
+    return config if spin_window is None else config.with_extra(spin_window=spin_window)
+
+
+def _execute(prepared: PreparedTrial, spec: TrialSpec) -> TrialResult:
+    """Run the trial with a progress bar; Ctrl-C and SIGTERM stop it at a cycle boundary."""
+    from hil.trial.runner import execute_trial
+
     stop = StopFlag()  # set by a signal handler: no lock (see hil.stop)
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -114,16 +128,22 @@ def run_command(
                 bar.length = total
                 bar.update(done - bar.pos)
 
-            result = execute_trial(prepared, stop=stop, progress=progress)
+            return execute_trial(prepared, stop=stop, progress=progress)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _summary(prepared: PreparedTrial, result: TrialResult) -> None:
+    """What was recorded, how fast the cycles ran, the analysis; an abort is an error."""
+    from hil.analysis.report import analyze, format_report
+    from hil.recording.reader import read_recording
+
     click.echo(f"recorded {result.output}")
     if result.wall_time > 0.0:
-        simulated = result.cycles / prepared.plan.rate
         click.echo(
             f"ran {result.cycles} cycles in {result.wall_time:.2f} s "
-            f"({simulated / result.wall_time:.2f}x real time)"
+            f"({result.real_time_factor:.2f}x real time)"
         )
     if result.stopped_early:
         click.echo(f"stopped after {result.cycles} of {result.planned_cycles} cycles")

@@ -21,12 +21,23 @@ import gc
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from enum import StrEnum
 from typing import Protocol
 
 from hil.link.base import DriveLink, Feedback
+from hil.link.mode import Mode
 from hil.link.port import FramePort
 from kernel.errors import ConfigError
+
+__all__ = [
+    "LOCKSTEP_FEEDBACK_TIMEOUT",
+    "MIN_SILENCE",
+    "CycleRecord",
+    "CycleStats",
+    "CyclicMaster",
+    "Mode",
+    "StopSignal",
+    "stop_drives",
+]
 from protocols import codec
 
 LOCKSTEP_FEEDBACK_TIMEOUT = 0.2
@@ -36,13 +47,6 @@ than a loaded machine delays a frame, so that lockstep results do not depend on 
 
 MIN_SILENCE = 0.1
 """[s] the shortest silence of a drive that ends the cycles (see ``max_silent_cycles``)."""
-
-
-class Mode(StrEnum):
-    """How cycles are paced."""
-
-    LOCKSTEP = "lockstep"
-    REALTIME = "realtime"
 
 
 class StopSignal(Protocol):

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from hil.link.cyclic import Mode
+from drive_emulator.preset_files import preset_path
+from hil.link.mode import Mode
 from hil.link.pdo_plan import PLANS
 from kernel.errors import ConfigError
 from kernel.tables import ShippedFiles, Table, read_toml
@@ -81,6 +82,19 @@ class TrialSpec:
 TRIALS = ShippedFiles("hil.trial", "presets", "trial")
 
 
+def check_plant(spec: TrialSpec) -> None:
+    """Refuse at once a plant that names no emulated plant (a shipped preset or a preset file),
+    for a trial on the emulated drive.
+
+    :raises ConfigError: naming the shipped presets, or the file that is not there.
+    """
+    if spec.bus is not None:
+        return
+    path = preset_path(spec.plant)
+    if not path.is_file():
+        raise ConfigError(str(path), "-", "plant preset file not found")
+
+
 def trial_names() -> list[str]:
     """The trials shipped with the bench."""
     return TRIALS.names()
@@ -109,90 +123,85 @@ def _plain(table: Table | None, *, skip: tuple[str, ...] = ()) -> dict[str, Any]
     return {k: table.raw(k) for k in table.names() if k not in skip}
 
 
+def _kind_and_params(table: Table | None, default: str = "none") -> tuple[str, dict[str, Any]]:
+    """A ``[controller]``/``[reference]``/``[compensator]`` table: its ``kind`` and the rest."""
+    if table is None:
+        return default, {}
+    return table.string("kind"), _plain(table, skip=("kind",))
+
+
+def _position_limits(root: Table) -> tuple[float, float] | None:
+    if not root.has("position_limits"):
+        return None
+    low, high = root.numbers("position_limits", length=2, unit="m")
+    if not low < high:
+        raise root.error("position_limits", f"[low, high] with low < high, got {[low, high]}")
+    return low, high
+
+
+def _feedforward_mass(root: Table) -> float:
+    table = root.table("feedforward", required=False)
+    if table is None:
+        return 0.0
+    mass = table.number("mass", 0.0, at_least=0.0, at_most=1e6, unit="kg")
+    table.finish()
+    return mass
+
+
+def _dob(root: Table) -> DobSpec | None:
+    table = root.table("dob", required=False)
+    if table is None:
+        return None
+    dob = DobSpec(
+        bandwidth=table.number("bandwidth", above=0.0, unit="Hz"),
+        mass=table.number("mass", above=0.0, unit="kg") if table.has("mass") else None,
+        viscous=table.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
+        limit=table.number("limit", 200.0, above=0.0, unit="N"),
+    )
+    table.finish()
+    return dob
+
+
+def _bus(root: Table) -> BusSpec | None:
+    table = root.table("bus", required=False)
+    if table is None:
+        return None
+    bus = BusSpec(
+        interface=table.string("interface", "") or None,
+        channel=table.string("channel", "") or None,
+        bitrate=table.integer("bitrate", 0, at_least=0, at_most=10_000_000) or None,
+        port=table.integer("port", 0, at_least=0, at_most=65535) or None,
+    )
+    table.finish()
+    return bus
+
+
 def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSpec:
-    """Build a :class:`TrialSpec` from parsed TOML ``data``; ``source`` names the file."""
+    """Build a :class:`TrialSpec` from parsed TOML ``data``; ``source`` names the file. Keys
+    are read (and refused) in the order the file format lists them."""
     root = Table(data, source)
-    name = root.string("name")
-    description = root.string("description", "")
-    plant = root.string("plant")
-    axis = root.string("axis", "") or None
+    name, description = root.string("name"), root.string("description", "")
+    plant, axis = root.string("plant"), root.string("axis", "") or None
     rate = root.number("rate", 0.0, at_least=0.0, at_most=100_000.0, unit="Hz") or None
     duration = root.number("duration", 0.0, at_least=0.0, at_most=86_400.0, unit="s") or None
     mode = Mode(root.string("mode", Mode.LOCKSTEP.value, choices=MODES))
     seed = root.integer("seed", 0, at_least=0, at_most=2**32 - 1)
     pdo = root.string("pdo", "compact", choices=sorted(PLANS))
     node_id = root.integer("node_id", 1, at_least=1, at_most=127)
-    output_text = root.string("output", "")
-    limits = None
-    if root.has("position_limits"):
-        low, high = root.numbers("position_limits", length=2, unit="m")
-        if not low < high:
-            raise root.error(
-                "position_limits", f"expected [low, high] with low < high, got {[low, high]}"
-            )
-        limits = (low, high)
-    controller_t = root.table("controller")
-    assert controller_t is not None
-    controller_kind = controller_t.string("kind")
-    controller = _plain(controller_t, skip=("kind",))
-    reference_t = root.table("reference")
-    assert reference_t is not None
-    reference_kind = reference_t.string("kind")
-    reference = _plain(reference_t, skip=("kind",))
-    feedforward_t = root.table("feedforward", required=False)
-    mass = 0.0
-    if feedforward_t is not None:
-        mass = feedforward_t.number("mass", 0.0, at_least=0.0, at_most=1e6, unit="kg")
-        feedforward_t.finish()
-    compensator_t = root.table("compensator", required=False)
-    compensator_kind = "none"
-    compensator: dict[str, Any] = {}
-    if compensator_t is not None:
-        compensator_kind = compensator_t.string("kind")
-        compensator = _plain(compensator_t, skip=("kind",))
-    dob_t = root.table("dob", required=False)
-    dob = None
-    if dob_t is not None:
-        dob = DobSpec(
-            bandwidth=dob_t.number("bandwidth", above=0.0, unit="Hz"),
-            mass=dob_t.number("mass", above=0.0, unit="kg") if dob_t.has("mass") else None,
-            viscous=dob_t.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
-            limit=dob_t.number("limit", 200.0, above=0.0, unit="N"),
-        )
-        dob_t.finish()
-    bus_t = root.table("bus", required=False)
-    bus = None
-    if bus_t is not None:
-        bus = BusSpec(
-            interface=bus_t.string("interface", "") or None,
-            channel=bus_t.string("channel", "") or None,
-            bitrate=bus_t.integer("bitrate", 0, at_least=0, at_most=10_000_000) or None,
-            port=bus_t.integer("port", 0, at_least=0, at_most=65535) or None,
-        )
-        bus_t.finish()
-    root.finish()
-    return TrialSpec(
-        name=name,
-        description=description,
-        source=source,
-        text=text,
-        plant=plant,
-        axis=axis,
-        rate=rate,
-        duration=duration,
-        mode=mode,
-        seed=seed,
-        pdo=pdo,
-        node_id=node_id,
-        controller_kind=controller_kind,
-        controller=controller,
-        reference_kind=reference_kind,
-        reference=reference,
-        feedforward_mass=mass,
-        compensator_kind=compensator_kind,
-        compensator=compensator,
-        bus=bus,
-        output=Path(output_text) if output_text else None,
+    output = root.string("output", "")
+    limits = _position_limits(root)
+    controller_kind, controller = _kind_and_params(root.table("controller"))
+    reference_kind, reference = _kind_and_params(root.table("reference"))
+    mass = _feedforward_mass(root)
+    compensator_kind, compensator = _kind_and_params(root.table("compensator", required=False))
+    spec = TrialSpec(
+        name=name, description=description, source=source, text=text, plant=plant, axis=axis,
+        rate=rate, duration=duration, mode=mode, seed=seed, pdo=pdo, node_id=node_id,
+        controller_kind=controller_kind, controller=controller,
+        reference_kind=reference_kind, reference=reference, feedforward_mass=mass,
+        compensator_kind=compensator_kind, compensator=compensator,
+        dob=_dob(root), bus=_bus(root), output=Path(output) if output else None,
         position_limits=limits,
-        dob=dob,
-    )
+    )  # fmt: skip
+    root.finish()
+    return spec
