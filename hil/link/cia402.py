@@ -3,7 +3,8 @@ torque mode (mode 10), paced by the SYNC that :mod:`hil.link.cyclic` produces.
 
 Set-up is explicit and bounded: every SDO has a timeout, every state change is awaited with a
 named timeout and fails with the state the drive is in. Conversions between SI and drive units
-go through :class:`protocols.units.DriveScaling` only.
+go through :class:`protocols.units.DriveScaling` only. Every data type (SDO values, the PDO
+mappings) comes from the drive's object dictionary: the shipped EDS unless one is given.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from hil.link.pdo_plan import (
 )
 from hil.link.port import FramePort
 from hil.link.sdo_client import SdoClient
-from kernel.errors import LinkError, LinkTimeoutError
+from kernel.errors import ConfigError, LinkError, LinkTimeoutError
 from protocols import codec, units
 from protocols.abort_codes import AbortCode
 from protocols.cia402 import (
@@ -40,13 +41,13 @@ from protocols.cia402 import (
     Statusword,
     SupportedDriveModes,
 )
-from protocols.datatypes import DataType
 from protocols.errors import DecodeError, SdoAbortError
-from protocols.od import Index
+from protocols.od import Index, ObjectDictionary, load
 from protocols.units import DriveScaling
 
 CIA402_PROFILE = 402
 COB_ID_INVALID = 1 << 31
+_NO_SUCH_OBJECT = (AbortCode.OBJECT_DOES_NOT_EXIST, AbortCode.SUBINDEX_DOES_NOT_EXIST)
 
 
 class CiA402Link(DriveLink):
@@ -55,7 +56,9 @@ class CiA402Link(DriveLink):
     plan: the cyclic PDO mapping to configure; lead [m/rev]: the screw lead when the drive has
     no feed constant 0x6092; torque_limit [N m]: the largest command, default the drive's max
     torque 0x6072; state_timeout [s]: how long a power-state change may take;
-    sync_loss_cycles: the drive's SYNC watchdog (0x2000) in missed cycles.
+    sync_loss_cycles: the drive's SYNC watchdog (0x2000) in missed cycles; dictionary: the
+    drive's object dictionary (every data type the link reads, writes and maps), default the
+    shipped EDS for ``node_id``: hand a real drive's own here.
     """
 
     def __init__(
@@ -70,22 +73,33 @@ class CiA402Link(DriveLink):
         state_timeout: float = 1.0,
         sync_loss_cycles: int = 100,
         on_emcy: Callable[[int, codec.Emcy], None] | None = None,
+        dictionary: ObjectDictionary | None = None,
     ) -> None:
         self.port = port
         self.node_id = codec.check_node_id(node_id)
+        self.dictionary = load(self.node_id) if dictionary is None else dictionary
+        if self.dictionary.node_id != self.node_id:
+            raise ConfigError(
+                f"node {self.node_id}",
+                "dictionary",
+                f"its own object dictionary, not node {self.dictionary.node_id}'s",
+            )
         self.plan = plan
+        # each PDO's mapping as the dictionary types it (a ConfigError now for an object it
+        # lacks, before any frame)
+        self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
         # per cyclic RPDO: COB-ID, mapping, whether each object is the target torque, and the
         # struct of the mapping (the hot path of send_torque)
         self._rpdo_layouts = [
             (
                 codec.cob_id(_RPDO_FUNCTIONS[spec.number], self.node_id),
-                spec.mapping,
-                tuple(obj == TARGET_TORQUE for obj in spec.mapping),
-                codec.pdo_struct(spec.mapping),
+                self._mappings[spec],
+                tuple(obj == TARGET_TORQUE for obj in spec.objects),
+                codec.pdo_struct(self._mappings[spec]),
             )
             for spec in plan.rpdos
         ]
-        self.sdo = SdoClient(port, node_id, timeout=sdo_timeout)
+        self.sdo = SdoClient(port, node_id, dictionary=self.dictionary, timeout=sdo_timeout)
         self.state_timeout = state_timeout
         self.sync_loss_cycles = sync_loss_cycles
         self._lead = lead
@@ -120,31 +134,29 @@ class CiA402Link(DriveLink):
     def connect(self) -> DriveInfo:
         """NMT to pre-operational, check device type and CST support, read the scaling."""
         self._nmt(codec.NmtCommand.ENTER_PRE_OPERATIONAL)
-        device_type = self.sdo.read_int(Index.DEVICE_TYPE, 0, DataType.UNSIGNED32)
+        device_type = self.sdo.read_int(Index.DEVICE_TYPE)
         if device_type & 0xFFFF != CIA402_PROFILE:
             raise LinkError(
                 f"node {self.node_id}: device type 0x{device_type:08X} is not a CiA 402 drive"
             )
-        modes = self.sdo.read_int(Index.SUPPORTED_DRIVE_MODES, 0, DataType.UNSIGNED32)
+        modes = self.sdo.read_int(Index.SUPPORTED_DRIVE_MODES)
         if not modes & SupportedDriveModes.CST:
             raise LinkError(
                 f"node {self.node_id}: drive does not support cyclic synchronous torque"
             )
-        increments = self.sdo.read_int(Index.POSITION_ENCODER_RESOLUTION, 1, DataType.UNSIGNED32)
-        revolutions = self.sdo.read_int(Index.POSITION_ENCODER_RESOLUTION, 2, DataType.UNSIGNED32)
+        increments = self.sdo.read_int(Index.POSITION_ENCODER_RESOLUTION, 1)
+        revolutions = self.sdo.read_int(Index.POSITION_ENCODER_RESOLUTION, 2)
         if revolutions != 1 or increments <= 0:
             raise LinkError(
                 f"node {self.node_id}: encoder resolution {increments}/{revolutions} unsupported"
             )
-        rated = self.sdo.read_int(Index.MOTOR_RATED_TORQUE, 0, DataType.UNSIGNED32) / 1000.0
+        rated = self.sdo.read_int(Index.MOTOR_RATED_TORQUE) / 1000.0
         if rated <= 0:
             raise LinkError(f"node {self.node_id}: motor rated torque 0x6076 is zero")
-        max_permille = self.sdo.read_int(Index.MAX_TORQUE, 0, DataType.UNSIGNED16)
+        max_permille = self.sdo.read_int(Index.MAX_TORQUE)
         lead = self._read_lead()
-        name = self.sdo.read(Index.MANUFACTURER_DEVICE_NAME, 0, DataType.VISIBLE_STRING)
-        identity = [
-            self.sdo.read_int(Index.IDENTITY, sub, DataType.UNSIGNED32) for sub in (1, 2, 3)
-        ]
+        name = self.sdo.read(Index.MANUFACTURER_DEVICE_NAME)
+        identity = [self.sdo.read_int(Index.IDENTITY, sub) for sub in (1, 2, 3)]
         self._scaling = DriveScaling(increments, rated, lead)
         max_torque = self._scaling.permille_to_max_torque(max_permille)
         limit = max_torque if self._limit_request is None else min(self._limit_request, max_torque)
@@ -163,20 +175,26 @@ class CiA402Link(DriveLink):
         return self.info
 
     def _read_lead(self) -> float:
-        try:
-            feed_um = self.sdo.read_int(Index.FEED_CONSTANT, 1, DataType.UNSIGNED32)
-            revs = self.sdo.read_int(Index.FEED_CONSTANT, 2, DataType.UNSIGNED32)
-        except SdoAbortError as err:
-            if err.code not in (AbortCode.OBJECT_DOES_NOT_EXIST, AbortCode.SUBINDEX_DOES_NOT_EXIST):
-                raise
-            if self._lead is None:
-                raise LinkError(
-                    f"node {self.node_id}: drive has no feed constant 0x6092; give the lead"
-                ) from err
-            return self._lead
-        if feed_um <= 0 or revs <= 0:
-            raise LinkError(f"node {self.node_id}: feed constant 0x6092 is {feed_um}/{revs}")
-        return units.micrometres_to_lead(feed_um, revs)
+        """The lead [m/rev] from the feed constant 0x6092, or the one given when the drive (or
+        its dictionary) has none."""
+        if self.dictionary.has_index(Index.FEED_CONSTANT):
+            try:
+                feed_um = self.sdo.read_int(Index.FEED_CONSTANT, 1)
+                revs = self.sdo.read_int(Index.FEED_CONSTANT, 2)
+            except SdoAbortError as err:
+                if err.code not in _NO_SUCH_OBJECT:
+                    raise
+            else:
+                if feed_um <= 0 or revs <= 0:
+                    raise LinkError(
+                        f"node {self.node_id}: feed constant 0x6092 is {feed_um}/{revs}"
+                    )
+                return units.micrometres_to_lead(feed_um, revs)
+        if self._lead is None:
+            raise LinkError(
+                f"node {self.node_id}: drive has no feed constant 0x6092; give the lead"
+            )
+        return self._lead
 
     def configure(
         self, cycle_period: float, position_limits: tuple[float, float] | None = None
@@ -190,15 +208,11 @@ class CiA402Link(DriveLink):
             if not low < high:
                 raise LinkError(f"node {self.node_id}: position limits {low} >= {high} m")
             limits = Index.SOFTWARE_POSITION_LIMIT
-            self.sdo.write(limits, 1, DataType.INTEGER32, scaling.position_to_counts(low))
-            self.sdo.write(limits, 2, DataType.INTEGER32, scaling.position_to_counts(high))
-        self.sdo.write(
-            Index.COMMUNICATION_CYCLE_PERIOD, 0, DataType.UNSIGNED32, round(cycle_period * 1e6)
-        )
-        self.sdo.write(Index.SYNC_LOSS_LIMIT, 0, DataType.UNSIGNED16, self.sync_loss_cycles)
-        self.sdo.write(
-            Index.MODES_OF_OPERATION, 0, DataType.INTEGER8, OperationMode.CYCLIC_SYNCHRONOUS_TORQUE
-        )
+            self.sdo.write(limits, 1, scaling.position_to_counts(low))
+            self.sdo.write(limits, 2, scaling.position_to_counts(high))
+        self.sdo.write(Index.COMMUNICATION_CYCLE_PERIOD, 0, round(cycle_period * 1e6))
+        self.sdo.write(Index.SYNC_LOSS_LIMIT, 0, self.sync_loss_cycles)
+        self.sdo.write(Index.MODES_OF_OPERATION, 0, OperationMode.CYCLIC_SYNCHRONOUS_TORQUE)
         used_rpdos = {p.number for p in self.plan.rpdos}
         used_tpdos = {p.number for p in self.plan.tpdos}
         for number in range(1, 5):
@@ -218,20 +232,23 @@ class CiA402Link(DriveLink):
     def _disable_pdo(self, com_index: int, number: int) -> None:
         functions = _RPDO_FUNCTIONS if com_index < Index.TPDO1_COMMUNICATION else _TPDO_FUNCTIONS
         can_id = codec.cob_id(functions[number], self.node_id)
-        self.sdo.write(com_index, 1, DataType.UNSIGNED32, COB_ID_INVALID | can_id)
+        self.sdo.write(com_index, 1, COB_ID_INVALID | can_id)
 
     def _map(
         self, com_base: int, map_base: int, spec: PdoSpec, functions: dict[int, codec.Function]
     ) -> None:
-        com, mapping = com_base + spec.number - 1, map_base + spec.number - 1
+        """Remap one PDO as CiA 301 orders it: not valid, count 0, entries, count, transmission
+        type, valid."""
+        com, map_index = com_base + spec.number - 1, map_base + spec.number - 1
+        mapping = self._mappings[spec]
         can_id = codec.cob_id(functions[spec.number], self.node_id)
-        self.sdo.write(com, 1, DataType.UNSIGNED32, COB_ID_INVALID | can_id)
-        self.sdo.write(mapping, 0, DataType.UNSIGNED8, 0)
-        for sub, obj in enumerate(spec.mapping, start=1):
-            self.sdo.write(mapping, sub, DataType.UNSIGNED32, obj.entry)
-        self.sdo.write(mapping, 0, DataType.UNSIGNED8, len(spec.mapping))
-        self.sdo.write(com, 2, DataType.UNSIGNED8, spec.transmission_type)
-        self.sdo.write(com, 1, DataType.UNSIGNED32, can_id)
+        self.sdo.write(com, 1, COB_ID_INVALID | can_id)
+        self.sdo.write(map_index, 0, 0)
+        for sub, obj in enumerate(mapping, start=1):
+            self.sdo.write(map_index, sub, obj.entry)
+        self.sdo.write(map_index, 0, len(mapping))
+        self.sdo.write(com, 2, spec.transmission_type)
+        self.sdo.write(com, 1, can_id)
 
     def enable(self) -> None:
         """NMT start, then fault reset (if faulted), shutdown, switch on, enable operation."""
@@ -255,7 +272,7 @@ class CiA402Link(DriveLink):
 
     def power_state(self) -> PowerState:
         """The drive's power state, read by SDO now."""
-        statusword = self.sdo.read_int(Index.STATUSWORD, 0, DataType.UNSIGNED16)
+        statusword = self.sdo.read_int(Index.STATUSWORD)
         self._statusword = statusword
         try:
             return PowerState.from_statusword(statusword)
@@ -264,7 +281,7 @@ class CiA402Link(DriveLink):
 
     def _command(self, controlword: int) -> None:
         self._controlword = int(controlword)
-        self.sdo.write(Index.CONTROLWORD, 0, DataType.UNSIGNED16, self._controlword)
+        self.sdo.write(Index.CONTROLWORD, 0, self._controlword)
 
     def _await(self, wanted: PowerState) -> None:
         deadline = self.port.clock() + self.state_timeout
@@ -353,12 +370,12 @@ class CiA402Link(DriveLink):
         """A decoder for one TPDO of the plan: one struct unpack, then each value scaled to SI
         by the factors of :class:`DriveScaling` (the hot path of every cycle)."""
         scaling = self._require_connected()
-        layout = codec.pdo_struct(spec.mapping)
+        layout = codec.pdo_struct(self._mappings[spec])
         to_metres = scaling.counts_to_position(1)
         to_metres_per_s = scaling.counts_to_linear_velocity(1)
         to_newton_metres = scaling.permille_to_torque(1)
         setters: list[Callable[[int], None]] = []
-        for obj in spec.mapping:
+        for obj in spec.objects:
             if obj == POSITION_ACTUAL:
                 setters.append(lambda v: setattr(self, "_position", v * to_metres))
             elif obj == VELOCITY_ACTUAL:

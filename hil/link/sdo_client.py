@@ -1,9 +1,14 @@
 """An SDO client (CiA 301): expedited and segmented upload and download, with explicit timeouts.
 
-It uses the same codec as the drive's SDO server (:mod:`protocols.codec`). Every request waits
-for its answer at most ``timeout`` seconds; on silence it sends the abort 0x05040000 (SDO protocol
-timed out) and raises :class:`~kernel.errors.LinkTimeoutError`; an abort from the server raises
-:class:`~protocols.errors.SdoAbortError` with the server's code.
+It uses the same codec as the drive's SDO server (:mod:`protocols.codec`) and takes every data
+type from the object dictionary it is given (default: the shipped EDS for the node id, the one
+the emulated drive serves), so that a call names the object only: ``read(Index.DEVICE_TYPE)``,
+``write(Index.MODES_OF_OPERATION, 0, OperationMode.CYCLIC_SYNCHRONOUS_TORQUE)``. An object the
+dictionary lacks raises :class:`~kernel.errors.LinkError` before anything is sent.
+
+Every request waits for its answer at most ``timeout`` seconds; on silence it sends the abort
+0x05040000 (SDO protocol timed out) and raises :class:`~kernel.errors.LinkTimeoutError`; an
+abort from the server raises :class:`~protocols.errors.SdoAbortError` with the server's code.
 """
 
 from __future__ import annotations
@@ -16,16 +21,29 @@ from hil.link.port import FramePort
 from kernel.errors import LinkError, LinkTimeoutError
 from protocols import codec
 from protocols.abort_codes import AbortCode
-from protocols.datatypes import DataType, Value
+from protocols.datatypes import Value
 from protocols.errors import DecodeError, SdoAbortError
+from protocols.od import ObjectDictionary, ObjectEntry, load
 
 
 class SdoClient:
-    """SDO client of the drive ``node_id``, talking through ``port``."""
+    """SDO client of the drive ``node_id``, talking through ``port``.
 
-    def __init__(self, port: FramePort, node_id: int, *, timeout: float = 0.5) -> None:
+    dictionary: the drive's object dictionary (the data type of every object read or written),
+    default the shipped EDS for ``node_id``; timeout [s]: the wait for each answer.
+    """
+
+    def __init__(
+        self,
+        port: FramePort,
+        node_id: int,
+        *,
+        dictionary: ObjectDictionary | None = None,
+        timeout: float = 0.5,
+    ) -> None:
         self.port = port
         self.node_id = codec.check_node_id(node_id)
+        self.dictionary = load(self.node_id) if dictionary is None else dictionary
         self.timeout = timeout
         self._rx = codec.cob_id(codec.Function.SDO_RX, node_id)
         self._responses: deque[bytes] = deque()
@@ -108,22 +126,34 @@ class SdoClient:
                 self._abort(index, subindex, AbortCode.TOGGLE_BIT_NOT_ALTERNATED)
             toggle = not toggle
 
-    def read(self, index: int, subindex: int, data_type: DataType) -> Value:
-        """Upload and decode an object of a known type."""
+    def entry(self, index: int, subindex: int = 0) -> ObjectEntry:
+        """The dictionary's entry for ``index:subindex``; LinkError if it has none."""
+        try:
+            return self.dictionary.entry(index, subindex)
+        except KeyError:
+            raise LinkError(
+                f"node {self.node_id}: 0x{index:04X}:{subindex:02X} is not in the object dictionary"
+            ) from None
+
+    def read(self, index: int, subindex: int = 0) -> Value:
+        """Upload an object and decode it as the dictionary types it."""
+        data_type = self.entry(index, subindex).data_type
         raw = self.upload(index, subindex)
         try:
             return codec.decode_value(data_type, raw)
         except DecodeError as err:
             raise LinkError(f"node {self.node_id}: 0x{index:04X}:{subindex:02X}: {err}") from err
 
-    def read_int(self, index: int, subindex: int, data_type: DataType) -> int:
-        value = self.read(index, subindex, data_type)
+    def read_int(self, index: int, subindex: int = 0) -> int:
+        """:meth:`read` for an object of an integer type."""
+        value = self.read(index, subindex)
         if not isinstance(value, int):
             raise LinkError(f"node {self.node_id}: 0x{index:04X}:{subindex:02X} is not a number")
         return value
 
-    def write(self, index: int, subindex: int, data_type: DataType, value: Value) -> None:
-        """Encode (strictly) and download a value of a known type."""
+    def write(self, index: int, subindex: int, value: Value) -> None:
+        """Encode ``value`` (strictly) as the dictionary types the object, and download it."""
+        data_type = self.entry(index, subindex).data_type
         self.download(index, subindex, codec.encode_value(data_type, value))
 
     def _abort(self, index: int, subindex: int, code: int) -> None:
