@@ -1,7 +1,9 @@
 """Run emulated drives on a bus until told to stop: the emulated drive's process.
 
 Several nodes may share one bus (the XY stage is two nodes): one receive loop hands every frame
-to every node and sends their answers. Nothing here knows about the controller side.
+to every node and sends their answers. It is the only place where a drive node meets a bus (the
+nodes themselves do no I/O); the drive process and the tests use it alike. Nothing here knows
+about the controller side.
 """
 
 from __future__ import annotations
@@ -10,10 +12,11 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import can
 
-from drive_emulator.node import DriveNode, StopSignal
+from drive_emulator.node import DriveNode
 from drive_emulator.plant import LeadScrewAxis
 from drive_emulator.presets import PlantPreset, load_preset
 from drive_emulator.truth_stream import TruthSender
@@ -23,6 +26,14 @@ logger = logging.getLogger(__name__)
 
 MAX_BACKLOG = 256
 """Frames handled before a tick at most (see :func:`serve`)."""
+
+
+class StopSignal(Protocol):
+    """What :func:`serve` polls to end (``threading.Event``, ``multiprocessing.Event``)."""
+
+    def is_set(self) -> bool:
+        """True once the loop shall end."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -105,8 +116,9 @@ def serve(
                 _send(bus, node.tick())
 
 
-def make_nodes(bus: can.BusABC, axes: Sequence[HostedAxis]) -> list[DriveNode]:
-    return [DriveNode(bus, a.node_id, a.axis) for a in axes]
+def make_nodes(axes: Sequence[HostedAxis]) -> list[DriveNode]:
+    """One drive node per hosted axis (to :func:`serve` on a bus)."""
+    return [DriveNode(a.node_id, a.axis) for a in axes]
 
 
 def describe(preset_name: str, axes: Sequence[HostedAxis]) -> list[str]:

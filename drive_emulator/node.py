@@ -2,9 +2,9 @@
 
 :class:`DriveNode` owns the object store and the protocol machines (NMT, SDO server, PDOs,
 power state machine) and steps its :class:`~drive_emulator.axis.EmulatedAxis` once per SYNC.
-Its handlers are pure in the sense that matters for tests: :meth:`DriveNode.handle` takes one
-received frame and returns the frames to send, :meth:`DriveNode.tick` does the time-driven
-work at the injected clock's time; only :meth:`DriveNode.run` touches the bus.
+It does no I/O: :meth:`DriveNode.handle` takes one received frame and returns the frames to
+send, :meth:`DriveNode.tick` does the time-driven work at the injected clock's time; the one
+receive loop that puts a node on a bus is :func:`drive_emulator.host.serve`.
 
 On each SYNC (NMT pre-operational or operational): buffered synchronous RPDOs take effect; the
 target torque 0x6071, clamped to +-0x6072, goes to the axis in OPERATION ENABLED with mode 10
@@ -45,7 +45,6 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import Protocol
 
 import can
 
@@ -98,18 +97,9 @@ _TARGET_TORQUE_USED = int(TARGET_TORQUE_USED)
 _INTERNAL_LIMIT = int(Statusword.INTERNAL_LIMIT_ACTIVE)
 
 
-class StopSignal(Protocol):
-    """What :meth:`DriveNode.run` polls to end (``threading.Event``, ``multiprocessing.Event``)."""
-
-    def is_set(self) -> bool:
-        """True once the loop shall end."""
-        ...
-
-
 class DriveNode:
-    """One emulated CiA 402 servo drive (CST) with node id ``node_id`` on ``bus``.
+    """One emulated CiA 402 servo drive (CST) with node id ``node_id``.
 
-    bus: where :meth:`run` receives and sends (the handlers never touch it);
     axis: the plant stepped once per SYNC;
     sync_loss_cycles: initial value of the SYNC-loss limit 0x2000 (missed SYNC periods that
     fault the drive, 0 = off), None for the EDS default; it survives NMT resets like a stored
@@ -121,7 +111,6 @@ class DriveNode:
 
     def __init__(
         self,
-        bus: can.BusABC,
         node_id: int,
         axis: EmulatedAxis,
         *,
@@ -130,7 +119,6 @@ class DriveNode:
         standstill_velocity: float = 0.01,
         sdo_timeout: float = DEFAULT_TIMEOUT,
     ) -> None:
-        self._bus = bus
         self._axis = axis
         self._clock = clock
         self._sync_loss_default = sync_loss_cycles
@@ -202,28 +190,14 @@ class DriveNode:
 
     def tick(self) -> list[can.Message]:
         """Time-driven work at ``clock()``: fault reaction, SDO timeout, SYNC watchdog,
-        heartbeat and event-timer TPDOs. Call it often (the run loop does, every poll)."""
+        heartbeat and event-timer TPDOs. Call it often (:func:`~drive_emulator.host.serve`
+        does, every poll interval)."""
         return self._step(self._timed)
 
     def prepare_cycle(self) -> None:
         """Let the axis advance what of the coming cycle it can before the next command (call
         it after a SYNC's frames are sent and its ground truth is taken)."""
         self._axis.prepare(self._cycle.period)
-
-    def run(self, stop: StopSignal, *, poll_interval: float = 0.001) -> None:
-        """Boot, then receive, handle and tick until ``stop`` is set.
-
-        ``poll_interval`` [s] bounds the receive wait, so ticks happen at least that often and
-        a flood of frames cannot starve the time-driven work (every frame is followed by a tick).
-        """
-        self._send(self.boot())
-        while not stop.is_set():
-            msg = self._bus.recv(timeout=poll_interval)
-            if msg is not None:
-                self._send(self.handle(msg))
-                if msg.arbitration_id == self._sync_cob_id():
-                    self.prepare_cycle()
-            self._send(self.tick())
 
     # -- plumbing -------------------------------------------------------------------------
     def _step(
@@ -254,15 +228,6 @@ class DriveNode:
 
     def _emit(self, can_id: int, data: bytes) -> None:
         self._out.append(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
-
-    def _send(self, messages: list[can.Message]) -> None:
-        for msg in messages:
-            try:
-                self._bus.send(msg)
-            except can.CanError as err:
-                logger.warning(
-                    "node %d: could not send 0x%03X: %s", self.node_id, msg.arbitration_id, err
-                )
 
     def _dispatch(self, msg: can.Message) -> None:
         if not self._nmt.booted or msg.is_error_frame or msg.is_extended_id:

@@ -32,7 +32,7 @@ def drive_thread(
     channel = f"test-{uuid.uuid4().hex[:8]}"
     bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     _, axes = host.load(preset, node_id, seed)
-    nodes = host.make_nodes(bus, axes)
+    nodes = host.make_nodes(axes)
     stop = threading.Event()
     thread = threading.Thread(target=host.serve, args=(bus, nodes, stop), name="drive-host")
     thread.start()

@@ -3,14 +3,19 @@ emulated drive over a virtual bus: NMT, SDO, PDO setup, CiA 402 state machine, C
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Iterator
 
 import can
 import canopen
 import pytest
-from test_drive_node_support import NODE_ID, RigidInertia, assert_channel_closed, unique_channel
+from test_drive_node_support import (
+    NODE_ID,
+    RigidInertia,
+    assert_channel_closed,
+    served,
+    unique_channel,
+)
 
 from drive_emulator.node import DriveNode
 from protocols.cia402 import PowerState
@@ -21,30 +26,21 @@ SYNC_PERIOD = 0.01  # [s]
 
 @pytest.fixture
 def system() -> Iterator[tuple[canopen.Network, canopen.BaseNode402, DriveNode, RigidInertia]]:
-    """The drive node running in a thread, and a connected canopen master."""
+    """The drive node served by host.serve in a thread, and a connected canopen master."""
     channel = unique_channel("canopen-master")
-    node_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     master_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     axis = RigidInertia()
-    node = DriveNode(node_bus, NODE_ID, axis, sync_loss_cycles=50)
-    stop = threading.Event()
-    runner = threading.Thread(target=node.run, args=(stop,), name="drive-node")
     network = canopen.Network(master_bus)
     try:
         with eds_path() as eds:
             drive = canopen.BaseNode402(NODE_ID, str(eds))
         network.add_node(drive)
         network.connect()
-        runner.start()
-        yield network, drive, node, axis
+        with served(DriveNode(NODE_ID, axis, sync_loss_cycles=50), channel) as node:
+            yield network, drive, node, axis
     finally:
         network.sync.stop()
         network.disconnect()  # stops the notifier, shuts the master bus down
-        stop.set()
-        if runner.is_alive():
-            runner.join(timeout=5.0)
-        node_bus.shutdown()
-    assert not runner.is_alive()
     assert_channel_closed(channel)
 
 

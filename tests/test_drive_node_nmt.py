@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
 from test_drive_node_support import (
     NODE_ID,
@@ -11,10 +9,8 @@ from test_drive_node_support import (
     ManualClock,
     RigidInertia,
     frame,
-    open_harness,
     sdo,
     trace,
-    virtual_bus,
 )
 
 from drive_emulator.nmt import NmtAction, NmtSlave
@@ -26,9 +22,8 @@ HB = 0x700 + NODE_ID
 
 
 @pytest.fixture
-def harness() -> Iterator[Harness]:
-    with open_harness() as h:
-        yield h
+def harness() -> Harness:
+    return Harness()
 
 
 def test_boot_up_message(harness: Harness) -> None:
@@ -38,16 +33,15 @@ def test_boot_up_message(harness: Harness) -> None:
 
 
 def test_nothing_is_processed_before_boot() -> None:
-    with virtual_bus() as bus:
-        node = DriveNode(bus, NODE_ID, RigidInertia(), clock=ManualClock())
-        assert node.nmt_state is None
-        assert node.power_state is PowerState.NOT_READY_TO_SWITCH_ON
-        assert node.statusword == 0x0000
-        assert node.handle(sdo(0x40, 0x00, 0x10, 0x00)) == []
-        assert node.handle(frame(0x000, [0x01, NODE_ID])) == []
-        assert node.tick() == []
-        assert trace(node.boot()) == [(HB, "00")]
-        assert node.statusword == 0x0250
+    node = DriveNode(NODE_ID, RigidInertia(), clock=ManualClock())
+    assert node.nmt_state is None
+    assert node.power_state is PowerState.NOT_READY_TO_SWITCH_ON
+    assert node.statusword == 0x0000
+    assert node.handle(sdo(0x40, 0x00, 0x10, 0x00)) == []
+    assert node.handle(frame(0x000, [0x01, NODE_ID])) == []
+    assert node.tick() == []
+    assert trace(node.boot()) == [(HB, "00")]
+    assert node.statusword == 0x0250
 
 
 def test_nmt_commands_and_heartbeat_states(harness: Harness) -> None:
@@ -119,11 +113,11 @@ def test_reset_node_reloads_everything_and_restarts_the_drive(harness: Harness) 
 
 
 def test_sync_loss_limit_survives_resets_like_a_stored_parameter() -> None:
-    with open_harness(sync_loss_cycles=7) as h:
-        assert h.node.value(0x2000) == 7
-        h.write(0x2000, 0, 9, 1)
-        h.send(0x000, [0x81, NODE_ID])
-        assert h.node.value(0x2000) == 7
+    h = Harness(sync_loss_cycles=7)
+    assert h.node.value(0x2000) == 7
+    h.write(0x2000, 0, 9, 1)
+    h.send(0x000, [0x81, NODE_ID])
+    assert h.node.value(0x2000) == 7
 
 
 def test_pure_nmt_slave() -> None:
@@ -163,5 +157,5 @@ def test_reset_node_clears_a_fault(harness: Harness) -> None:
 
 @pytest.mark.parametrize("node_id", [0, 128, -1])
 def test_invalid_node_id_is_refused(node_id: int) -> None:
-    with virtual_bus() as bus, pytest.raises(ValueError):
-        DriveNode(bus, node_id, RigidInertia())
+    with pytest.raises(ValueError):
+        DriveNode(node_id, RigidInertia())

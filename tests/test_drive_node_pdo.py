@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import pytest
-from test_drive_node_support import NODE_ID, RATED_TORQUE, Harness, frame, open_harness, trace
+from test_drive_node_support import NODE_ID, RATED_TORQUE, Harness, frame, trace
 
 from drive_emulator.axis import AxisFeedback
 from protocols.cia402 import PowerState
@@ -18,9 +17,8 @@ OK = "00 00 00 00"
 
 
 @pytest.fixture
-def harness() -> Iterator[Harness]:
-    with open_harness() as h:
-        yield h
+def harness() -> Harness:
+    return Harness()
 
 
 def rpdo1(controlword: int, torque: int) -> bytes:
@@ -349,15 +347,15 @@ def test_below_min_limit(harness: Harness) -> None:
 
 
 def test_sync_loss_watchdog_threshold() -> None:
-    with open_harness(sync_loss_cycles=3) as h:
-        operational_cst(h)
-        h.sync()
-        assert h.tick(0.0034) == []
-        assert h.node.power_state is PowerState.OPERATION_ENABLED
-        assert h.tick(0.0002) == [(EMCY, "00 81 11 01 03 00 00 00")]  # 3.6 periods
-        assert h.node.power_state is PowerState.FAULT_REACTION_ACTIVE
-        assert h.tick() == []
-        assert h.node.power_state is PowerState.FAULT
+    h = Harness(sync_loss_cycles=3)
+    operational_cst(h)
+    h.sync()
+    assert h.tick(0.0034) == []
+    assert h.node.power_state is PowerState.OPERATION_ENABLED
+    assert h.tick(0.0002) == [(EMCY, "00 81 11 01 03 00 00 00")]  # 3.6 periods
+    assert h.node.power_state is PowerState.FAULT_REACTION_ACTIVE
+    assert h.tick() == []
+    assert h.node.power_state is PowerState.FAULT
 
 
 def test_sync_loss_watchdog_guards_operation_enabled_only(harness: Harness) -> None:
@@ -377,11 +375,11 @@ def test_sync_loss_watchdog_guards_operation_enabled_only(harness: Harness) -> N
 
 
 def test_sync_loss_watchdog_off_with_zero() -> None:
-    with open_harness(sync_loss_cycles=0) as h:
-        operational_cst(h)
-        h.sync()
-        assert h.tick(10.0) == []
-        assert h.node.power_state is PowerState.OPERATION_ENABLED
+    h = Harness(sync_loss_cycles=0)
+    operational_cst(h)
+    h.sync()
+    assert h.tick(10.0) == []
+    assert h.node.power_state is PowerState.OPERATION_ENABLED
 
 
 def test_non_finite_feedback_faults(harness: Harness) -> None:
@@ -403,17 +401,17 @@ def test_emcy_can_be_disabled(harness: Harness) -> None:
 def test_sync_watchdog_restarts_on_every_enable() -> None:
     """A SYNC seen long before the drive is enabled again must not trip the watchdog at once:
     enabling restarts it; no SYNC within the limit after that faults."""
-    with open_harness(sync_loss_cycles=3) as h:
-        operational_cst(h)
-        h.sync()
-        h.send(RPDO1, rpdo1(0x07, 0))  # back to SWITCHED ON: torque off
-        assert h.tick(1.0) == []
-        h.send(RPDO1, rpdo1(0x0F, 0))  # enable again, a second after the last SYNC
-        assert h.tick() == []
-        assert h.node.power_state is PowerState.OPERATION_ENABLED
-        h.sync()
-        assert h.tick(2 * h.node.cycle_period) == []
-        assert [cob for cob, _ in h.tick(2 * h.node.cycle_period)] == [EMCY]
+    h = Harness(sync_loss_cycles=3)
+    operational_cst(h)
+    h.sync()
+    h.send(RPDO1, rpdo1(0x07, 0))  # back to SWITCHED ON: torque off
+    assert h.tick(1.0) == []
+    h.send(RPDO1, rpdo1(0x0F, 0))  # enable again, a second after the last SYNC
+    assert h.tick() == []
+    assert h.node.power_state is PowerState.OPERATION_ENABLED
+    h.sync()
+    assert h.tick(2 * h.node.cycle_period) == []
+    assert [cob for cob, _ in h.tick(2 * h.node.cycle_period)] == [EMCY]
 
 
 def test_a_buffered_synchronous_rpdo_changes_nothing_until_the_sync(harness: Harness) -> None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import random
 import threading
 import time
-from collections.abc import Iterator
 
 import can
 import pytest
@@ -15,7 +14,7 @@ from test_drive_node_support import (
     RigidInertia,
     assert_channel_closed,
     frame,
-    open_harness,
+    served,
     unique_channel,
 )
 
@@ -25,9 +24,8 @@ from protocols.codec import NmtState
 
 
 @pytest.fixture
-def harness() -> Iterator[Harness]:
-    with open_harness() as h:
-        yield h
+def harness() -> Harness:
+    return Harness()
 
 
 def test_random_frames_on_every_id_never_raise(harness: Harness) -> None:
@@ -71,17 +69,14 @@ def test_flood_handled_quickly_in_pure_calls(harness: Harness) -> None:
     assert len(harness.sync()) == 2
 
 
-def test_run_loop_keeps_answering_under_a_flood() -> None:
+def test_served_node_keeps_answering_under_a_flood() -> None:
     channel = unique_channel("flood")
+    node = DriveNode(NODE_ID, RigidInertia(), sync_loss_cycles=0)
     with (
-        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as node_bus,
         can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as master,
         can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as flooder,
+        served(node, channel),
     ):
-        node = DriveNode(node_bus, NODE_ID, RigidInertia(), sync_loss_cycles=0)
-        stop = threading.Event()
-        runner = threading.Thread(target=node.run, args=(stop,), name="drive-node")
-        runner.start()
 
         def flood() -> None:  # 25000 junk frames in bursts, bounded so the test is too
             junk = can.Message(arbitration_id=0x7F0, data=bytes(8), is_extended_id=False)
@@ -107,9 +102,6 @@ def test_run_loop_keeps_answering_under_a_flood() -> None:
         finally:
             if flood_thread.is_alive():
                 flood_thread.join()
-            stop.set()
-            runner.join(timeout=5.0)
-        assert not runner.is_alive()
     assert_channel_closed(channel)
 
 

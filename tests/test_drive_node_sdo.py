@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 import random
-from collections.abc import Iterator
 
 import pytest
-from test_drive_node_support import NODE_ID, Harness, open_harness
+from test_drive_node_support import NODE_ID, Harness
 
 TX = 0x580 + NODE_ID
 DEVICE_NAME = b"Friction HIL emulated CiA 402 servo drive"
 
 
 @pytest.fixture
-def harness() -> Iterator[Harness]:
-    with open_harness() as h:
-        yield h
+def harness() -> Harness:
+    return Harness()
 
 
 def answer(data: str) -> list[tuple[int, str]]:

@@ -9,10 +9,8 @@ options 5-8), FAULT REACTION ACTIVE 0x021F, FAULT 0x0218.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
-from test_drive_node_support import Harness, open_harness
+from test_drive_node_support import Harness
 
 from drive_emulator.state_machine import PowerStateMachine
 from protocols.cia402 import PowerState, QuickStopOption
@@ -26,9 +24,8 @@ QSA, QSA_STOPPED, FRA, FAULT = 0x0217, 0x0617, 0x021F, 0x0218
 
 
 @pytest.fixture
-def harness() -> Iterator[Harness]:
-    with open_harness() as h:
-        yield h
+def harness() -> Harness:
+    return Harness()
 
 
 def machine_in(state: PowerState, option: QuickStopOption = Q2) -> PowerStateMachine:

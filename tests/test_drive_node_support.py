@@ -8,12 +8,14 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
+import threading
 from collections.abc import Iterable, Iterator, Sequence
 
 import can
 import can.interfaces.virtual
 import pytest
 
+from drive_emulator import host
 from drive_emulator.axis import AxisFeedback, AxisTruth
 from drive_emulator.node import DriveNode
 
@@ -22,6 +24,8 @@ COUNTS_PER_REV = 4096
 RATED_TORQUE = 2.0  # [N m]
 PEAK_TORQUE = 6.0  # [N m] -> 0x6072 = 3000 per mille
 INERTIA = 0.01  # [kg m^2]
+POLL_INTERVAL = 0.001  # [s] the receive wait of a served node (host.serve's default)
+JOIN_TIMEOUT = 5.0  # [s] for a served node's loop to end once told to
 
 _channels = itertools.count()
 
@@ -134,12 +138,13 @@ def sdo(*data: int) -> can.Message:
 
 
 class Harness:
-    """A booted DriveNode on a RigidInertia with a manual clock; ``send`` returns the trace."""
+    """A booted DriveNode (NMT pre-operational, SWITCH ON DISABLED) on a RigidInertia with a
+    manual clock, driven by pure calls (no bus); ``send`` returns the trace."""
 
-    def __init__(self, bus: can.BusABC, **node_options: object) -> None:
+    def __init__(self, **node_options: object) -> None:
         self.axis = RigidInertia()
         self.clock = ManualClock()
-        self.node = DriveNode(bus, NODE_ID, self.axis, clock=self.clock, **node_options)  # type: ignore[arg-type]
+        self.node = DriveNode(NODE_ID, self.axis, clock=self.clock, **node_options)  # type: ignore[arg-type]
         self.boot = trace(self.node.boot())
 
     def send(self, can_id: int, data: Iterable[int] | bytes = b"") -> list[tuple[int, str]]:
@@ -182,19 +187,27 @@ def assert_channel_closed(channel: str) -> None:
 
 
 @contextlib.contextmanager
-def virtual_bus() -> Iterator[can.BusABC]:
-    """A virtual bus on its own channel, shut down (and checked closed) on exit."""
-    channel = unique_channel()
-    with can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as b:
-        yield b
-    assert_channel_closed(channel)
-
-
-@contextlib.contextmanager
-def open_harness(**node_options: object) -> Iterator[Harness]:
-    """A booted node (NMT pre-operational, SWITCH ON DISABLED) on its own virtual bus."""
-    with virtual_bus() as bus:
-        yield Harness(bus, **node_options)
+def served(
+    node: DriveNode, channel: str, *, poll_interval: float = POLL_INTERVAL
+) -> Iterator[DriveNode]:
+    """``node`` served by :func:`drive_emulator.host.serve` (the drive process's receive loop)
+    in a thread, on its own bus on the virtual ``channel``; stopped and closed on exit."""
+    bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    stop = threading.Event()
+    runner = threading.Thread(
+        target=host.serve,
+        args=(bus, [node], stop),
+        kwargs={"poll_interval": poll_interval},
+        name="drive-host",
+    )
+    runner.start()
+    try:
+        yield node
+    finally:
+        stop.set()
+        runner.join(timeout=JOIN_TIMEOUT)
+        bus.shutdown()
+    assert not runner.is_alive(), "the drive's receive loop did not end"
 
 
 def test_rigid_inertia_integrates_torque() -> None:

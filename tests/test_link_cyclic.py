@@ -213,7 +213,7 @@ def test_socketcan_link_where_vcan0_exists() -> None:
 
     with can.Bus(interface="socketcan", channel="vcan0") as drive_bus:
         _, axes = host.load("hapticmaster-z", 1, 0)
-        nodes = host.make_nodes(drive_bus, axes)
+        nodes = host.make_nodes(axes)
         stop = threading.Event()
         thread = threading.Thread(target=host.serve, args=(drive_bus, nodes, stop))
         thread.start()

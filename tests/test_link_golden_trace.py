@@ -65,7 +65,7 @@ def record_setup(plan: PdoPlan) -> list[str]:
     ):
         port = FramePort(bus, tap=lambda msg, sent: frames.append(_line(msg, sent)))
         _, axes = host.load("hapticmaster-z", NODE_ID, 0)
-        nodes = host.make_nodes(drive_bus, axes)
+        nodes = host.make_nodes(axes)
         stop = threading.Event()
         thread = threading.Thread(target=host.serve, args=(drive_bus, nodes, stop), name="drive")
         thread.start()

@@ -79,7 +79,7 @@ def drive_command(
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with bus_config.open() as bus:
-            nodes = host.make_nodes(bus, axes)
+            nodes = host.make_nodes(axes)
             click.echo(f"emulated {preset.name} on {bus_config.describe()}")
             for line in host.describe(preset.name, axes):
                 click.echo(f"  {line}")
