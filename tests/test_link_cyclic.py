@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 
 import can
 import pytest
@@ -19,6 +20,7 @@ from hil.link.port import FramePort
 from kernel.errors import ConfigError
 from protocols.cia402 import PowerState
 from protocols.error_codes import EmcyCode
+from protocols.od import Index
 from tests.bench_support import drive_process, drive_thread, pd_trial
 
 PERIOD = 1.0 / 2500
@@ -46,11 +48,23 @@ def _virtual(channel: str) -> can.BusABC:
 
 
 def _enabled_link(port: FramePort, node_id: int = 1, **options: object) -> CiA402Link:
-    link = CiA402Link(port, node_id, **options)  # type: ignore[arg-type]
+    return _set_up(CiA402Link(port, node_id, **options))  # type: ignore[arg-type]
+
+
+def _set_up(link: CiA402Link, period: float = PERIOD) -> CiA402Link:
+    """Connect, configure and enable ``link``."""
     link.connect()
-    link.configure(PERIOD)
+    link.configure(period)
     link.enable()
     return link
+
+
+def _lockstep_watchdog(master: CyclicMaster, links: list[CiA402Link]) -> None:
+    """The SYNC-loss limit the trial runner sets in lockstep (2 s at the default feedback
+    timeout): a stall long enough to trip it would already cost feedback, which these tests
+    count, so the watchdog is never what a loaded host trips first."""
+    for link in links:
+        link.sync_loss_cycles = master.watchdog_cycles()
 
 
 def test_a_lost_frame_costs_one_cycle_and_is_counted() -> None:
@@ -109,17 +123,45 @@ def test_garbage_on_the_bus_neither_crashes_nor_stalls_the_link() -> None:
         assert stats.lost_feedback < 50
 
 
+FAULT_TIMEOUT = 2.0
+"""[s] the wait for a drive's fault once its watchdog is armed (it trips milliseconds later; a
+loaded host delays the drive thread, never the fault)."""
+STATE_POLL = 0.001  # [s] how often _until looks at the drive thread's state
+
+
+def _until(port: FramePort, condition: Callable[[], bool], timeout: float) -> bool:
+    """Wait for ``condition`` on the drive thread's state, which no frame announces, taking
+    frames meanwhile: True once it holds, False after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while not port.wait_for(condition, STATE_POLL):
+        if time.monotonic() > deadline:
+            return False
+    return True
+
+
+def _arm_sync_watchdog(link: CiA402Link, cycles: int) -> None:
+    """Set the drive's SYNC-loss limit 0x2000 by SDO, the drive enabled and the cycles over.
+
+    Lockstep cycles have no wall-clock period, and a loaded host stalls either thread for
+    milliseconds at any time: a limit of a few periods trips during set-up or the cycles. So
+    the tests that need it tight run their cycles with the watchdog off (0x2000 = 0) and arm
+    it once the master has fallen silent, which trips it whatever the load."""
+    link.sdo.write(Index.SYNC_LOSS_LIMIT, 0, cycles)
+
+
 def test_sync_watchdog_removes_torque_when_the_master_stops() -> None:
     with drive_thread() as (channel, nodes), _virtual(channel) as bus:
         port = FramePort(bus)
-        link = _enabled_link(port, sync_loss_cycles=25)
+        link = _enabled_link(port, sync_loss_cycles=0)
         master = CyclicMaster(port, [link], period=PERIOD)
-        master.run(lambda k, fb: [0.05], 50)  # a torque that moves the axis
+        stats = master.run(lambda k, fb: [0.05], 50)  # a torque that moves the axis
+        assert stats.aborted == "" and stats.cycles == 50
         node = nodes[0]
         assert node.value(0x6077) != 0
-        port.wait_for(lambda: bool(link.emergencies), 1.0)  # no more SYNC: the watchdog trips
+        _arm_sync_watchdog(link, 25)  # the master has stopped: 10 ms later the drive trips
+        assert port.wait_for(lambda: bool(link.emergencies), FAULT_TIMEOUT)
         assert [e.error_code for e in link.emergencies] == [EmcyCode.COMMUNICATION]
-        port.wait_for(lambda: node.power_state is PowerState.FAULT, 1.0)
+        assert _until(port, lambda: node.power_state is PowerState.FAULT, FAULT_TIMEOUT)
         assert node.power_state is PowerState.FAULT
         # SYNC resumes: the drive advances its plant again, but with no torque
         master.run(lambda k, fb: [0.05], 5)
@@ -130,8 +172,10 @@ def test_sync_watchdog_removes_torque_when_the_master_stops() -> None:
 def test_quick_stop_ends_torque_at_once() -> None:
     with drive_thread() as (channel, nodes), _virtual(channel) as bus:
         port = FramePort(bus)
-        link = _enabled_link(port)
+        link = CiA402Link(port, 1)
         master = CyclicMaster(port, [link], period=PERIOD)
+        _lockstep_watchdog(master, [link])  # not 40 ms: a loaded host stalls that long
+        _set_up(link)
         master.run(lambda k, fb: [0.1], 20)
         link.quick_stop()
         master.run(lambda k, fb: [0.1], 5)
@@ -172,11 +216,11 @@ def test_two_drives_on_one_bus_with_the_compact_mapping() -> None:
     with drive_thread("xy-stage") as (channel, nodes), _virtual(channel) as bus:
         port = FramePort(bus)
         links = [CiA402Link(port, n, plan=COMPACT) for n in (1, 2)]
-        for link in links:
-            link.connect()
-            link.configure(1.0 / rate)
-            link.enable()
         master = CyclicMaster(port, links, period=1.0 / rate)
+        # not the link's 50 ms: drive 1 is enabled while drive 2 is set up (55 SDOs)
+        _lockstep_watchdog(master, links)
+        for link in links:
+            _set_up(link, 1.0 / rate)
         refs = (0.002, -0.001)  # m: each axis to its own set point
         kp, kd = 1.0e8, 7.0e5  # N/m, N s/m: about 30 Hz on the 2470 kg (reflected) rotor
 
@@ -290,12 +334,12 @@ def test_a_late_frame_does_not_delay_the_feedback_from_then_on() -> None:
 def test_the_cycles_stop_when_the_drive_faults_or_falls_silent() -> None:
     with drive_thread() as (channel, _), _virtual(channel) as bus:
         port = FramePort(bus)
-        link = _enabled_link(port, sync_loss_cycles=5)
+        link = _enabled_link(port, sync_loss_cycles=0)
         master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.01)
         stats = master.run(lambda k, fb: [0.0], 10)
         assert stats.aborted == "" and stats.cycles == 10
-        time.sleep(0.05)  # 125 periods without SYNC: the drive's watchdog trips
-        port.wait_for(lambda: False, 0.02)
+        _arm_sync_watchdog(link, 5)  # the master falls silent: 5 periods later the drive trips
+        assert port.wait_for(lambda: bool(link.emergencies), FAULT_TIMEOUT)
         stats = master.run(lambda k, fb: [0.0], 100)
         assert stats.cycles == 0
         assert "drive faulted (statusword 0x0218" in stats.aborted
