@@ -1,6 +1,7 @@
 """The emulated drive's object dictionary, read from the EDS shipped in this package.
 
-Both ends of the link read this one definition: the drive node keeps its values in it, a master
+Both ends of the link read this one definition: the drive node keeps its values in it, the
+controller's link takes every data type from it (SDO values, PDO mappings), a third-party master
 can build its ``canopen`` nodes from :func:`eds_path`. :class:`Index` names every index the EDS
 defines; :func:`load` turns the EDS into frozen, typed :class:`ObjectEntry` records (defaults
 resolved for one node id) so that the rest of the bench never touches ``canopen``'s untyped

@@ -25,7 +25,7 @@ from protocols.od import Index, ObjectDictionary
 
 SYNCHRONOUS = 1  # transmission type: every SYNC
 ON_CHANGE = 255  # transmission type: event-driven (device profile specific)
-SIZES_NODE_ID = 1
+_SIZING_NODE_ID = 1
 """Node id of the shipped dictionary that sizes plans for the bus-load check (data types and
 sizes do not depend on the node id)."""
 
@@ -90,7 +90,7 @@ class PdoPlan:
     def cyclic_frames(self, dictionary: ObjectDictionary | None = None) -> list[FrameSpec]:
         """The frames one drive puts on the bus every cycle (SYNC not included), sized by
         ``dictionary`` (default: the shipped EDS)."""
-        dictionary = od.load(SIZES_NODE_ID) if dictionary is None else dictionary
+        dictionary = od.load(_SIZING_NODE_ID) if dictionary is None else dictionary
         return [
             FrameSpec(p.length(dictionary), name=f"{kind}{p.number}")
             for kind, pdos in (("RPDO", self.rpdos), ("TPDO", self.tpdos))
