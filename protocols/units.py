@@ -1,5 +1,8 @@
 """The one place where SI values become CiA 402 drive units and back.
 
+SI here means linear equivalents at the nut (m, m/s, N) for a link to a screw axis, and the
+motor's own units (rad, rad/s, N m) for the drive's side.
+
 Drive units of this bench: position [counts] (INTEGER32), velocity [counts/s] (INTEGER32),
 torque [per mille of the motor rated torque] (INTEGER16 for target/actual values, UNSIGNED16
 for the max torque 0x6072), motor rated torque [mN m] (UNSIGNED32).
@@ -140,6 +143,23 @@ class DriveScaling:
         """Per mille of rated torque (UNSIGNED16: 0x6072) -> torque magnitude [N m]."""
         _check_raw(permille, DataType.UNSIGNED16, "max torque")
         return permille * self.rated_torque / 1000.0
+
+    # -- force at the nut (linear equivalents of the motor torque, need ``lead``) ---------------
+    def force_to_torque(self, force: float) -> float:
+        """Force at the nut [N] -> motor torque [N m]: F lead / 2 pi (a lossless screw)."""
+        return force * (self._lead() / TWO_PI)
+
+    def torque_to_force(self, torque: float) -> float:
+        """Motor torque [N m] -> force at the nut [N]."""
+        return torque * (TWO_PI / self._lead())
+
+    def force_to_permille(self, force: float, *, saturate: bool = False) -> int:
+        """Force at the nut [N] -> per mille of rated torque (INTEGER16: 0x6071)."""
+        return self.torque_to_permille(self.force_to_torque(force), saturate=saturate)
+
+    def permille_to_force(self, permille: int) -> float:
+        """Per mille of rated torque (INTEGER16: 0x6077) -> force at the nut [N]."""
+        return self.torque_to_force(self.permille_to_torque(permille))
 
     def rated_torque_millinewton_metres(self) -> int:
         """The rated torque as object 0x6076 holds it [mN m] (UNSIGNED32)."""

@@ -59,8 +59,8 @@ class Sample:
 
     position: float
     velocity: float
-    torque: float
-    applied: float = math.nan  # torque actual the drive reported [N m] (standard PDOs)
+    force: float  # sent [N]
+    applied: float = math.nan  # torque actual the drive reported, as a force [N] (standard PDOs)
 
 
 def pd_trial(
@@ -77,13 +77,12 @@ def pd_trial(
     through the CiA 402 link; returns what the controller saw and sent each cycle."""
     port = FramePort(bus)
     link = CiA402Link(port, node_id, plan=plan)
-    info = link.connect()
+    link.connect()
     master = CyclicMaster(port, [link], period=1.0 / rate, mode=mode)
     link.sync_loss_cycles = master.watchdog_cycles()
     link.configure(1.0 / rate)
     link.enable()
     kp, kd = 2.0e4, 400.0  # N/m, N s/m at the nut
-    radius = info.lead / (2 * math.pi)
     samples: list[Sample] = []
 
     def controller(k: int, feedback: tuple[Feedback, ...] | list[Feedback]) -> list[float]:
@@ -92,11 +91,11 @@ def pd_trial(
         ref_v = amplitude * 2 * math.pi * math.cos(2 * math.pi * t)
         fb = feedback[0]
         force = kp * (ref - fb.position) + kd * (ref_v - fb.velocity)
-        return [force * radius]
+        return [force]
 
     def observe(record: CycleRecord) -> None:
         fb = record.feedback[0]
-        samples.append(Sample(fb.position, fb.velocity, record.torques[0], fb.torque))
+        samples.append(Sample(fb.position, fb.velocity, record.forces[0], fb.force))
 
     try:
         stats = master.run(controller, cycles, observer=observe)

@@ -97,7 +97,7 @@ def trial(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any
                     u_feedback=0.0,
                     u_extra=0.0,
                     u_total=0.0,
-                    torque=0.0,
+                    u_sent=0.0,
                     fresh=bool(fresh[k]),
                     slack=float(slack[k]),
                 ),

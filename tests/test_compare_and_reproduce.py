@@ -49,7 +49,7 @@ def _record(path: Path, compensator: str, peak_um: float, dob: dict[str, float] 
                     cycle=k, t=t, ref_position=0.0, ref_velocity=0.05 if t < 1.0 else -0.05,
                     ref_acceleration=0.0, position=0.0, velocity=0.0, error=error,
                     velocity_error=ve, u_inertia=0.0, u_friction=0.0, u_feedback=0.0,
-                    u_extra=0.0, u_total=0.0, torque=0.0, fresh=True, slack=math.nan,
+                    u_extra=0.0, u_total=0.0, u_sent=0.0, fresh=True, slack=math.nan,
                 ),
             )  # fmt: skip
 

@@ -25,6 +25,8 @@ from protocols.od import Index
 from tests.bench_support import drive_process, drive_thread, pd_trial
 
 PERIOD = 1.0 / 2500
+N_PER_N_M = 2 * math.pi / 0.0102
+"""[N/(N m)] force at the HapticMaster's nut per motor torque (10.2 mm lead)."""
 
 
 class DroppingBus(ForwardingBus):
@@ -113,7 +115,7 @@ def test_garbage_on_the_bus_neither_crashes_nor_stalls_the_link() -> None:
         sprayer.start()
         try:
             master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.02)
-            stats = master.run(lambda k, fb: [0.01 * math.sin(k / 100)], 1000)
+            stats = master.run(lambda k, fb: [0.01 * N_PER_N_M * math.sin(k / 100)], 1000)
         finally:
             stop.set()
             sprayer.join()
@@ -155,7 +157,7 @@ def test_sync_watchdog_removes_torque_when_the_master_stops() -> None:
         port = FramePort(bus)
         link = _enabled_link(port, sync_loss_cycles=0)
         master = CyclicMaster(port, [link], period=PERIOD)
-        stats = master.run(lambda k, fb: [0.05], 50)  # a torque that moves the axis
+        stats = master.run(lambda k, fb: [0.05 * N_PER_N_M], 50)  # a force that moves the axis
         assert stats.aborted == "" and stats.cycles == 50
         node = nodes[0]
         assert node.value(0x6077) != 0
@@ -165,7 +167,7 @@ def test_sync_watchdog_removes_torque_when_the_master_stops() -> None:
         assert _until(port, lambda: node.power_state is PowerState.FAULT, FAULT_TIMEOUT)
         assert node.power_state is PowerState.FAULT
         # SYNC resumes: the drive advances its plant again, but with no torque
-        master.run(lambda k, fb: [0.05], 5)
+        master.run(lambda k, fb: [0.05 * N_PER_N_M], 5)
         assert node.value(0x6077) == 0
         assert node.value(0x6074) == 0
 
@@ -177,15 +179,15 @@ def test_quick_stop_ends_torque_at_once() -> None:
         master = CyclicMaster(port, [link], period=PERIOD)
         _lockstep_watchdog(master, [link])  # not 40 ms: a loaded host stalls that long
         _set_up(link)
-        master.run(lambda k, fb: [0.1], 20)
+        master.run(lambda k, fb: [0.1 * N_PER_N_M], 20)
         link.quick_stop()
-        master.run(lambda k, fb: [0.1], 5)
+        master.run(lambda k, fb: [0.1 * N_PER_N_M], 5)
         node = nodes[0]
         assert node.value(0x6074) == 0  # torque demand: none from the first cycle on
         # friction brings the axis to rest; at standstill (the tacho offset estimated away)
         # the quick stop completes: option code 0x605A = 2 ends in SWITCH ON DISABLED
         assert node.value(0x605A) == 2
-        master.run(lambda k, fb: [0.1], 500)
+        master.run(lambda k, fb: [0.1 * N_PER_N_M], 500)
         assert node.power_state is PowerState.SWITCH_ON_DISABLED
 
 
@@ -230,7 +232,7 @@ def test_two_drives_on_one_bus_with_the_compact_mapping() -> None:
             for link, fb, ref in zip(links, feedback, refs, strict=True):  # type: ignore[call-overload]
                 assert link.info is not None
                 force = kp * (ref - fb.position) - kd * fb.velocity
-                out.append(force * link.info.lead / (2 * math.pi))
+                out.append(force)
             return out
 
         stats = master.run(controller, 2000)
@@ -301,7 +303,7 @@ def _open_loop_positions(bus: can.BusABC, cycles: int) -> tuple[list[float], int
     master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.05)
     positions: list[float] = []
     stats = master.run(
-        lambda k, fb: [0.2 * math.sin(k / 40)],
+        lambda k, fb: [0.2 * N_PER_N_M * math.sin(k / 40)],
         cycles,
         observer=lambda r: positions.append(r.feedback[0].position),
     )

@@ -36,13 +36,16 @@ def test_link_connects_reads_scaling_and_tracks_a_sine_in_process() -> None:
     for s in samples[::50]:
         assert s.position / count == pytest.approx(round(s.position / count), abs=1e-6)
     # what the drive applied is what the link sent the cycle before, to the per-mille of the
-    # rated torque that the RPDO carries (torque actual 0x6077 comes back in TPDO2)
-    step = 0.136 / 1000
+    # rated torque that the RPDO carries (torque actual 0x6077 comes back in TPDO2), both as
+    # forces at the nut: torque 2 pi / lead
+    step = 0.136 / 1000 * 2 * math.pi / 0.0102
     for before, after in itertools.pairwise(samples):
-        assert after.applied == pytest.approx(round(before.torque / step) * step, abs=1e-12)
+        assert after.applied == pytest.approx(
+            round(before.force / step) * step, abs=1e-12 * 2 * math.pi / 0.0102
+        )
     node = nodes[0]
     assert node.power_state.name == "READY_TO_SWITCH_ON"  # disabled at the end
-    assert max(abs(s.torque) for s in samples) > 0.01
+    assert max(abs(s.force) for s in samples) > 0.01 * 2 * math.pi / 0.0102
 
 
 def test_same_lockstep_trial_in_one_process_and_across_two_gives_identical_samples() -> None:

@@ -182,7 +182,7 @@ _CHILD = textwrap.dedent(
                 cycle=k, t=t, ref_position=math.sin(t), ref_velocity=math.cos(t),
                 ref_acceleration=0.0, position=0.0, velocity=0.0, error=t, velocity_error=0.0,
                 u_inertia=0.0, u_friction=0.0, u_feedback=0.0, u_extra=0.0, u_total=0.0,
-                torque=float(k), fresh=True))
+                u_sent=float(k), fresh=True))
             k += 1
             if k == 3000:
                 print("recording", flush=True)
@@ -239,7 +239,7 @@ def _assert_cycles_intact(recording: Recording) -> None:
         indices.tolist(),
         cycles["t"].tolist(),
         cycles["ref_position"].tolist(),
-        cycles["torque"].tolist(),
+        cycles["u_sent"].tolist(),
         strict=True,
     ):
         assert t == k * 1e-3 and ref == math.sin(k * 1e-3) and torque == float(k)

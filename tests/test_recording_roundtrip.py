@@ -57,7 +57,7 @@ def cycle_record(k: int, **changes: Any) -> ControllerCycle:
         "u_feedback": 3.25,
         "u_extra": 0.0,
         "u_total": 1.75,
-        "torque": 0.125 * k,
+        "u_sent": 0.125 * k,
         "fresh": k % 5 != 0,
         "slack": math.nan,
     }

@@ -57,7 +57,7 @@ def test_the_exact_field_names_per_topic() -> None:
     assert [f.name for f in TOPICS[CYCLE_TOPIC].fields] == [
         "cycle", "t", "ref_position", "ref_velocity", "ref_acceleration", "position",
         "velocity", "error", "velocity_error", "u_inertia", "u_friction", "u_feedback",
-        "u_extra", "u_total", "torque", "fresh", "slack",
+        "u_extra", "u_total", "u_sent", "fresh", "slack",
     ]  # fmt: skip
     assert [f.name for f in TOPICS[TRUTH_TOPIC].fields] == [
         "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
@@ -92,7 +92,7 @@ def test_schemas_are_json_schema_that_foxglove_parses() -> None:
             assert prop["description"], name
     cycle_schema = json.loads(TOPICS[CYCLE_TOPIC].schema_data())
     units = [prop["description"] for prop in cycle_schema["properties"].values()]
-    assert any("[N m]" in d for d in units) and any("[m/s^2]" in d for d in units)
+    assert any("[N]" in d for d in units) and any("[m/s^2]" in d for d in units)
 
 
 def test_non_finite_floats_become_null() -> None:
@@ -154,7 +154,7 @@ def test_fast_encoders_write_exactly_what_json_writes() -> None:
                 cycle=rng.randrange(10**6), t=value(), ref_position=value(), ref_velocity=value(),
                 ref_acceleration=value(), position=value(), velocity=value(), error=value(),
                 velocity_error=value(), u_inertia=value(), u_friction=value(),
-                u_feedback=value(), u_extra=value(), u_total=value(), torque=value(),
+                u_feedback=value(), u_extra=value(), u_total=value(), u_sent=value(),
                 fresh=rng.random() < 0.5, slack=value(),
             ),
             DriveTruth(

@@ -3,7 +3,9 @@
 A link is driven by a cyclic master (:mod:`hil.link.cyclic`): the master produces the cycle
 (SYNC), collects every link's feedback for it, asks the controller for commands and hands them
 back to the links. Backends implement the abstract methods; the checks that every backend needs
-(torque limit, state) live here once.
+(force limit, state) live here once. The controller's side of a link is SI at the nut: it takes
+and gives force [N], position [m] and velocity [m/s]; the drive's units (counts, per mille of the
+rated torque) exist only behind it, converted in :class:`protocols.units.DriveScaling`.
 """
 
 from __future__ import annotations
@@ -18,13 +20,14 @@ class Feedback:
     """One cycle's feedback from a drive, SI, linear equivalents at the nut.
 
     position [m] (motor encoder, position actual 0x6064); velocity [m/s] (velocity actual
-    0x606C); torque [N m] (torque actual 0x6077); statusword 0x6041; fresh: False when this
+    0x606C); force [N] (torque actual 0x6077, NaN when the PDOs do not carry it); statusword
+    0x6041; fresh: False when this
     cycle's feedback frames did not arrive and the values are the last ones known.
     """
 
     position: float
     velocity: float
-    torque: float
+    force: float
     statusword: int
     fresh: bool
 
@@ -49,7 +52,8 @@ class DriveInfo:
 
 
 class DriveLink(ABC):
-    """A drive the controller commands in torque, one cycle at a time."""
+    """A drive the controller commands in force at the nut, one cycle at a time (the drive
+    itself runs in torque)."""
 
     node_id: int
 
@@ -81,8 +85,8 @@ class DriveLink(ABC):
         """This cycle's feedback (the last known, flagged not fresh, if it did not arrive)."""
 
     @abstractmethod
-    def _send_torque(self, torque: float) -> None:
-        """Send a torque command [N m] that is already within the limit."""
+    def _send_force(self, force: float) -> None:
+        """Send a force command [N] that is already within the limit."""
 
     @abstractmethod
     def quick_stop(self) -> None:
@@ -98,15 +102,15 @@ class DriveLink(ABC):
 
     @property
     @abstractmethod
-    def torque_limit(self) -> float:
-        """Largest torque magnitude [N m] this link will command."""
+    def force_limit(self) -> float:
+        """Largest force magnitude [N] this link will command."""
 
-    def send_torque(self, torque: float) -> float:
-        """Command a torque [N m] for the next cycle, clipped to the limit; returns what was
-        sent. A non-finite command sends zero torque (and is what the caller must fix)."""
-        if not math.isfinite(torque):
-            torque = 0.0
-        limit = self.torque_limit
-        clipped = min(max(torque, -limit), limit)
-        self._send_torque(clipped)
+    def send_force(self, force: float) -> float:
+        """Command a force [N] for the next cycle, clipped to the limit; returns what was
+        sent. A non-finite command sends zero (and is what the caller must fix)."""
+        if not math.isfinite(force):
+            force = 0.0
+        limit = self.force_limit
+        clipped = min(max(force, -limit), limit)
+        self._send_force(clipped)
         return clipped

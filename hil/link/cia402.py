@@ -54,11 +54,11 @@ class CiA402Link(DriveLink):
     """Master side of one CiA 402 drive (node ``node_id``) reached through ``port``.
 
     plan: the cyclic PDO mapping to configure; lead [m/rev]: the screw lead when the drive has
-    no feed constant 0x6092; torque_limit [N m]: the largest command, default the drive's max
-    torque 0x6072; state_timeout [s]: how long a power-state change may take;
-    sync_loss_cycles: the drive's SYNC watchdog (0x2000) in missed cycles; dictionary: the
-    drive's object dictionary (every data type the link reads, writes and maps), default the
-    shipped EDS for ``node_id``: hand a real drive's own here.
+    no feed constant 0x6092; force_limit [N]: the largest command at the nut, default (and at
+    most) the drive's max torque 0x6072 as a force; state_timeout [s]: how long a power-state
+    change may take; sync_loss_cycles: the drive's SYNC watchdog (0x2000) in missed cycles;
+    dictionary: the drive's object dictionary (every data type the link reads, writes and
+    maps), default the shipped EDS for ``node_id``: hand a real drive's own here.
     """
 
     def __init__(
@@ -68,7 +68,7 @@ class CiA402Link(DriveLink):
         *,
         plan: PdoPlan = STANDARD,
         lead: float | None = None,
-        torque_limit: float | None = None,
+        force_limit: float | None = None,
         sdo_timeout: float = 0.5,
         state_timeout: float = 1.0,
         sync_loss_cycles: int = 100,
@@ -89,7 +89,7 @@ class CiA402Link(DriveLink):
         # lacks, before any frame)
         self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
         # per cyclic RPDO: COB-ID, mapping, whether each object is the target torque, and the
-        # struct of the mapping (the hot path of send_torque)
+        # struct of the mapping (the hot path of send_force)
         self._rpdo_layouts = [
             (
                 codec.cob_id(_RPDO_FUNCTIONS[spec.number], self.node_id),
@@ -103,7 +103,7 @@ class CiA402Link(DriveLink):
         self.state_timeout = state_timeout
         self.sync_loss_cycles = sync_loss_cycles
         self._lead = lead
-        self._limit_request = torque_limit
+        self._limit_request = force_limit
         self._limit = 0.0
         self._on_emcy = on_emcy
         self.info: DriveInfo | None = None
@@ -117,7 +117,7 @@ class CiA402Link(DriveLink):
         self._error_code = 0
         self._position = 0.0
         self._velocity = 0.0
-        self._torque = 0.0
+        self._force = 0.0
         self._waiting: set[int] = set()
         self._cyclic_tpdos = frozenset(  # the TPDOs every SYNC answers
             codec.cob_id(_TPDO_FUNCTIONS[p.number], self.node_id)
@@ -159,8 +159,9 @@ class CiA402Link(DriveLink):
         identity = [self.sdo.read_int(Index.IDENTITY, sub) for sub in (1, 2, 3)]
         self._scaling = DriveScaling(increments, rated, lead)
         max_torque = self._scaling.permille_to_max_torque(max_permille)
-        limit = max_torque if self._limit_request is None else min(self._limit_request, max_torque)
-        self._limit = limit
+        max_force = self._scaling.torque_to_force(max_torque)
+        request = self._limit_request
+        self._limit = max_force if request is None else min(request, max_force)
         self.info = DriveInfo(
             node_id=self.node_id,
             name=str(name),
@@ -312,7 +313,7 @@ class CiA402Link(DriveLink):
         return Feedback(
             position=self._position,
             velocity=self._velocity,
-            torque=self._torque,
+            force=self._force,
             statusword=self._statusword,
             fresh=not self._waiting,
         )
@@ -328,7 +329,8 @@ class CiA402Link(DriveLink):
         return f"node {self.node_id}: drive faulted (statusword 0x{self._statusword:04X}{why})"
 
     @property
-    def torque_limit(self) -> float:
+    def force_limit(self) -> float:
+        """Largest force magnitude [N] sent: the one asked for, at most the drive's max torque."""
         return self._limit
 
     @property
@@ -336,9 +338,9 @@ class CiA402Link(DriveLink):
         """Error code 0x603F from the last feedback that carried it."""
         return self._error_code
 
-    def _send_torque(self, torque: float) -> None:
+    def _send_force(self, force: float) -> None:
         scaling = self._require_connected()
-        permille = scaling.torque_to_permille(torque, saturate=True)
+        permille = scaling.force_to_permille(force, saturate=True)
         controlword = self._controlword
         for can_id, mapping, is_torque, layout in self._rpdo_layouts:
             values = [permille if t else controlword for t in is_torque]
@@ -353,7 +355,7 @@ class CiA402Link(DriveLink):
         SDO; torque commands stop having an effect at once."""
         self._controlword = int(ControlCommand.QUICK_STOP)
         if self.plan.carries(CONTROLWORD):
-            self._send_torque(0.0)
+            self._send_force(0.0)
         with contextlib.suppress(LinkError):  # the RPDO carried it; the watchdog is the last resort
             self._command(ControlCommand.QUICK_STOP)
 
@@ -361,7 +363,7 @@ class CiA402Link(DriveLink):
         """Zero torque, then shutdown (torque off), then NMT pre-operational."""
         self._controlword = int(ControlCommand.SHUTDOWN)
         if self._scaling is not None:
-            self._send_torque(0.0)
+            self._send_force(0.0)
         self._command(ControlCommand.SHUTDOWN)
         self._nmt(codec.NmtCommand.ENTER_PRE_OPERATIONAL)
 
@@ -373,7 +375,7 @@ class CiA402Link(DriveLink):
         layout = codec.pdo_struct(self._mappings[spec])
         to_metres = scaling.counts_to_position(1)
         to_metres_per_s = scaling.counts_to_linear_velocity(1)
-        to_newton_metres = scaling.permille_to_torque(1)
+        to_newtons = scaling.permille_to_force(1)
         setters: list[Callable[[int], None]] = []
         for obj in spec.objects:
             if obj == POSITION_ACTUAL:
@@ -381,7 +383,7 @@ class CiA402Link(DriveLink):
             elif obj == VELOCITY_ACTUAL:
                 setters.append(lambda v: setattr(self, "_velocity", v * to_metres_per_s))
             elif obj == TORQUE_ACTUAL:
-                setters.append(lambda v: setattr(self, "_torque", v * to_newton_metres))
+                setters.append(lambda v: setattr(self, "_force", v * to_newtons))
             elif obj == STATUSWORD:
                 setters.append(lambda v: setattr(self, "_statusword", v))
             elif obj == ERROR_CODE:
@@ -389,7 +391,7 @@ class CiA402Link(DriveLink):
             else:
                 setters.append(lambda v: None)
         if not self.plan.carries(TORQUE_ACTUAL):
-            self._torque = math.nan
+            self._force = math.nan
         size = layout.size
 
         def decode(data: bytes) -> None:

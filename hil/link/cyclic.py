@@ -1,8 +1,8 @@
 """The SYNC producer and cycle loop: lockstep or real time, one or several drives on one bus.
 
 Each cycle: SYNC goes out, every drive answers with its TPDOs, the controller turns the
-feedback into torque commands, the RPDOs go out. The drives apply those commands at the next
-SYNC (RPDO transmission type 1).
+feedback into commands (force at the nut [N]), the RPDOs carry them (target torque, per mille).
+The drives apply those commands at the next SYNC (RPDO transmission type 1).
 
 * **lockstep**: the next SYNC goes out as soon as the cycle's RPDOs are sent. Deterministic and
   as fast as the bus allows; a frame that does not arrive within ``feedback_timeout`` (default
@@ -56,12 +56,13 @@ class StopSignal(Protocol):
 @dataclass(frozen=True)
 class CycleRecord:
     """One cycle as the master saw it: index, SYNC time [s since start], the feedback per
-    drive, the torques sent [N m], slack [s] to the next deadline (realtime; NaN in lockstep)."""
+    drive, the forces sent [N, within each link's limit], slack [s] to the next deadline
+    (realtime; NaN in lockstep)."""
 
     index: int
     sync_time: float
     feedback: tuple[Feedback, ...]
-    torques: tuple[float, ...]
+    forces: tuple[float, ...]
     slack: float
 
 
@@ -236,8 +237,8 @@ class CyclicMaster:
             if problem:
                 stats.aborted = problem
                 break
-            torques = controller(k, feedback)
-            sent = tuple([link.send_torque(t) for link, t in zip(links, torques, strict=True)])
+            forces = controller(k, feedback)
+            sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
             slack = math.nan
             if realtime:
                 next_deadline += period
@@ -284,7 +285,7 @@ def stop_drives(links: Sequence[DriveLink]) -> list[str]:
     problems = []
     for link in links:
         try:
-            link.send_torque(0.0)
+            link.send_force(0.0)
             link.disable()
         except Exception as err:
             problems.append(f"node {link.node_id}: {err}")

@@ -127,7 +127,7 @@ class ControllerCycle:
     u_feedback: float = quantity("N", "feedback force")
     u_extra: float = quantity("N", "any further force term")
     u_total: float = quantity("N", "total commanded force")
-    torque: float = quantity("N m", "torque sent to the drive")
+    u_sent: float = quantity("N", "force commanded to the drive: u_total within the link's limit")
     fresh: bool = flag("feedback arrived this cycle")
     slack: float = quantity(
         "s", "time left to the cycle's deadline, negative when missed; null in lockstep",
@@ -354,7 +354,7 @@ TOPICS: Final[Mapping[str, TopicSpec]] = {
             CYCLE_TOPIC,
             "hil.ControllerCycle",
             ControllerCycle,
-            "One controller cycle: reference, feedback, force terms and the torque sent (SI).",
+            "One controller cycle: reference, feedback, force terms and the force sent (SI).",
         ),
         TopicSpec(
             TRUTH_TOPIC,

@@ -161,10 +161,10 @@ def _run(
         master = CyclicMaster(port, [link], period=1.0 / plan.rate, mode=spec.mode)
         link.sync_loss_cycles = master.watchdog_cycles()
         stack.callback(_stop, link, port, taps, problems)
-        info = link.connect()
+        link.connect()
         link.configure(1.0 / plan.rate, spec.position_limits)
         link.enable()
-        stats = _Cycles(trial, taps, info.lead).run(master, stop, progress)
+        stats = _Cycles(trial, taps).run(master, stop, progress)
     aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
     return TrialResult(
         output=plan.output,
@@ -202,11 +202,10 @@ def _exit_problems(emulator: EmulatedDriveProcess) -> list[str]:
 class _Cycles:
     """The controller and the observer of one trial's cycle loop."""
 
-    def __init__(self, trial: PreparedTrial, taps: TrialTaps, lead: float) -> None:
+    def __init__(self, trial: PreparedTrial, taps: TrialTaps) -> None:
         self.trial = trial
         self.taps = taps
         self.h = 1.0 / trial.plan.rate
-        self.newton_metres_per_newton = lead / (2.0 * math.pi)
         self.terms: ControlTerms | None = None  # of the cycle being observed
         self.ref: ReferenceSample = trial.reference.sample(0.0)
 
@@ -228,13 +227,13 @@ class _Cycles:
         return stats
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
-        """Cycle ``k``'s torque command [N m] from its feedback."""
+        """Cycle ``k``'s force command [N at the nut] from its feedback."""
         fb = feedback[0]
         if fb.fresh:
             self.taps.feedback_arrived()
         self.ref = ref = self.trial.reference.sample(k * self.h)
         self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
-        return [out.total * self.newton_metres_per_newton]
+        return [out.total]
 
     def record(self, record: CycleRecord) -> ControllerCycle:
         """The recorded cycle: reference, feedback, the law's terms, what was sent."""
@@ -255,7 +254,7 @@ class _Cycles:
             u_feedback=out.feedback,
             u_extra=sum(out.extra),
             u_total=out.total,
-            torque=record.torques[0],
+            u_sent=record.forces[0],
             fresh=fb.fresh,
             slack=record.slack,
         )
