@@ -24,7 +24,7 @@ peak-to-peak value over the stroke is exactly ``spread`` (relative; 10/43 reprod
 Everything random is drawn once, at construction, from numpy.random.default_rng(seed).
 ``scale`` is pure and uses only plain floats: inside the stroke (plus one longest wavelength on
 each side) the irregular part comes from a precomputed cubic Hermite table (cell
-shortest_wavelength / 32, error < 1e-5 of the spread, about 0.4 us per call), outside it from
+shortest_wavelength / 32, error < 1e-5 of the spread), outside it from
 the series itself (``irregular_exact``).
 
 The plant applies F_true = s(x) model.step(v, dt).

@@ -106,7 +106,7 @@ def drive_command(
             hook = host.truth_hook(sender, axes) if sender is not None else None
             click.echo(READY)
             # what exists now (imports, presets, the nodes) lives as long as this process: a
-            # full collection need not walk it again (each would stall the drive ~30 ms)
+            # full collection need not walk it again (each would stall the drive for as long)
             gc.freeze()
             try:
                 host.serve(can_bus, nodes, stop, after_sync=hook)

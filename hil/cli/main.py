@@ -2,7 +2,7 @@
 
 Each subcommand's module is imported when that subcommand runs: ``hil drive`` (the emulated
 drive's process, started by every trial) then loads the drive and the bus, not the controllers,
-``scipy.signal``, the trial runner and the analysis (0.45 s to start instead of 1.1 s here).
+``scipy.signal``, the trial runner and the analysis, and starts in a fraction of the time.
 """
 
 from __future__ import annotations

@@ -2,10 +2,10 @@
 
 A lockstep trial records five messages a cycle in the waits of its loop, so the cost of one
 message decides how much of the recording fits there. The library's ``add_message`` builds a
-``Message`` record object and writes it field by field (about 3 us a message here);
-:class:`ChunkWriter` appends the same record to the open chunk in one ``struct`` pack (about a
-tenth of that) and keeps the same statistics, chunk bounds and message index; the index of a
-finished chunk is packed at once too (the library packs each entry: about 0.6 ms a chunk). The
+``Message`` record object and writes it field by field; :class:`ChunkWriter` appends the same
+record to the open chunk in one ``struct`` pack and keeps the same statistics, chunk bounds and
+message index; the index of a finished chunk is packed at once too (the library packs it entry
+by entry). What that saves is measured by ``bench/bench_recording.py``. The
 file is byte for byte the library's (``tests/test_recording_chunk_writer.py`` compares them);
 everything else (chunks, compression, summary, footer) is the library's own code.
 

@@ -300,8 +300,8 @@ class Recorder:
         left for the writer thread, whose turns would otherwise take the GIL from the loop
         at a moment of the interpreter's choosing. Returns how many were written (0 when
         nothing is queued, the writer thread holds the file or the recorder is closing). A
-        record that completes a chunk compresses and writes it here (about 0.8 ms for a
-        256 KiB chunk, every 30 ms or so of a recorded lockstep trial).
+        record that completes a chunk compresses and writes it here (the longest piece of
+        work this call can do: one chunk of ``chunk_size`` bytes).
         """
         self._caller_seen = time.monotonic()
         if not self._queue or self._closing or self._error is not None:

@@ -6,10 +6,10 @@ compensators, PID control without compensation and with GMS. Each row is a shipp
 by its own ``hil run`` process (with its own emulated drive and bus port), at most ``jobs`` at a
 time. A lockstep trial is two processes that take turns (controller, then drive), each polling
 its socket while the other works; so by default each trial gets two cores of its own (``jobs``
-= cores // 2, pinned to its pair when there are several), where it runs at its full speed
-(3x real time and more for the HapticMaster here). More jobs than core pairs share: one core
-each, and a waiting side sleeps instead of polling (``--spin-window 0``), because polling
-sides would take the cores from each other's trials (1.3x each, 2.6x together on two cores).
+= cores // 2, pinned to its pair when there are several), where it runs at its full speed.
+More jobs than core pairs share: one core each, and a waiting side sleeps instead of polling
+(``--spin-window 0``), because polling sides would take the cores from each other's trials
+(the README's measured figures: ``bench/bench_trials.py``).
 A finished trial's recording is read back while the next trial starts up.
 
 The velocity column of Table 7.1 is compared with the peak velocity error around the velocity
