@@ -99,21 +99,23 @@ def _reversals(cycles: Table, window_s: float, deadband: float) -> ReversalError
     velocity = [r.peak_velocity_error_m_per_s for r in reversals]
     velocity = [v for v in velocity if np.isfinite(v)]
     worst = worst_reversal(reversals)
+    each = tuple(
+        ReversalError(
+            t_s=_num(r.t_s),
+            direction=r.direction,
+            peak_error_m=_num(r.peak_error_m),
+            t_peak_s=_num(r.t_peak_s),
+            peak_velocity_error_m_per_s=_num(r.peak_velocity_error_m_per_s),
+        )
+        for r in reversals
+    )
     return ReversalErrors(
         window_s=float(window_s),
+        count=len(each),
         worst_error_m=None if worst is None else _num(worst.peak_error_m),
         worst_t_s=None if worst is None else _num(worst.t_s),
         peak_velocity_error_m_per_s=_num(max(velocity)) if velocity else None,
-        each=tuple(
-            ReversalError(
-                t_s=_num(r.t_s),
-                direction=r.direction,
-                peak_error_m=_num(r.peak_error_m),
-                t_peak_s=_num(r.t_peak_s),
-                peak_velocity_error_m_per_s=_num(r.peak_velocity_error_m_per_s),
-            )
-            for r in reversals
-        ),
+        each=each,
     )
 
 
