@@ -72,14 +72,18 @@ def pd_trial(
     mode: Mode = Mode.LOCKSTEP,
     plan: PdoPlan = STANDARD,
     amplitude: float = 0.005,
+    sync_loss_cycles: int | None = None,
 ) -> tuple[list[Sample], CycleStats, CiA402Link]:
     """A PD position loop on a 1 Hz sine of ``amplitude`` [m], HapticMaster-like gains, run
-    through the CiA 402 link; returns what the controller saw and sent each cycle."""
+    through the CiA 402 link; returns what the controller saw and sent each cycle.
+    ``sync_loss_cycles``: the drive's SYNC watchdog, default the master's for the mode."""
     port = FramePort(bus)
     link = CiA402Link(port, node_id, plan=plan)
     link.connect()
     master = CyclicMaster(port, [link], period=1.0 / rate, mode=mode)
-    link.sync_loss_cycles = master.watchdog_cycles()
+    link.sync_loss_cycles = (
+        master.watchdog_cycles() if sync_loss_cycles is None else sync_loss_cycles
+    )
     link.configure(1.0 / rate)
     link.enable()
     kp, kd = 2.0e4, 400.0  # N/m, N s/m at the nut

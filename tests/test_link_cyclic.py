@@ -192,23 +192,30 @@ def test_quick_stop_ends_torque_at_once() -> None:
 
 
 def test_realtime_mode_paces_sync_on_the_wall_clock() -> None:
+    """What holds however loaded the host is: SYNC never goes out before its deadline, the
+    cycles take at least their periods of wall time, a missed deadline is one whose slack was
+    negative, and the PD loop still follows its sine. (Whether the deadlines are met is the
+    host's business: bench/bench_link.py measures it.)"""
     # across two processes, as the bench runs: a drive thread in this process would share the
     # GIL with the master's busy wait, which real time does not tolerate
-    rate = 1000.0
+    rate, cycles = 1000.0, 1000
     config = BusConfig.for_trial()
     with drive_process(config), config.open() as bus:
-        samples, stats, link = pd_trial(bus, 1000, rate=rate, mode=Mode.REALTIME)
-        # the drive stayed enabled throughout (its 20-period SYNC watchdog never tripped) and
-        # the PD loop followed the 5 mm, 1 Hz sine
+        # the SYNC watchdog (tested on its own above) at 2 s: a loaded host may stall the drive
+        # process longer than the real-time default of 20 periods, which trips it, rightly
+        samples, stats, link = pd_trial(
+            bus, cycles, rate=rate, mode=Mode.REALTIME, sync_loss_cycles=2000
+        )
         assert link.emergencies == []
         assert stats.aborted == ""
-        assert max(s.position for s in samples) > 0.003
+        assert max(s.position for s in samples) > 0.003  # the 5 mm, 1 Hz sine
         assert link.power_state() is PowerState.READY_TO_SWITCH_ON  # disabled at the end
-    assert stats.cycles == 1000
-    assert len(stats.jitter) == 1000
-    # 1000 cycles of 1 ms take about 1 s of wall time, however loaded the machine is
-    assert 0.99 < stats.wall_time < 3.0  # lockstep would take about a tenth of that
-    assert 0.15 < stats.real_time_factor <= 1.05
+    assert stats.cycles == cycles
+    assert len(stats.jitter) == len(stats.slack) == cycles
+    assert min(stats.jitter) >= 0.0  # no SYNC before its deadline
+    assert stats.wall_time >= (cycles - 1) / rate  # never faster than the wall clock
+    assert stats.real_time_factor <= cycles / (cycles - 1)
+    assert stats.missed_deadlines == sum(s < 0.0 for s in stats.slack)
 
 
 def test_two_drives_on_one_bus_with_the_compact_mapping() -> None:
