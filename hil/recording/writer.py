@@ -180,18 +180,10 @@ class Recorder:
         source = f"Recorder({self.path})"
         meta = _check_metadata(source, metadata)
         files = _check_attachments(source, attachments)
-        for key, value in (("chunk_size", chunk_size), ("queue_size", queue_size)):
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ConfigError(source, key, f"a positive integer, got {value!r}")
-        if not (type(thread_backlog) is int and 0 <= thread_backlog < queue_size):
-            raise ConfigError(
-                source, "thread_backlog", f"an integer in [0, queue_size), got {thread_backlog!r}"
-            )
+        _check_options(source, chunk_size, queue_size, thread_backlog, compression)
         for key, seconds in (("max_chunk_age_s", max_chunk_age_s), ("poll_s", poll_s)):
             if not (isinstance(seconds, int | float) and 0.0 < seconds < float("inf")):
                 raise ConfigError(source, key, f"a time > 0 s, got {seconds!r}")
-        if compression not in _COMPRESSION:
-            raise ConfigError(source, "compression", f"one of {sorted(_COMPRESSION)}")
 
         self._queue: deque[tuple[_Channel, int, Record]] = deque()
         self._queue_size = queue_size
@@ -214,26 +206,13 @@ class Recorder:
         self._closing_metadata: dict[str, dict[str, str]] = {}  # add_metadata, for close
         self._started_ns = time.time_ns()
 
+        self._started_metadata = frozenset(meta)
         self._file = self._open(overwrite)
         try:
             self._mcap = ChunkWriter(
                 self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression]
             )
-            self._mcap.start(library=f"friction-hil-bench/{hil.__version__} {LIBRARY_IDENTIFIER}")
-            for name, data in meta.items():
-                self._mcap.add_metadata(name, data)
-            self._started_metadata = frozenset(meta)
-            for name, blob, media_type in files:
-                self._mcap.add_attachment(
-                    self._started_ns, self._started_ns, name, media_type, blob
-                )
-            self._channels: dict[str, _Channel] = {}
-            for spec in TOPICS.values():
-                schema_id = self._mcap.register_schema(
-                    spec.schema_name, SCHEMA_ENCODING, spec.schema_data()
-                )
-                channel_id = self._mcap.register_channel(spec.topic, MESSAGE_ENCODING, schema_id)
-                self._channels[spec.topic] = _Channel(spec, channel_id)
+            self._channels = self._start(meta, files)
         except Exception as err:
             self._file.close()
             self.path.unlink(missing_ok=True)
@@ -242,6 +221,24 @@ class Recorder:
             target=self._run, name=f"recorder {self.path.name}", daemon=False
         )
         self._thread.start()
+
+    def _start(
+        self, meta: dict[str, dict[str, str]], files: Sequence[tuple[str, bytes, str]]
+    ) -> dict[str, _Channel]:
+        """Header, metadata, attachments, then a schema and a channel per topic."""
+        self._mcap.start(library=f"friction-hil-bench/{hil.__version__} {LIBRARY_IDENTIFIER}")
+        for name, data in meta.items():
+            self._mcap.add_metadata(name, data)
+        for name, blob, media_type in files:
+            self._mcap.add_attachment(self._started_ns, self._started_ns, name, media_type, blob)
+        channels = {}
+        for spec in TOPICS.values():
+            schema_id = self._mcap.register_schema(
+                spec.schema_name, SCHEMA_ENCODING, spec.schema_data()
+            )
+            channel_id = self._mcap.register_channel(spec.topic, MESSAGE_ENCODING, schema_id)
+            channels[spec.topic] = _Channel(spec, channel_id)
+        return channels
 
     def _open(self, overwrite: bool) -> _WriteThroughFile:
         try:
@@ -478,6 +475,20 @@ class Recorder:
         if self._first_rejection:
             data["first_rejection"] = self._first_rejection
         return data
+
+
+def _check_options(
+    source: str, chunk_size: int, queue_size: int, thread_backlog: int, compression: str
+) -> None:
+    for key, value in (("chunk_size", chunk_size), ("queue_size", queue_size)):
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise ConfigError(source, key, f"a positive integer, got {value!r}")
+    if not (type(thread_backlog) is int and 0 <= thread_backlog < queue_size):
+        raise ConfigError(
+            source, "thread_backlog", f"an integer in [0, queue_size), got {thread_backlog!r}"
+        )
+    if compression not in _COMPRESSION:
+        raise ConfigError(source, "compression", f"one of {sorted(_COMPRESSION)}")
 
 
 def _mismatch(topic: str, record: object) -> str:
