@@ -20,7 +20,6 @@ from drive_emulator.node import DriveNode
 from drive_emulator.plant import LeadScrewAxis
 from drive_emulator.presets import PlantPreset, load_preset
 from drive_emulator.truth_stream import TruthSender
-from protocols.codec import SYNC_COB_ID
 
 logger = logging.getLogger(__name__)
 
@@ -72,10 +71,11 @@ def _handle(
     then each node prepares its coming cycle (off the SYNC-to-feedback path)."""
     for node in nodes:
         _send(bus, node.handle(msg))
-    if msg.arbitration_id == SYNC_COB_ID:
+    synced = [node for node in nodes if node.is_sync(msg)]  # each node's own SYNC (0x1005)
+    if synced:
         if after_sync is not None:
             after_sync()
-        for node in nodes:
+        for node in synced:
             node.prepare_cycle()
 
 

@@ -194,6 +194,15 @@ class DriveNode:
         does, every poll interval)."""
         return self._step(self._timed)
 
+    def is_sync(self, msg: can.Message) -> bool:
+        """True if ``msg`` is this node's SYNC (the COB-ID of 0x1005, 0x080 by default)."""
+        return (
+            msg.arbitration_id == self._sync_cob_id()
+            and not msg.is_extended_id
+            and not msg.is_remote_frame
+            and not msg.is_error_frame
+        )
+
     def prepare_cycle(self) -> None:
         """Let the axis advance what of the coming cycle it can before the next command (call
         it after a SYNC's frames are sent and its ground truth is taken)."""

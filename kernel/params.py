@@ -31,16 +31,18 @@ def interval(
     above: float | None = None,
     at_most: float | None = None,
     below: float | None = None,
+    infinite: bool = False,
 ) -> str:
-    """The admitted range as an interval, e.g. ``[0, 0.5]``, ``(0, inf)`` or ``(-inf, inf)``."""
+    """The admitted range as an interval, e.g. ``[0, 0.5]``, ``(0, inf)`` or ``(-inf, inf)``;
+    ``infinite``: an unbounded side admits the infinity itself (``(0, inf]``)."""
     if at_least is not None and above is not None:
         raise ValueError("give at most one of at_least and above")
     if at_most is not None and below is not None:
         raise ValueError("give at most one of at_most and below")
     low = at_least if at_least is not None else above
     high = at_most if at_most is not None else below
-    left = "[" if at_least is not None else "("
-    right = "]" if at_most is not None else ")"
+    left = "[" if at_least is not None or (infinite and low is None) else "("
+    right = "]" if at_most is not None or (infinite and high is None) else ")"
     return (
         f"{left}{'-inf' if low is None else _bound(low)}, "
         f"{'inf' if high is None else _bound(high)}{right}"
@@ -81,7 +83,9 @@ def check_number(
 
     :raises ConfigError: ``(owner, key, "a number in <interval> <unit>, got <value>")``.
     """
-    span = interval(at_least=at_least, above=above, at_most=at_most, below=below)
+    span = interval(
+        at_least=at_least, above=above, at_most=at_most, below=below, infinite=allow_inf
+    )
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ConfigError(owner, key, f"a number in {span}{_unit(unit)}, got {value!r}")
     number = float(value)

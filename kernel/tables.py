@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from kernel.errors import ConfigError
-from kernel.params import check_integer, check_number
+from kernel.params import check_integer, check_number, interval
 
 
 class ShippedFiles:
@@ -118,9 +118,13 @@ class Table:
         at_least: int | None = None,
         at_most: int | None = None,
     ) -> int:
-        """An integer within the bounds (:func:`kernel.params.check_integer`)."""
+        """An integer within the bounds (:func:`kernel.params.check_integer`); TOML says what
+        an integer is, so ``2.0`` is refused here."""
         value = self._raw(name, _REQUIRED if default is None else default)
         key = self.key(name)
+        if isinstance(value, float):
+            span = interval(at_least=at_least, at_most=at_most)
+            raise ConfigError(self._source, key, f"an integer in {span}, got {value!r}")
         return check_integer(self._source, key, value, at_least=at_least, at_most=at_most)
 
     def boolean(self, name: str, default: bool | None = None) -> bool:

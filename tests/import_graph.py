@@ -31,17 +31,35 @@ class Module:
         return self.name.split(".")[0]
 
 
-def _module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+def _module_name(path: Path, root: Path = ROOT) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _imported(name: str, path: Path, tree: ast.Module) -> Iterator[str]:
-    """Every name imported anywhere in the module (functions and TYPE_CHECKING blocks too):
-    ``import a.b`` as ``a.b``, ``from a import b`` as ``a:b``."""
-    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+def _docstrings(tree: ast.Module) -> set[int]:
+    """ids of the string constants that are docstrings (module, class, function)."""
+    found = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                found.add(id(body[0].value))
+    return found
+
+
+def _imported(name: str, path: Path, tree: ast.Module, known: frozenset[str]) -> Iterator[str]:
+    """Every name imported anywhere in the module (functions and TYPE_CHECKING blocks too):
+    ``import a.b`` as ``a.b``, ``from a import b`` as ``a:b``; and, since a module may be
+    imported by name at run time (``importlib.import_module``, the lazy CLI's table of
+    subcommands), every string constant that is not a docstring and names a module of
+    ``known``."""
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    docstrings = _docstrings(tree)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if node.value in known and id(node) not in docstrings:
+                yield node.value
+        elif isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
@@ -52,14 +70,18 @@ def _imported(name: str, path: Path, tree: ast.Module) -> Iterator[str]:
             yield from (f"{source}:{alias.name}" for alias in node.names)
 
 
-def modules() -> dict[str, Module]:
-    """Every module of the bench's packages, by name."""
+def modules(root: Path = ROOT) -> dict[str, Module]:
+    """Every module of the bench's packages below ``root``, by name."""
+    paths = {
+        _module_name(path, root): path
+        for package in PACKAGES
+        for path in sorted((root / package).rglob("*.py"))
+    }
+    known = frozenset(paths)
     found = {}
-    for package in PACKAGES:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            name = _module_name(path)
-            tree = ast.parse(path.read_text(encoding="utf-8"))
-            found[name] = Module(name, path, frozenset(_imported(name, path, tree)))
+    for name, path in paths.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        found[name] = Module(name, path, frozenset(_imported(name, path, tree, known)))
     return found
 
 

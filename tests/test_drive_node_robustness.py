@@ -62,10 +62,10 @@ def test_extended_error_and_foreign_frames_are_ignored(harness: Harness) -> None
 def test_flood_handled_quickly_in_pure_calls(harness: Harness) -> None:
     harness.start()
     junk = frame(0x123, bytes(8))
-    start = time.perf_counter()
+    start = time.process_time()  # this process's CPU time: a loaded host's steal is not in it
     for _ in range(20000):
         harness.node.handle(junk)
-    assert time.perf_counter() - start < 2.0
+    assert time.process_time() - start < 2.0
     assert len(harness.sync()) == 2
 
 
@@ -103,6 +103,28 @@ def test_served_node_keeps_answering_under_a_flood() -> None:
             if flood_thread.is_alive():
                 flood_thread.join()
     assert_channel_closed(channel)
+
+
+def test_the_served_node_takes_its_sync_on_the_cob_id_of_0x1005() -> None:
+    """A SYNC on another COB-ID than 0x080 (0x1005 rewritten): the node answers it, and the
+    receive loop runs the truth hook and prepares the coming cycle on it, not on 0x080."""
+    channel = unique_channel("sync-id")
+    node = DriveNode(NODE_ID, RigidInertia(), sync_loss_cycles=0)
+    hooked: list[float] = []
+    with (
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as master,
+        served(node, channel, after_sync=lambda: hooked.append(time.monotonic())),
+    ):
+        assert _wait_for(master, 0x700 + NODE_ID, 2.0) == b"\x00"
+        master.send(frame(0x600 + NODE_ID, [0x23, 0x05, 0x10, 0x00, 0x90, 0x00, 0x00, 0x00]))
+        assert _wait_for(master, 0x580 + NODE_ID, 5.0) == bytes.fromhex("6005100000000000")
+        master.send(frame(0x000, [0x01, NODE_ID]))
+        for _ in range(5):
+            master.send(frame(0x090))
+            assert _wait_for(master, 0x180 + NODE_ID, 5.0) is not None
+        master.send(frame(0x080))  # no longer this node's SYNC: no answer, no hook
+        assert _wait_for(master, 0x180 + NODE_ID, 0.3) is None
+    assert len(hooked) == 5
 
 
 def _wait_for(bus: can.BusABC, can_id: int, timeout: float) -> bytes | None:

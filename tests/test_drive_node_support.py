@@ -9,7 +9,7 @@ import contextlib
 import itertools
 import math
 import threading
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 
 import can
 import can.interfaces.virtual
@@ -191,7 +191,11 @@ def assert_channel_closed(channel: str) -> None:
 
 @contextlib.contextmanager
 def served(
-    node: DriveNode, channel: str, *, poll_interval: float = POLL_INTERVAL
+    node: DriveNode,
+    channel: str,
+    *,
+    poll_interval: float = POLL_INTERVAL,
+    after_sync: Callable[[], None] | None = None,
 ) -> Iterator[DriveNode]:
     """``node`` served by :func:`drive_emulator.host.serve` (the drive process's receive loop)
     in a thread, on its own bus on the virtual ``channel``; stopped and closed on exit."""
@@ -200,7 +204,7 @@ def served(
     runner = threading.Thread(
         target=host.serve,
         args=(bus, [node], stop),
-        kwargs={"poll_interval": poll_interval},
+        kwargs={"poll_interval": poll_interval, "after_sync": after_sync},
         name="drive-host",
     )
     runner.start()

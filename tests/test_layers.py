@@ -10,6 +10,8 @@ socket, process or file format library, and no module imports its way back round
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from tests.import_graph import PACKAGES, Module, cycles, graph, modules
@@ -31,20 +33,19 @@ HIL_LAYERS: dict[str, set[str]] = {
     "hil.reference": set(),
     "hil.compensation": {"hil.reference"},
     "hil.control": {"hil.reference", "hil.compensation"},
-    "hil.link": {"hil.bus"},
+    "hil.link": {"hil.bus.load"},
     "hil.recording": set(),
-    "hil.analysis": {"hil.recording", "hil.bus"},
+    "hil.analysis": {"hil.recording", "hil.bus.load"},
     "hil.trial": {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
         "hil.recording", "hil.analysis",
     },
     "hil.cli": {
-        "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
-        "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
+        "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
     },
 }  # fmt: skip
-"""Sub-package of ``hil`` -> the other sub-packages it may import (``hil`` itself, the
-version, is open to all)."""
+"""Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all
+its modules, or one module; ``hil`` itself, the version, is open to all)."""
 
 DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
     "hil.cli.drive_cmd": {"drive_emulator.host", "drive_emulator.truth_stream"},
@@ -72,6 +73,10 @@ def _hil_layer(name: str) -> str:
     return ".".join(name.split(".")[:2])
 
 
+def _within(module: str, allowed: str) -> bool:
+    return module == allowed or module.startswith(allowed + ".")
+
+
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_each_module_imports_only_the_layers_below_it(module: str) -> None:
     m: Module = MODULES[module]
@@ -82,7 +87,7 @@ def test_each_module_imports_only_the_layers_below_it(module: str) -> None:
             own, other = _hil_layer(module), _hil_layer(target)
             allowed = HIL_LAYERS.get(own, set())
             if own != other and other != "hil" and module != "hil.__main__":
-                assert other in allowed, f"{module} -> {target}"
+                assert any(_within(target, a) for a in allowed), f"{module} -> {target}"
         if m.package == "hil" and package == "drive_emulator":
             assert target in DRIVE_EMULATOR_USERS.get(module, set()), f"{module} -> {target}"
 
@@ -99,10 +104,37 @@ def test_no_import_cycles() -> None:
     assert cycles(EDGES) == []
 
 
-def test_the_graph_sees_what_it_must() -> None:
-    """The reading finds relative, nested and TYPE_CHECKING imports, so the checks above can
-    fail."""
-    assert "kernel.errors" in EDGES["friction.gms"]
-    assert "protocols.truth" in EDGES["drive_emulator.truth_stream"]
-    assert "drive_emulator.presets" in EDGES["hil.trial.prepare"]  # inside a function
+def test_the_graph_sees_what_it_must(tmp_path: Path) -> None:
+    """The reading finds absolute, relative, aliased, nested, TYPE_CHECKING and by-name
+    imports (not a module named in a docstring), so the checks above can fail."""
+    sources = {
+        "kernel/__init__.py": "",
+        "kernel/a.py": '"""See hil.x for more."""\nimport friction.b as c\n',
+        "kernel/b.py": "from . import a\nfrom .a import thing\n",
+        "kernel/c.py": (
+            "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import protocols.d\n"
+            "def f():\n    import importlib\n    return importlib.import_module('hil.x')\n"
+        ),
+        "friction/__init__.py": "",
+        "friction/b.py": "",
+        "protocols/__init__.py": "",
+        "protocols/d.py": "",
+        "hil/__init__.py": "",
+        "hil/x.py": "TABLE = {'y': ('kernel.a', 'main')}\n",
+    }
+    for name, text in sources.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+    (tmp_path / "drive_emulator").mkdir()
+    edges = graph(modules(tmp_path))
+    assert edges["kernel.a"] == {"friction.b"}  # the docstring's hil.x is no import
+    assert edges["kernel.b"] == {"kernel.a"}
+    assert edges["kernel.c"] == {"protocols.d", "hil.x"}
+    assert edges["hil.x"] == {"kernel.a"}
+    assert cycles(edges) == []
+    assert cycles({**edges, "kernel.a": {"kernel.c"}}) == [["hil.x", "kernel.a", "kernel.c"]]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    # and in the bench itself: a lazy import inside a function, the CLI's table of commands
+    assert "drive_emulator.presets" in EDGES["hil.trial.prepare"]
+    assert "hil.cli.run_cmd" in EDGES["hil.cli.main"]
