@@ -13,6 +13,7 @@ the medians of ``--repeats`` runs.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import subprocess
@@ -21,7 +22,7 @@ import tempfile
 from pathlib import Path
 
 from hil.recording.reader import read_recording
-from hil.trial.runner import recorded_real_time_factor
+from hil.recording.run_summary import recorded_real_time_factor
 
 
 def _start(trial: str, out: Path, core: int | None) -> subprocess.Popen[str]:
@@ -41,7 +42,10 @@ def _factor(process: subprocess.Popen[str], out: Path) -> float:
     output, _ = process.communicate()
     if process.returncode != 0:
         raise SystemExit(f"trial failed:\n{output}")
-    return recorded_real_time_factor(read_recording(out).metadata)
+    factor = recorded_real_time_factor(read_recording(out).metadata)
+    if not math.isfinite(factor):
+        raise SystemExit(f"{out}: no real-time factor in its 'run' metadata")
+    return factor
 
 
 def main() -> None:

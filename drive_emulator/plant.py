@@ -120,6 +120,7 @@ class LeadScrewAxis:
         self._n = n
         self._state = [0.0] * (2 * n)
         self._time = 0.0
+        self._cycle_index = -1  # the cycle that ended at _time (-1: none yet)
         self._command = 0.0  # N m, takes effect after latency
         self._active = 0.0  # N m, currently applied (saturated, before ripple)
         self._friction_force = 0.0
@@ -171,6 +172,7 @@ class LeadScrewAxis:
         self._run_substeps(cycle, done, len(cycle.flat), new)
         self._active = new
         self._time += cycle.period
+        self._cycle_index += 1
         self._sample(cycle.period)
 
     def prepare(self, period: float | None = None) -> None:
@@ -219,6 +221,7 @@ class LeadScrewAxis:
             return replace(self._prepared_truth, commanded_torque=self._command)
         s, n = self._state, self._n
         return AxisTruth(
+            cycle=self._cycle_index,
             t=self._time,
             motor_position=s[0],
             motor_velocity=s[n],

@@ -39,14 +39,11 @@ class TruthSender:
         self._batch_bytes = batch_bytes
         self._batch_age = batch_age
         self._oldest = 0.0  # [s, monotonic] when the oldest pending record was queued
-        self._cycles: dict[int, int] = {}
         self.sent = 0
         self.dropped = 0
 
     def send(self, node_id: int, state: AxisTruth) -> None:
         """Queue and (as far as the socket takes it) write one record."""
-        cycle = self._cycles.get(node_id, 0)
-        self._cycles[node_id] = cycle + 1
         if len(self._pending) > self._max:
             self._flush()  # the reader may have caught up
             if len(self._pending) > self._max:
@@ -54,7 +51,7 @@ class TruthSender:
                 return
         if not self._pending:
             self._oldest = time.monotonic()
-        self._pending += truth.encode(state, cycle, node_id)
+        self._pending += truth.encode(state, node_id)
         self.sent += 1
         if len(self._pending) >= self._batch_bytes or (
             time.monotonic() - self._oldest >= self._batch_age

@@ -26,6 +26,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING
 
+from kernel.errors import ConfigError
 from protocols.codec import check_node_id
 from protocols.datatypes import DataType, Value
 from protocols.errors import DecodeError
@@ -132,10 +133,12 @@ class ObjectEntry:
 
 @dataclass(frozen=True)
 class ObjectDictionary:
-    """All entries of the EDS for one node id, keyed by (index, subindex)."""
+    """All entries of an EDS for one node id, keyed by (index, subindex); ``unsupported``: the
+    entries of a foreign EDS left out for their data type (``0xIIII:SS``)."""
 
     node_id: int
     entries: Mapping[tuple[int, int], ObjectEntry]
+    unsupported: tuple[str, ...] = ()
 
     def __contains__(self, key: object) -> bool:
         return key in self.entries
@@ -174,25 +177,50 @@ def eds_text() -> str:
     return importlib.resources.files("protocols").joinpath(EDS_NAME).read_text(encoding="ascii")
 
 
-def load_canopen(node_id: int) -> canopen_od.ObjectDictionary:
-    """The shipped EDS parsed by ``canopen`` for ``node_id`` (what a canopen master uses)."""
+def load_canopen(node_id: int, eds: Path | None = None) -> canopen_od.ObjectDictionary:
+    """An EDS parsed by ``canopen`` for ``node_id`` (what a canopen master uses): the shipped
+    one, or the file ``eds`` (a real drive's own).
+
+    :raises ConfigError: if ``eds`` cannot be read or parsed.
+    """
     from canopen import objectdictionary as canopen_od
 
     check_node_id(node_id)
+    if eds is not None:
+        try:
+            return canopen_od.import_od(str(eds), node_id)
+        except Exception as err:  # canopen's parser raises what the file's content causes
+            text = " ".join(str(err).split())
+            raise ConfigError(str(eds), "-", f"an EDS file canopen can read ({text})") from err
     with eds_path() as path:
         return canopen_od.import_od(str(path), node_id)
 
 
 @functools.lru_cache(maxsize=128)
-def load(node_id: int) -> ObjectDictionary:
-    """The shipped EDS as typed entries, defaults resolved for ``node_id`` (1..127)."""
-    parsed = load_canopen(node_id)
+def load(node_id: int, eds: Path | None = None) -> ObjectDictionary:
+    """An EDS as typed entries, defaults resolved for ``node_id`` (1..127): the shipped one,
+    or the file ``eds``, a real drive's own. The shipped EDS uses only the data types of
+    :class:`~protocols.datatypes.DataType`; of another, the entries of other types (REAL32,
+    say) are left out and listed in :attr:`ObjectDictionary.unsupported`.
+
+    :raises ConfigError: if ``eds`` cannot be read or parsed; DecodeError: for an entry of the
+        shipped EDS this bench cannot type.
+    """
+    parsed = load_canopen(node_id, eds)
+    source = EDS_NAME if eds is None else eds.name
     entries: dict[tuple[int, int], ObjectEntry] = {}
+    unsupported: list[str] = []
     for index in parsed:
         for var in _variables(parsed[index]):
-            entry = _entry(var)
+            try:
+                entry = _entry(var, source)
+            except DecodeError:
+                if eds is None:
+                    raise
+                unsupported.append(f"0x{var.index:04X}:{var.subindex:02X}")
+                continue
             entries[(entry.index, entry.subindex)] = entry
-    return ObjectDictionary(node_id, MappingProxyType(entries))
+    return ObjectDictionary(node_id, MappingProxyType(entries), tuple(unsupported))
 
 
 def _variables(
@@ -205,8 +233,8 @@ def _variables(
     return [obj[sub] for sub in obj]
 
 
-def _entry(var: canopen_od.ODVariable) -> ObjectEntry:
-    where = f"{EDS_NAME} 0x{var.index:04X}:{var.subindex:02X}"
+def _entry(var: canopen_od.ODVariable, source: str) -> ObjectEntry:
+    where = f"{source} 0x{var.index:04X}:{var.subindex:02X}"
     try:
         data_type = DataType(var.data_type if var.data_type is not None else -1)
     except ValueError as err:

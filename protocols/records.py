@@ -19,12 +19,15 @@ __all__ = [
     "FieldSpec",
     "Kind",
     "choice",
+    "choice_check",
     "fields_of",
     "flag",
-    "from_values",
     "integer",
+    "integer_check",
     "octets",
     "quantity",
+    "record_decoder",
+    "value_check",
 ]
 
 _SPEC: Final = "protocols.records"  # the key of a field's metadata
@@ -136,16 +139,6 @@ def _real(value: object) -> float:
     return float(value)
 
 
-def _integer(value: object) -> int:
-    if isinstance(value, bool):
-        raise TypeError(f"an integer expected, got {value!r}")
-    return operator.index(value)  # type: ignore[arg-type]
-
-
-def _optional_integer(value: object) -> int | None:
-    return None if value is None else _integer(value)
-
-
 def _boolean(value: object) -> bool:
     if not isinstance(value, bool):
         raise TypeError(f"true or false expected, got {value!r}")
@@ -158,34 +151,87 @@ def _bytes(value: object) -> bytes:
     return bytes(value)
 
 
-def _text(value: object) -> str:
-    if not isinstance(value, str):
-        raise TypeError(f"a string expected, got {value!r}")
-    return value
+def integer_check(spec: FieldSpec) -> Callable[[object], int | None]:
+    """The check of an integer field's value: an int (not a bool) within the field's bounds,
+    or None where the field is optional.
+
+    :raises TypeError: for a value that is no integer; ValueError: for one out of bounds.
+    """
+    low, high, optional = spec.minimum, spec.maximum, spec.kind is Kind.OPTIONAL_INT
+
+    def check(value: object) -> int | None:
+        if value is None and optional:
+            return None
+        if isinstance(value, bool):
+            raise TypeError(f"{spec.name}: an integer expected, got {value!r}")
+        number = operator.index(value)  # type: ignore[arg-type]
+        if (low is not None and number < low) or (high is not None and number > high):
+            raise ValueError(f"{spec.name}: {number} is outside [{low}, {high}]")
+        return number
+
+    return check
 
 
-_CONVERT: Final[dict[Kind, Callable[[object], Any]]] = {
-    Kind.INT: _integer,
-    Kind.OPTIONAL_INT: _optional_integer,
-    Kind.FLOAT: _real,
-    Kind.BOOL: _boolean,
-    Kind.HEX: _bytes,
-    Kind.CHOICE: _text,
-}
+def choice_check(spec: FieldSpec) -> Callable[[object], str]:
+    """The check of a choice field's value: one of its choices, returned as that choice's own
+    string (an enum member gives its value)."""
+    by_value = {c: c for c in spec.choices}
+
+    def check(value: object) -> str:
+        try:
+            return by_value[value]  # type: ignore[index]
+        except (KeyError, TypeError):
+            raise ValueError(
+                f"{spec.name}: one of {', '.join(spec.choices)} expected, got {value!r}"
+            ) from None
+
+    return check
 
 
-def from_values(record_type: type[R], values: Sequence[object]) -> R:
-    """A record from its field values in declaration order, each checked and converted to its
-    kind (an int or float for a quantity, an int for an integer, ...).
+def value_check(spec: FieldSpec) -> Callable[[object], Any]:
+    """A field's value checked and converted to its kind (an int or float for a quantity, an
+    int within bounds for an integer, ...)."""
+    if spec.kind in (Kind.INT, Kind.OPTIONAL_INT):
+        return integer_check(spec)
+    if spec.kind is Kind.CHOICE:
+        return choice_check(spec)
+    return {Kind.FLOAT: _real, Kind.BOOL: _boolean, Kind.HEX: _bytes}[spec.kind]
 
-    :raises TypeError, ValueError: for a value of the wrong kind, a choice not among the
-        field's, or a wrong number of values.
+
+def _checked(spec: FieldSpec, i: int) -> str:
+    """The expression of value ``i`` checked: a float or a plain in-bounds int passes as it is,
+    anything else goes through ``check_i`` (which converts or raises)."""
+    value, check = f"values[{i}]", f"check_{i}({f'values[{i}]'})"
+    if spec.kind is Kind.FLOAT:
+        return f"({value} if type({value}) is float else {check})"
+    if spec.kind is Kind.INT:
+        bounds = [f"{spec.minimum} <= {value}"] if spec.minimum is not None else []
+        bounds += [f"{value} <= {spec.maximum}"] if spec.maximum is not None else []
+        passes = " and ".join([f"type({value}) is int", *bounds])
+        return f"({value} if {passes} else {check})"
+    return check
+
+
+def record_decoder(record_type: type[R]) -> Callable[[Sequence[object]], R]:
+    """A function making a record from its field values in declaration order (as a stream
+    carries them), each checked by :func:`value_check`: one call of the record's constructor
+    with every value checked in place, built once (streams decode every cycle's records).
+
+    :raises TypeError, ValueError: (from the function) for a value of the wrong kind, out of
+        bounds, or a wrong number of values.
     """
     specs = fields_of(record_type)
-    if len(values) != len(specs):
-        raise ValueError(f"{len(specs)} values expected, got {len(values)}")
-    kwargs = {s.name: _CONVERT[s.kind](v) for s, v in zip(specs, values, strict=True)}
-    for s in specs:
-        if s.choices and kwargs[s.name] not in s.choices:
-            raise ValueError(f"{s.name}: one of {', '.join(s.choices)} expected")
-    return record_type(**kwargs)
+    scope: dict[str, Any] = {"record": record_type}
+    arguments = []
+    for i, spec in enumerate(specs):
+        scope[f"check_{i}"] = value_check(spec)
+        arguments.append(f"{spec.name}={_checked(spec, i)}")
+    source = (
+        "def decode(values):\n"
+        f"    if len(values) != {len(specs)}:\n"
+        f"        raise ValueError(f'{len(specs)} values expected, got {{len(values)}}')\n"
+        f"    return record({', '.join(arguments)})\n"
+    )
+    exec(compile(source, f"<decoder of {record_type.__name__}>", "exec"), scope)
+    decode: Callable[[Sequence[object]], R] = scope["decode"]
+    return decode

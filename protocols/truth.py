@@ -2,10 +2,10 @@
 
 An emulated axis reports an :class:`AxisTruth` at the end of every drive cycle: what no real
 drive can tell (true positions and velocities, the true friction force, the applied force with
-ripple). The drive streams one :class:`DriveTruth` (the axis truth with the cycle and the node
-id) per node and cycle to the trial runner over a local stream socket (``hil drive
---truth-socket PATH``), which records it on ``/drive/truth``. On the stream a record is a
-msgpack array of its field values in declaration order (:func:`encode`, :class:`TruthDecoder`).
+ripple). The drive streams one :class:`DriveTruth` (the axis truth and the node id) per node
+and cycle to the trial runner over a local stream socket (``hil drive --truth-socket PATH``),
+which records it on ``/drive/truth``. On the stream a record is a msgpack array of its field
+values in declaration order (:func:`encode`, :class:`TruthDecoder`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Final
 
 import msgpack
 
-from protocols.records import fields_of, from_values, integer, quantity
+from protocols.records import fields_of, integer, quantity, record_decoder
 
 __all__ = ["AxisTruth", "DriveTruth", "TruthDecoder", "encode"]
 
@@ -25,8 +25,10 @@ __all__ = ["AxisTruth", "DriveTruth", "TruthDecoder", "encode"]
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AxisTruth:
     """Ground truth of one emulated axis at the end of a drive cycle, SI; linear equivalents at
-    the nut (motor position = angle * lead / 2 pi). Never visible to the controller over CAN."""
+    the nut (motor position = angle * lead / 2 pi). Never visible to the controller over CAN.
+    ``cycle`` counts the axis' cycles from 0 (-1 before the first, a state never streamed)."""
 
+    cycle: int = integer("drive cycle index", minimum=0)
     t: float = quantity("s", "drive time since the start of the trial")
     motor_position: float = quantity("m", "motor position, linear equivalent")
     motor_velocity: float = quantity("m/s", "motor velocity, linear equivalent")
@@ -39,21 +41,23 @@ class AxisTruth:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class DriveTruth(AxisTruth):
-    """One drive cycle of the emulated plant as recorded: the axis truth, the cycle it ended
-    and the drive it belongs to."""
+    """One drive cycle of the emulated plant as recorded: the axis truth and the drive it
+    belongs to."""
 
-    cycle: int = integer("drive cycle index", minimum=0)
     node_id: int = integer("CANopen node id of the drive", minimum=1, maximum=127)
 
 
-_AXIS_VALUES: Final = operator.attrgetter(*(f.name for f in fields_of(AxisTruth)))
-_FIELDS: Final = len(fields_of(DriveTruth))
+_AXIS_FIELDS: Final = tuple(f.name for f in fields_of(AxisTruth))
+_AXIS_VALUES: Final = operator.attrgetter(*_AXIS_FIELDS)
+# a DriveTruth is an AxisTruth and then its node id, in declaration order (the stream's order)
+assert tuple(f.name for f in fields_of(DriveTruth)) == (*_AXIS_FIELDS, "node_id")
+_FIELDS: Final = len(_AXIS_FIELDS) + 1
+_decode: Final = record_decoder(DriveTruth)
 
 
-def encode(state: AxisTruth, cycle: int, node_id: int) -> bytes:
-    """The stream bytes of one :class:`DriveTruth`: ``state``'s values, then ``cycle`` and
-    ``node_id`` (its declaration order)."""
-    packed: bytes = msgpack.packb([*_AXIS_VALUES(state), cycle, node_id], use_bin_type=True)
+def encode(state: AxisTruth, node_id: int) -> bytes:
+    """The stream bytes of one :class:`DriveTruth`: ``state``'s values, then ``node_id``."""
+    packed: bytes = msgpack.packb((*_AXIS_VALUES(state), node_id), use_bin_type=True)
     return packed
 
 
@@ -73,6 +77,6 @@ class TruthDecoder:
                 self.malformed += 1
                 continue
             try:
-                yield from_values(DriveTruth, item)
+                yield _decode(item)
             except (TypeError, ValueError):
                 self.malformed += 1

@@ -99,6 +99,7 @@ class RigidInertia:
 
     def truth(self) -> AxisTruth:
         return AxisTruth(
+            cycle=len(self.periods) - 1,
             t=self.time, motor_position=self.angle, motor_velocity=self.velocity,
             load_position=self.angle, load_velocity=self.velocity, friction_force=0.0,
             applied_force=0.0, commanded_torque=self.command,

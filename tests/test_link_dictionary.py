@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import uuid
 from collections.abc import Iterator
+from pathlib import Path
 from types import MappingProxyType
 
 import can
@@ -18,7 +19,7 @@ from hil.link.port import FramePort
 from hil.link.sdo_client import SdoClient
 from kernel.errors import ConfigError, LinkError, LinkTimeoutError
 from protocols.datatypes import DataType
-from protocols.od import Index, ObjectDictionary, load
+from protocols.od import Index, ObjectDictionary, eds_text, load
 from tests.bench_support import drive_thread
 
 NODE_ID = 1
@@ -132,3 +133,36 @@ def test_a_dictionary_without_feed_constant_takes_the_lead_given() -> None:
     assert info.lead == 0.005
     assert Index.FEED_CONSTANT not in asked
     assert Index.MANUFACTURER_DEVICE_NAME in asked
+
+
+def test_a_drives_own_eds_is_read_and_what_the_bench_cannot_type_left_out(
+    tmp_path: Path,
+) -> None:
+    """A real drive's EDS (here: the shipped one with a REAL32 manufacturer object and its
+    feed constant in a type this bench does not know) loads; the link uses it."""
+    text = eds_text().replace(
+        "[2000]\nParameterName=SYNC loss limit\nObjectType=0x7\nDataType=0x0006",
+        "[2000]\nParameterName=SYNC loss limit\nObjectType=0x7\nDataType=0x0008",
+    )
+    text = text.replace(
+        "[6092sub1]\nParameterName=Feed [um]\nObjectType=0x7\nDataType=0x0007",
+        "[6092sub1]\nParameterName=Feed [um]\nObjectType=0x7\nDataType=0x0008",
+    )
+    eds = tmp_path / "vendor.eds"
+    eds.write_text(text, encoding="ascii")
+    own = load(NODE_ID, eds)
+    assert own.unsupported == ("0x2000:00", "0x6092:01")
+    assert (Index.FEED_CONSTANT, 1) not in own and (Index.DEVICE_TYPE, 0) in own
+    with (
+        drive_thread("hapticmaster-z", node_id=NODE_ID) as (channel, _),
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as bus,
+    ):
+        info = CiA402Link(FramePort(bus), NODE_ID, dictionary=own, lead=0.0102).connect()
+    assert info.lead == 0.0102 and info.counts_per_rev == 2000
+    broken = (
+        "[DeviceInfo]\nVendorName=x\n[MandatoryObjects]\nSupportedObjects=1\n1=0x1000\n"
+        "[1000]\nDataType=nonsense\n"
+    )
+    (tmp_path / "broken.eds").write_text(broken, encoding="ascii")
+    with pytest.raises(ConfigError, match=r"broken\.eds: '-': an EDS file canopen can read"):
+        load(NODE_ID, tmp_path / "broken.eds")

@@ -26,6 +26,8 @@ def test_link_connects_reads_scaling_and_tracks_a_sine_in_process() -> None:
     assert link.info.rated_torque == pytest.approx(0.136)
     assert link.info.max_torque == pytest.approx(0.068 * 20)
     assert link.info.lead == pytest.approx(0.0102)
+    # the largest command: the drive's max torque 0x6072 (20 A x 0.068 N m/A) at the nut
+    assert link.force_limit == pytest.approx(0.068 * 20 * 2 * math.pi / 0.0102, rel=1e-3)
     assert stats.cycles == CYCLES and stats.lost_feedback == 0
     # the emulated axis moved as commanded: the PD loop follows the 5 mm sine
     late = samples[CYCLES // 2 :]

@@ -165,6 +165,16 @@ def test_prepare_takes_the_period_of_the_coming_cycle() -> None:
     assert axis.truth().t == pytest.approx(start + 5 * period)
 
 
+def test_the_truth_counts_the_cycles_from_zero_and_prepare_is_no_cycle() -> None:
+    axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", NO_FLAWS), seed=1)
+    assert axis.truth().cycle == -1  # nothing has run yet (a state the drive never streams)
+    for k in range(5):
+        axis.advance(axis.period)
+        assert axis.truth().cycle == k
+        axis.prepare(axis.period)
+        assert axis.truth().cycle == k  # the cycle begun is not over
+
+
 def test_truth_between_prepare_and_advance_shows_the_new_command() -> None:
     axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", {}), seed=1)
     axis.command_torque(0.05)

@@ -40,9 +40,24 @@ def test_torque() -> None:
     assert S.rated_torque_millinewton_metres() == 2000
 
 
+def test_force_at_the_nut() -> None:
+    """F = 2 pi T / lead for a lossless screw; the command path is the torque's, exactly."""
+    lead = S.lead
+    assert lead is not None
+    assert S.force_to_torque(100.0) == 100.0 * (lead / (2 * math.pi))
+    assert S.torque_to_force(1.0) == pytest.approx(2 * math.pi / lead)
+    assert S.torque_to_force(S.force_to_torque(123.4)) == pytest.approx(123.4, rel=1e-15)
+    for force in (0.0, 1.0, -57.3, 300.0):
+        assert S.force_to_permille(force) == S.torque_to_permille(S.force_to_torque(force))
+    assert S.permille_to_force(500) == pytest.approx(S.torque_to_force(1.0))
+    with pytest.raises(UnitRangeError, match="lead"):
+        DriveScaling(4096, 2.0).force_to_torque(1.0)
+
+
 @pytest.mark.parametrize(
     "call",
     [
+        lambda: S.force_to_permille(1e9),  # beyond INTEGER16 as a torque
         lambda: S.torque_to_permille(70.0),  # 35000 per mille > INTEGER16
         lambda: S.torque_to_permille(-70.0),
         lambda: S.max_torque_to_permille(-0.1),  # UNSIGNED16

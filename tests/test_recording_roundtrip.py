@@ -189,6 +189,23 @@ def test_a_recording_without_messages(tmp_path: Path) -> None:
     assert recording.time_span_ns() is None
 
 
+def test_metadata_added_on_the_way_is_written_when_the_recorder_closes(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    with Recorder(path, metadata={"trial": {"name": "t"}}) as rec:
+        rec.record(CYCLE_TOPIC, 1, cycle_record(0))
+        rec.add_metadata("run", {"cycles": "1"})
+        rec.add_metadata("run", {"cycles": "2"})  # the same name again replaces it
+        with pytest.raises(ConfigError, match=r"metadata\['trial'\]"):
+            rec.add_metadata("trial", {"name": "again"})  # written at the start already
+        with pytest.raises(ConfigError, match="'recorder'"):
+            rec.add_metadata("recorder", {})
+    with pytest.raises(RecorderClosedError):
+        rec.add_metadata("late", {})
+    recording = read_recording(path)
+    assert recording.metadata["run"] == {"cycles": "2"} and "late" not in recording.metadata
+    assert recording.metadata["trial"] == {"name": "t"} and "recorder" in recording.metadata
+
+
 def test_stats_count_what_was_written(tmp_path: Path) -> None:
     with Recorder(tmp_path / "s.mcap", metadata={}) as rec:
         for k in range(50):

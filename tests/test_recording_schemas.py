@@ -60,8 +60,8 @@ def test_the_exact_field_names_per_topic() -> None:
         "u_extra", "u_total", "u_sent", "fresh", "slack",
     ]  # fmt: skip
     assert [f.name for f in TOPICS[TRUTH_TOPIC].fields] == [
-        "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
-        "friction_force", "applied_force", "commanded_torque", "cycle", "node_id",
+        "cycle", "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
+        "friction_force", "applied_force", "commanded_torque", "node_id",
     ]  # fmt: skip
 
 

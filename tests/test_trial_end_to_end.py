@@ -22,7 +22,8 @@ from click.testing import CliRunner
 from hil.bus.load import frame_bits
 from hil.cli.main import cli
 from hil.recording import read_recording
-from hil.trial.runner import recorded_real_time_factor, run_trial
+from hil.recording.run_summary import recorded_real_time_factor
+from hil.trial.runner import run_trial
 from hil.trial.spec import DobSpec, load_trial, parse_trial
 from tests.conftest import child_processes, process_state
 
@@ -79,10 +80,20 @@ def test_hil_run_records_every_frame_cycle_and_truth_and_analyze_agrees(tmp_path
     assert float(run["wall_time_s"]) == result.wall_time
     assert recorded_real_time_factor(rec.metadata) == result.real_time_factor
     assert result.real_time_factor == pytest.approx(1.0 / result.wall_time)  # 1 s simulated
-    # the controller's terms add up, and the drive got what was sent
+    # the controller's terms add up, what was sent is the total within the drive's force
+    # limit (its max torque 0x6072 at the nut), and the drive was commanded that
     cycles = rec.cycles
     total = cycles["u_inertia"] + cycles["u_friction"] + cycles["u_feedback"] + cycles["u_extra"]
     np.testing.assert_allclose(total, cycles["u_total"], atol=1e-9)
+    limit = 0.068 * 20.0 * 2 * math.pi / 0.0102  # [N] Kt x 20 A through the 10.2 mm lead
+    within = np.abs(cycles["u_total"]) < 0.999 * limit
+    assert np.array_equal(cycles["u_sent"][within], cycles["u_total"][within])
+    assert np.all(np.abs(cycles["u_sent"]) <= limit * (1 + 1e-9))
+    step = 0.136 / 1000  # [N m] one per mille of the rated torque: what the RPDO resolves
+    commanded = cycles["u_sent"][:-1] * 0.0102 / (2 * math.pi)
+    np.testing.assert_allclose(
+        rec.truth["commanded_torque"][1:], np.round(commanded / step) * step, atol=1e-12
+    )
     # hil analyze --json equals a direct computation from the records
     code, output = _run(["analyze", str(out), "--json"])
     assert code == 0

@@ -11,7 +11,7 @@ from protocols.truth import AxisTruth, DriveTruth, TruthDecoder, encode
 
 def _state(k: int) -> AxisTruth:
     return AxisTruth(
-        t=k * 4e-4, motor_position=k * 1e-6, motor_velocity=0.01, load_position=k * 1e-6,
+        cycle=k, t=k * 4e-4, motor_position=k * 1e-6, motor_velocity=0.01, load_position=k * 1e-6,
         load_velocity=0.01, friction_force=-33.0, applied_force=40.0, commanded_torque=0.05,
     )  # fmt: skip
 
@@ -52,15 +52,21 @@ def test_without_batching_each_record_is_written_at_once() -> None:
 
 def test_a_record_goes_through_the_stream_as_declared_and_malformed_ones_are_counted() -> None:
     decoder = TruthDecoder()
-    wire = encode(_state(5), 5, 3)
+    wire = encode(_state(5), 3)
     assert list(decoder.feed(wire[:7])) == []  # a partial record waits for the rest
     [record] = decoder.feed(wire[7:])
-    assert record == DriveTruth(**{**_fields(_state(5)), "cycle": 5, "node_id": 3})
+    assert record == DriveTruth(**_fields(_state(5)), node_id=3)
     import msgpack
 
-    bad = [msgpack.packb([1.0] * 3), msgpack.packb(["x"] * 10), msgpack.packb([0.0] * 9 + [1.5])]
+    bad = [
+        msgpack.packb([1.0] * 3),  # too few values
+        msgpack.packb(["x"] * 10),  # no numbers
+        msgpack.packb([0, *[0.0] * 8, 1.5]),  # a node id that is no integer
+        msgpack.packb([0, *[0.0] * 8, 128]),  # a node id out of 1..127
+        msgpack.packb([-1, *[0.0] * 8, 1]),  # a cycle before the first
+    ]
     assert list(decoder.feed(b"".join(bad) + wire)) == [record]
-    assert decoder.malformed == 3
+    assert decoder.malformed == 5
 
 
 def _fields(state: AxisTruth) -> dict[str, float]:

@@ -103,11 +103,17 @@ def run_command(
 
 def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> BusConfig:
     """The drive (real, or emulated on a bus asked for) is reached on the bus options' bus;
-    otherwise the emulated drive gets a port of its own."""
+    otherwise the emulated drive gets a port of its own, with the keyword arguments that the
+    python-can configuration gives the bench's interface (``wire_time``, ``spin_window``)."""
     from hil.bus import BusConfig
 
     asked = options.resolve()
-    config = asked if real_drive or options.explicit else BusConfig.for_trial(asked.bitrate)
+    if real_drive or options.explicit:
+        config = asked
+    else:
+        config = BusConfig.for_trial(asked.bitrate)
+        if asked.interface == config.interface:
+            config = config.with_extra(**asked.extra)
     return config if spin_window is None else config.with_extra(spin_window=spin_window)
 
 

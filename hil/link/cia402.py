@@ -103,6 +103,10 @@ class CiA402Link(DriveLink):
         self.state_timeout = state_timeout
         self.sync_loss_cycles = sync_loss_cycles
         self._lead = lead
+        if force_limit is not None and not (0.0 < force_limit < math.inf):
+            raise ConfigError(
+                f"node {self.node_id}", "force_limit", f"a force > 0 N, got {force_limit!r}"
+            )
         self._limit_request = force_limit
         self._limit = 0.0
         self._on_emcy = on_emcy
@@ -178,7 +182,8 @@ class CiA402Link(DriveLink):
     def _read_lead(self) -> float:
         """The lead [m/rev] from the feed constant 0x6092, or the one given when the drive (or
         its dictionary) has none."""
-        if self.dictionary.has_index(Index.FEED_CONSTANT):
+        feed = ((Index.FEED_CONSTANT, 1), (Index.FEED_CONSTANT, 2))
+        if all(entry in self.dictionary for entry in feed):
             try:
                 feed_um = self.sdo.read_int(Index.FEED_CONSTANT, 1)
                 revs = self.sdo.read_int(Index.FEED_CONSTANT, 2)

@@ -40,6 +40,7 @@ from protocols.records import (
     integer,
     octets,
     quantity,
+    value_check,
 )
 from protocols.truth import DriveTruth
 
@@ -146,34 +147,22 @@ def _finite(value: object) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _optional_index(value: object) -> int | None:
-    return None if value is None else operator.index(value)  # type: ignore[arg-type]
-
-
 def _hex(value: object) -> str:
     return bytes(value).hex()  # type: ignore[call-overload, no-any-return]
 
 
-def _chosen(spec: FieldSpec) -> Callable[[object], str]:
-    def value(v: object) -> str:
-        if v not in spec.choices:
-            raise ValueError(f"{spec.name}: one of {', '.join(spec.choices)} expected, got {v!r}")
-        return str(v)
-
-    return value
-
-
 def _json_value(spec: FieldSpec) -> Callable[[Any], JsonScalar]:
-    """What a field's value becomes in the JSON object."""
-    if spec.kind is Kind.CHOICE:
-        return _chosen(spec)
-    return {
-        Kind.INT: operator.index,
-        Kind.OPTIONAL_INT: _optional_index,
+    """What a field's value becomes in the JSON object (integers and choices checked as the
+    declaration says, :func:`protocols.records.value_check`)."""
+    if spec.kind in (Kind.INT, Kind.OPTIONAL_INT, Kind.CHOICE):
+        checked: Callable[[Any], JsonScalar] = value_check(spec)
+        return checked
+    converters: dict[Kind, Callable[[Any], JsonScalar]] = {
         Kind.FLOAT: _finite,
         Kind.BOOL: bool,
         Kind.HEX: _hex,
-    }[spec.kind]
+    }
+    return converters[spec.kind]
 
 
 def _number_text(value: object) -> str:
@@ -181,41 +170,37 @@ def _number_text(value: object) -> str:
     return repr(x) if _isfinite(x) else "null"
 
 
-def _optional_integer_text(value: object) -> str:
-    return "null" if value is None else str(operator.index(value))  # type: ignore[arg-type]
-
-
-# How each kind is written into the JSON text, as an f-string replacement field of the value
-# ``v`` (as ``json`` writes it: floats by repr, non-finite ones as null).
-_TEXT: Final = {
-    Kind.INT: "{_index(v)}",
-    Kind.OPTIONAL_INT: "{_optional_integer(v)}",
-    Kind.FLOAT: "{_number(v)}",
-    Kind.BOOL: '{"true" if v else "false"}',
-    Kind.HEX: '"{_hex(v)}"',
-    Kind.CHOICE: '"{_chosen_NAME(v)}"',
-}
+def _field_text(spec: FieldSpec, scope: dict[str, object]) -> str:
+    """The f-string replacement field writing ``spec``'s value of the record ``r`` into the
+    JSON text, as ``json`` writes it (floats by repr, non-finite ones as null); an integer out
+    of its bounds or a string not among its choices goes to the field's check, which raises."""
+    v = f"r.{spec.name}"
+    if spec.kind is Kind.FLOAT:
+        return f"{{_number({v})}}"
+    if spec.kind is Kind.BOOL:
+        return f'{{"true" if {v} else "false"}}'
+    if spec.kind is Kind.HEX:
+        return f'"{{_hex({v})}}"'
+    check = f"_check_{spec.name}"
+    scope[check] = value_check(spec)
+    if spec.kind is Kind.CHOICE:
+        return f'"{{{check}({v})}}"'
+    bounds = [f"{spec.minimum} <= {v}"] if spec.minimum is not None else []
+    bounds += [f"{v} <= {spec.maximum}"] if spec.maximum is not None else []
+    number = (
+        f"(_index({v}) if {' and '.join(bounds)} else {check}({v}))" if bounds else (f"_index({v})")
+    )
+    if spec.kind is Kind.OPTIONAL_INT:
+        return f'{{"null" if {v} is None else {number}}}'
+    return f"{{{number}}}"
 
 
 def _text_encoder(record_type: type) -> Callable[[Any], bytes]:
     """A function writing a record's compact JSON text directly: one f-string of the fields'
-    texts (:data:`_TEXT`), built from the declarations once, so that it costs what a hand-written
-    one does (every record of every cycle is encoded)."""
-    specs = fields_of(record_type)
-    scope: dict[str, object] = {
-        "_index": operator.index,
-        "_optional_integer": _optional_integer_text,
-        "_number": _number_text,
-        "_hex": _hex,
-    }
-    pieces = []
-    for s in specs:
-        text = _TEXT[s.kind].replace("NAME", s.name).replace("(v)", f"(r.{s.name})")
-        text = text.replace("if v ", f"if r.{s.name} ")
-        if s.kind is Kind.CHOICE:
-            scope[f"_chosen_{s.name}"] = _chosen(s)
-        pieces.append(f'"{s.name}":{text}')
-    body = ",".join(pieces)
+    texts (:func:`_field_text`), built from the declarations once, so that it costs what a
+    hand-written one does (every record of every cycle is encoded)."""
+    scope: dict[str, object] = {"_index": operator.index, "_number": _number_text, "_hex": _hex}
+    body = ",".join(f'"{s.name}":{_field_text(s, scope)}' for s in fields_of(record_type))
     source = f"def encode(r):\n    return f'{{{{{body}}}}}'.encode()\n"
     exec(compile(source, f"<JSON text of {record_type.__name__}>", "exec"), scope)
     encode = scope["encode"]
@@ -244,17 +229,26 @@ _CODECS: Final = {t: _JsonCodec(t) for t in (CanFrame, ControllerCycle, DriveTru
 
 
 def to_json(record: Record) -> dict[str, JsonScalar]:
-    """The JSON object of ``record`` (``data`` as lower-case hex, non-finite floats as None)."""
-    return _CODECS[type(record)].obj(record)
+    """The JSON object of ``record`` (``data`` as lower-case hex, non-finite floats as None).
+
+    :raises TypeError, ValueError: as :func:`encode_record`."""
+    codec = _CODECS.get(type(record))
+    if codec is None:
+        raise TypeError(f"{type(record).__name__} is the record of no topic")
+    return codec.obj(record)
 
 
 def encode_record(record: Record) -> bytes:
     """Serialise ``record`` as compact UTF-8 JSON (what goes into the MCAP message): the text
     ``json`` writes for :func:`to_json`.
 
-    :raises TypeError, ValueError: if a field has a value of the wrong type.
+    :raises TypeError, ValueError: if a field has a value of the wrong type or out of its
+        declared bounds, or ``record`` is of no topic.
     """
-    return _CODECS[type(record)].text(record)
+    codec = _CODECS.get(type(record))
+    if codec is None:
+        raise TypeError(f"{type(record).__name__} is the record of no topic")
+    return codec.text(record)
 
 
 def frame_from_message(

@@ -63,6 +63,11 @@ class TrialTaps:
         """Ground-truth records received so far."""
         return 0 if self._receiver is None else self._receiver.records
 
+    @property
+    def truth_malformed(self) -> int:
+        """Ground-truth records that arrived broken and were skipped."""
+        return 0 if self._receiver is None else self._receiver.malformed
+
     # -- the loop's hooks -----------------------------------------------------------------
 
     def tap(self, msg: can.Message, sent: bool) -> None:

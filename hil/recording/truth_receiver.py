@@ -73,6 +73,12 @@ class TruthReceiver:
                     self.records += 1
                     self._on_record(record)
 
+    @property
+    def malformed(self) -> int:
+        """Records that arrived broken (of the wrong shape, a value of the wrong kind or out
+        of bounds) and were skipped."""
+        return self._decoder.malformed
+
     def pump(self, limit: int) -> int:
         """Hand up to ``limit`` received records to the callback (deferred mode); return how
         many."""

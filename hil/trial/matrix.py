@@ -33,7 +33,7 @@ from pathlib import Path
 from hil.analysis.compare import ComparisonRow, comparison_row
 from hil.recording.errors import RecordingExistsError
 from hil.recording.reader import read_recording
-from hil.trial.runner import recorded_real_time_factor
+from hil.recording.run_summary import recorded_real_time_factor
 from kernel.errors import BenchError, ConfigError
 
 

@@ -13,7 +13,7 @@ and the recording is finished (with what the run came to, metadata record ``"run
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,18 +25,16 @@ from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
 from hil.recording import ControllerCycle, Recorder
+from hil.recording.run_summary import RUN_METADATA
 from hil.recording.trial_taps import TrialTaps
 from hil.reference.base import ReferenceSample
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
 
-__all__ = ["RUN_METADATA", "TrialResult", "execute_trial", "recorded_real_time_factor", "run_trial"]
+__all__ = ["TrialResult", "execute_trial", "run_trial"]
 
 Progress = Callable[[int, int], None]
-
-RUN_METADATA = "run"
-"""Metadata record of a recording that says what the run came to (written when it closes)."""
 
 LOCKSTEP_THREAD_BACKLOG = 2048
 """Records (about 400 cycles) a lockstep trial's recorder thread leaves queued for the waits
@@ -63,6 +61,8 @@ class TrialResult:
     frames_sent: int
     frames_received: int
     dropped_records: int
+    truth_malformed: int = 0
+    """Ground-truth records that arrived broken (not recorded)."""
     rate: float = math.nan
     """Cycle rate [Hz]."""
     aborted: str = ""
@@ -85,16 +85,10 @@ class TrialResult:
             "real_time_factor": repr(self.real_time_factor),
             "lost_feedback": str(self.lost_feedback),
             "missed_deadlines": str(self.missed_deadlines),
+            "truth_records": str(self.truth_records),
+            "truth_malformed": str(self.truth_malformed),
             "aborted": self.aborted,
         }
-
-
-def recorded_real_time_factor(metadata: Mapping[str, Mapping[str, str]]) -> float:
-    """The real-time factor a recording's ``"run"`` record gives (NaN if it gives none)."""
-    try:
-        return float(metadata[RUN_METADATA]["real_time_factor"])
-    except (KeyError, ValueError):
-        return math.nan
 
 
 def run_trial(
@@ -128,24 +122,30 @@ def execute_trial(
         poll_s=0.05 if lockstep else 0.002,  # lockstep: the loop writes (see TrialTaps.idle)
         thread_backlog=LOCKSTEP_THREAD_BACKLOG if lockstep else 0,
     ) as recorder:
-        result = _run(trial, TrialTaps(recorder, deferred=lockstep, truth=trial.emulated),
-                      stop, progress)  # fmt: skip
+        result = _run(trial, recorder, stop, progress)
         recorder.add_metadata(RUN_METADATA, result.metadata())
         return result
 
 
 def _run(
-    trial: PreparedTrial, taps: TrialTaps, stop: StopSignal | None, progress: Progress | None
+    trial: PreparedTrial, recorder: Recorder, stop: StopSignal | None, progress: Progress | None
 ) -> TrialResult:
     """The trial's resources, opened in order and closed in the reverse order whatever
-    happens (the truth stream last, so that it holds every record the drive sent)."""
+    happens: the recording's taps (closed last, so that the truth stream holds every record
+    the drive sent), the bus (before the drive, so that its boot-up is on the record), the
+    emulated drive, the link (zero torque and disabled first)."""
     spec, plan = trial.spec, trial.plan
-    stats = CycleStats(spec.mode, 1.0 / plan.rate)
+    lockstep = spec.mode is Mode.LOCKSTEP
     problems: list[str] = []
-    port: FramePort | None = None
+    started = False  # the emulated drive (if any) is up: its truth stream will end
     with ExitStack() as stack:
-        started = [False]  # the emulated drive (if any) is up: its truth stream will end
-        stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started[0] else 0.0))
+        taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
+        stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
+        port = FramePort(
+            stack.enter_context(trial.bus.open()),
+            tap=taps.tap,
+            idle=taps.idle if lockstep else None,
+        )
         if trial.emulated:
             emulator = EmulatedDriveProcess(
                 trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
@@ -153,10 +153,7 @@ def _run(
             )  # fmt: skip
             stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
             stack.enter_context(emulator)
-        started[0] = True
-        bus = stack.enter_context(trial.bus.open())
-        idle = taps.idle if spec.mode is Mode.LOCKSTEP else None
-        port = FramePort(bus, tap=taps.tap, idle=idle)
+        started = True
         link = CiA402Link(port, spec.node_id, plan=trial.pdo)
         master = CyclicMaster(port, [link], period=1.0 / plan.rate, mode=spec.mode)
         link.sync_loss_cycles = master.watchdog_cycles()
@@ -175,9 +172,10 @@ def _run(
         missed_deadlines=stats.missed_deadlines,
         wall_time=stats.wall_time,
         truth_records=taps.truth_records,
-        frames_sent=0 if port is None else port.sent,
-        frames_received=0 if port is None else port.received,
-        dropped_records=taps.recorder.stats.dropped,
+        truth_malformed=taps.truth_malformed,
+        frames_sent=port.sent,
+        frames_received=port.received,
+        dropped_records=recorder.stats.dropped,
         rate=plan.rate,
         aborted=aborted,
     )
