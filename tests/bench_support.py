@@ -8,7 +8,7 @@ import threading
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import can
 
@@ -55,12 +55,17 @@ def drive_process(
 
 @dataclass(frozen=True)
 class Sample:
-    """One cycle of the test trial: feedback position [m] and velocity [m/s], torque sent."""
+    """One cycle of the test trial: feedback position [m] and velocity [m/s], force sent [N],
+    the torque actual the drive reported as a force [N] (standard PDOs); and when its SYNC
+    went out [s since the first] and its slack [s] (real time), which two equal trials need
+    not share."""
 
     position: float
     velocity: float
-    force: float  # sent [N]
-    applied: float = math.nan  # torque actual the drive reported, as a force [N] (standard PDOs)
+    force: float
+    applied: float = math.nan
+    sync_time: float = field(default=math.nan, compare=False)
+    slack: float = field(default=math.nan, compare=False)
 
 
 def pd_trial(
@@ -73,14 +78,18 @@ def pd_trial(
     plan: PdoPlan = STANDARD,
     amplitude: float = 0.005,
     sync_loss_cycles: int | None = None,
+    max_silent_cycles: int | None = None,
 ) -> tuple[list[Sample], CycleStats, CiA402Link]:
     """A PD position loop on a 1 Hz sine of ``amplitude`` [m], HapticMaster-like gains, run
     through the CiA 402 link; returns what the controller saw and sent each cycle.
-    ``sync_loss_cycles``: the drive's SYNC watchdog, default the master's for the mode."""
+    ``sync_loss_cycles``: the drive's SYNC watchdog, default the master's for the mode;
+    ``max_silent_cycles``: the master's, default its own."""
     port = FramePort(bus)
     link = CiA402Link(port, node_id, plan=plan)
     link.connect()
-    master = CyclicMaster(port, [link], period=1.0 / rate, mode=mode)
+    master = CyclicMaster(
+        port, [link], period=1.0 / rate, mode=mode, max_silent_cycles=max_silent_cycles
+    )
     link.sync_loss_cycles = (
         master.watchdog_cycles() if sync_loss_cycles is None else sync_loss_cycles
     )
@@ -99,7 +108,11 @@ def pd_trial(
 
     def observe(record: CycleRecord) -> None:
         fb = record.feedback[0]
-        samples.append(Sample(fb.position, fb.velocity, record.forces[0], fb.force))
+        samples.append(
+            Sample(
+                fb.position, fb.velocity, record.forces[0], fb.force, record.sync_time, record.slack
+            )
+        )
 
     try:
         stats = master.run(controller, cycles, observer=observe)

@@ -175,7 +175,7 @@ def test_config_is_frozen_and_hashable() -> None:
     assert hash(config) == hash(BusConfig("virtual", "x"))
 
 
-def test_config_pickles_for_the_emulator_process() -> None:
+def test_config_pickles_with_its_extra_keywords() -> None:
     config = BusConfig("udp_multicast", "239.74.163.2", port=24005, extra={"hop_limit": 2})
     copy = pickle.loads(pickle.dumps(config))
     assert copy == config and copy.extra["hop_limit"] == 2
@@ -380,6 +380,8 @@ def test_python_can_opens_the_loopback_bus_by_its_interface_name() -> None:
         ({"channel": "239.74.163.2", "port": "eighty"}, "port must be an integer"),
         ({"channel": "239.74.163.2", "port": 0}, "1..65535"),
         ({"channel": "239.74.163.2", "spin_window": "-1"}, "spin_window must be >= 0"),
+        ({"channel": "239.74.163.2", "receive_own_messages": True}, "not supported"),
+        ({"channel": "239.74.163.2", "fd": "maybe"}, "fd must be true or false"),
     ],
 )
 def test_loopback_bus_refuses_bad_arguments_in_one_line(
@@ -454,3 +456,30 @@ def test_a_config_goes_to_json_and_back_whole() -> None:
         BusConfig.from_json('{"interface": "virtual"}')
     with pytest.raises(ConfigError, match="'extra'"):
         BusConfig("virtual", "x", extra={"thing": object()}).to_json()
+
+
+def test_wire_time_from_a_config_file_is_a_flag_and_nonsense_is_refused(tmp_path: Path) -> None:
+    from hil.bus.wrappers import WireTimeBus
+
+    path = tmp_path / "can.ini"
+    channel = f"test-{uuid.uuid4().hex[:8]}"
+    head = f"[default]\ninterface = virtual\nchannel = {channel}\n"
+    for text, wired in (("True", True), ("false", False), ("0", False)):
+        path.write_text(f"{head}wire_time = {text}\n")
+        config = BusConfig.resolve(config_file=path)
+        with config.open() as bus:
+            assert isinstance(bus, WireTimeBus) is wired, text
+    path.write_text(f"{head}wire_time = ture\n")
+    with pytest.raises(ConfigError, match="'wire_time': true or false, got 'ture'"):
+        BusConfig.resolve(config_file=path).open()
+    fd_off = LoopbackUdpBus(port=free_udp_port(), fd="false", spin_window="0")
+    with fd_off:
+        assert fd_off.protocol is can.CanProtocol.CAN_20
+
+
+def test_an_unregistered_loopback_plugin_says_how_to_register_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(can, "VALID_INTERFACES", can.VALID_INTERFACES - {"udp_loopback"})
+    with pytest.raises(ConfigError, match=r"not registered: install the bench again"):
+        BusConfig("udp_loopback", "239.74.163.2")

@@ -70,3 +70,22 @@ def test_an_unknown_subcommand_is_a_usage_error() -> None:
     result = CliRunner().invoke(cli, ["nonsense"])
     assert result.exit_code == 2
     assert "No such command 'nonsense'" in result.output
+
+
+def test_an_emulated_trials_bus_keeps_the_python_can_keywords_of_the_benchs_interface(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """No interface, channel or port on the command line: the emulated drive gets a port of
+    its own, with what the python-can configuration says of the bench's interface."""
+    from hil.cli.bus_options import BusOptions
+    from hil.cli.run_cmd import _bus
+
+    monkeypatch.setenv("CAN_CONFIG", '{"wire_time": true, "spin_window": 0.0}')
+    options = BusOptions(None, None, None, None, None, explicit=False)
+    config = _bus(options, real_drive=False, spin_window=None)
+    assert config.interface == "udp_loopback" and config.port != 43113  # a fresh port
+    assert dict(config.extra) == {"wire_time": True, "spin_window": 0.0}
+    assert _bus(options, real_drive=False, spin_window=0.001).extra["spin_window"] == 0.001
+    monkeypatch.setenv("CAN_INTERFACE", "virtual")  # another interface's keywords stay its own
+    assert dict(_bus(options, real_drive=False, spin_window=None).extra) == {}
+    assert _bus(options, real_drive=True, spin_window=None).interface == "virtual"

@@ -192,10 +192,11 @@ def test_quick_stop_ends_torque_at_once() -> None:
 
 
 def test_realtime_mode_paces_sync_on_the_wall_clock() -> None:
-    """What holds however loaded the host is: SYNC never goes out before its deadline, the
-    cycles take at least their periods of wall time, a missed deadline is one whose slack was
-    negative, and the PD loop still follows its sine. (Whether the deadlines are met is the
-    host's business: bench/bench_link.py measures it.)"""
+    """What holds however loaded the host is: every SYNC's deadline lies on the period's grid,
+    one period after the last, or as many as were lost after a missed one (never a burst to
+    catch up, never a period skipped for nothing); SYNC never goes out before its deadline;
+    the cycles take at least their periods of wall time; the PD loop still follows its sine.
+    (Whether the deadlines are met is the host's business: bench/bench_link.py measures it.)"""
     # across two processes, as the bench runs: a drive thread in this process would share the
     # GIL with the master's busy wait, which real time does not tolerate
     rate, cycles = 1000.0, 1000
@@ -204,8 +205,9 @@ def test_realtime_mode_paces_sync_on_the_wall_clock() -> None:
         # the SYNC watchdog (tested on its own above) at 2 s: a loaded host may stall the drive
         # process longer than the real-time default of 20 periods, which trips it, rightly
         samples, stats, link = pd_trial(
-            bus, cycles, rate=rate, mode=Mode.REALTIME, sync_loss_cycles=2000
-        )
+            bus, cycles, rate=rate, mode=Mode.REALTIME, sync_loss_cycles=2000,
+            max_silent_cycles=cycles,  # a loaded host may delay feedback: no abort for that
+        )  # fmt: skip
         assert link.emergencies == []
         assert stats.aborted == ""
         assert max(s.position for s in samples) > 0.003  # the 5 mm, 1 Hz sine
@@ -216,6 +218,13 @@ def test_realtime_mode_paces_sync_on_the_wall_clock() -> None:
     assert stats.wall_time >= (cycles - 1) / rate  # never faster than the wall clock
     assert stats.real_time_factor <= cycles / (cycles - 1)
     assert stats.missed_deadlines == sum(s < 0.0 for s in stats.slack)
+    period = 1.0 / rate
+    grid = [(s.sync_time - j) / period for s, j in zip(samples, stats.jitter, strict=True)]
+    assert all(abs(n - round(n)) < 1e-6 for n in grid) and round(grid[0]) == 0
+    for k in range(cycles - 1):
+        slack = samples[k].slack
+        step = 1 if slack >= 0.0 else math.floor(-slack / period) + 1
+        assert round(grid[k + 1]) - round(grid[k]) == step, k
 
 
 def test_two_drives_on_one_bus_with_the_compact_mapping() -> None:

@@ -159,6 +159,33 @@ def test_round_trip_gives_every_record_back(tmp_path: Path) -> None:
     assert recording.library.startswith("friction-hil-bench/")
 
 
+def test_a_recording_from_before_u_sent_is_read_with_it_null(tmp_path: Path) -> None:
+    """Cycles recorded before the link took force (``torque`` [N m], no ``u_sent``) read back
+    with ``u_sent`` NaN and everything else as recorded."""
+    import json
+
+    from mcap.writer import Writer
+
+    old = {name: float(i) for i, name in enumerate(f.name for f in TOPICS[CYCLE_TOPIC].fields)}
+    del old["u_sent"]
+    old.update(cycle=0, fresh=True, torque=0.25)
+    path = tmp_path / "old.mcap"
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema("hil.ControllerCycle", "jsonschema", b"{}")
+        channel = writer.register_channel(CYCLE_TOPIC, "json", schema)
+        for k in range(3):
+            message = json.dumps({**old, "cycle": k}).encode()
+            writer.add_message(channel, k, message, k)
+        writer.add_metadata("recorder", {"written": "3"})
+        writer.finish()
+    cycles = read_recording(path).cycles
+    assert list(cycles["cycle"]) == [0, 1, 2] and np.all(np.isnan(cycles["u_sent"]))
+    assert np.all(cycles["u_total"] == old["u_total"])
+    assert "torque" not in cycles
+
+
 def test_special_values_round_trip(tmp_path: Path) -> None:
     path = tmp_path / "odd.mcap"
     odd_cycle = cycle_record(

@@ -80,6 +80,33 @@ def test_dataclass_json_and_schema_list_the_same_fields(topic: str, record: obje
     assert schema["required"] == names
 
 
+def test_each_kind_of_field_has_the_json_schema_foxglove_reads() -> None:
+    """The properties the declarations give, as the recordings have always carried them."""
+    frames = TOPICS[FRAMES_TOPIC].json_schema()["properties"]
+    assert frames == {  # type: ignore[comparison-overlap]
+        "cycle": {"type": "integer", "minimum": 0, "description":
+                  "controller cycle the frame belongs to; null for frames outside the cycle"},
+        "id": {"type": "integer", "minimum": 0, "maximum": 0x1FFFFFFF,
+               "description": "arbitration identifier"},
+        "extended": {"type": "boolean", "description": "29-bit identifier (CAN 2.0 B)"},
+        "remote": {"type": "boolean", "description": "remote transmission request"},
+        "dlc": {"type": "integer", "minimum": 0, "maximum": 15, "description": "data length code"},
+        "data": {"type": "string", "pattern": "^([0-9a-f]{2})*$",
+                 "description": "data bytes, lower-case hex"},
+        "direction": {"type": "string", "enum": ["tx", "rx"],
+                      "description": "tx: sent by the tap's side; rx: received"},
+    }  # fmt: skip
+    truth = TOPICS[TRUTH_TOPIC].json_schema()["properties"]
+    assert truth["friction_force"] == {  # type: ignore[index]
+        "type": "number",
+        "description": "friction force of the plant (ground truth) [N]; null when not finite",
+    }
+    assert truth["node_id"] == {  # type: ignore[index]
+        "type": "integer", "minimum": 1, "maximum": 127,
+        "description": "CANopen node id of the drive",
+    }  # fmt: skip
+
+
 def test_schemas_are_json_schema_that_foxglove_parses() -> None:
     assert (SCHEMA_ENCODING, MESSAGE_ENCODING) == ("jsonschema", "json")
     for spec in TOPICS.values():

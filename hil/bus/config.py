@@ -172,6 +172,11 @@ class BusConfig:
     def __post_init__(self) -> None:
         source = f"bus {self.interface}:{self.channel}"
         if self.interface not in can.VALID_INTERFACES:
+            if self.interface == DEFAULT_INTERFACE:  # the bench's own plugin, not registered
+                raise ConfigError(
+                    source, "interface", "the bench's udp_loopback python-can plugin, which is "
+                    "not registered: install the bench again (pip install -e .)",
+                )  # fmt: skip
             names = ", ".join(sorted(can.VALID_INTERFACES))
             raise ConfigError(source, "interface", f"one of {names}")
         if isinstance(self.bitrate, bool) or not isinstance(self.bitrate, int) or self.bitrate <= 0:
@@ -205,7 +210,7 @@ class BusConfig:
 
     def __reduce__(self) -> tuple[Any, tuple[object, ...]]:
         # a mappingproxy does not pickle
-        return BusConfig.from_json, (self.to_json(),)
+        return _rebuild, (self.interface, self.channel, self.bitrate, self.port, dict(self.extra))
 
     # -- construction -------------------------------------------------------------------------
 
@@ -382,16 +387,33 @@ class BusConfig:
             ) from err
         if self.interface == "udp_multicast":
             bus = NoEchoBus(bus, channel=self.channel)
-        if _truthy(self.extra.get("wire_time", False)):
+        if _flag(source, "wire_time", self.extra.get("wire_time", False)):
             bus = WireTimeBus(bus, self.bitrate)
         return bus
 
 
-def _truthy(value: object) -> bool:
-    """A flag from python-can's config sources (a file gives the string ``"True"``)."""
-    if isinstance(value, str):
-        return value.strip().lower() in ("1", "true", "yes", "on")
-    return bool(value)
+def _rebuild(
+    interface: str, channel: str, bitrate: int, port: int | None, extra: dict[str, object]
+) -> BusConfig:
+    return BusConfig(interface, channel, bitrate, port=port, extra=extra)
+
+
+_FLAGS: Final = {"1": True, "true": True, "yes": True, "on": True,
+                 "0": False, "false": False, "no": False, "off": False}  # fmt: skip
+
+
+def _flag(source: str, key: str, value: object) -> bool:
+    """A flag from python-can's config sources (a file gives the string ``"True"``).
+
+    :raises ConfigError: for anything but a bool, 0/1 or one of those words.
+    """
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str) and value.strip().lower() in _FLAGS:
+        return _FLAGS[value.strip().lower()]
+    raise ConfigError(source, key, f"true or false, got {value!r}")
 
 
 def _some_source_names_interface(path: str | None, context: str | None) -> bool:

@@ -68,6 +68,16 @@ def _float(name: str, value: object) -> float:
     return number
 
 
+def _flag(name: str, value: object) -> bool:
+    """A keyword argument as a bool (config files and ``--bus-kwargs`` give strings)."""
+    if isinstance(value, bool):
+        return value
+    words = {"1": True, "true": True, "yes": True, "0": False, "false": False, "no": False}
+    if isinstance(value, str) and value.strip().lower() in words:
+        return words[value.strip().lower()]
+    raise _refused(f"{name} must be true or false, got {value!r}")
+
+
 def _receiver(group: str, port: int) -> socket.socket:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -105,9 +115,10 @@ class LoopbackUdpBus(can.BusABC):
     :param channel: IPv4 multicast group, default python-can's 239.74.163.2.
     :param port: UDP port, default python-can's 43113.
     :param spin_window: [s] how long after a datagram a waiting receiver polls the socket
-        instead of sleeping in ``select`` (a process woken by the kernel costs tens of
-        microseconds, most of a lockstep cycle); 0: always sleep (processes sharing cores).
+        instead of sleeping in ``select`` (waking a sleeping process takes the kernel a part of
+        a lockstep cycle); 0: always sleep (processes sharing cores).
     :param fd: carry CAN FD frames (else they are refused on send and dropped on receipt).
+    :param receive_own_messages: must be false: a node does not hear its own frames.
     :param can_filters: see :meth:`can.BusABC.set_filters` (applied in Python).
     """
 
@@ -117,7 +128,8 @@ class LoopbackUdpBus(can.BusABC):
         port: int | str = DEFAULT_PORT,
         *,
         spin_window: float | str = SPIN_WINDOW,
-        fd: bool = True,
+        fd: bool | str = True,
+        receive_own_messages: bool | str = False,
         can_filters: can.typechecking.CanFilters | None = None,
         **kwargs: Any,
     ) -> None:
@@ -141,6 +153,9 @@ class LoopbackUdpBus(can.BusABC):
             )
         self.group, self.port = str(group), number
         self.spin_window = _float("spin_window", spin_window)
+        if _flag("receive_own_messages", receive_own_messages):
+            raise _refused("receive_own_messages is not supported (a node does not hear itself)")
+        carries_fd = _flag("fd", fd)
         self.undecodable = 0
         try:
             self._rx = _receiver(self.group, self.port)
@@ -160,7 +175,7 @@ class LoopbackUdpBus(can.BusABC):
         self._last_arrival = -1.0  # [s, monotonic]
         self._closed = False
         super().__init__(channel=self.group, can_filters=can_filters, **kwargs)
-        self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
+        self._can_protocol = can.CanProtocol.CAN_FD if carries_fd else can.CanProtocol.CAN_20
         self.channel_info = f"udp_loopback {self.group}:{self.port}"
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:

@@ -2,8 +2,13 @@
 cycle, written without blocking the control loop and readable after a crash.
 
 * :mod:`hil.recording.schemas`: the records (frozen dataclasses) and their JSON schemas.
-* :mod:`hil.recording.writer`: :class:`Recorder`, the non-blocking MCAP writer.
+* :mod:`hil.recording.writer`: :class:`Recorder`, the non-blocking MCAP writer, on
+  :mod:`hil.recording.chunk_writer` (mcap's writer with a cheaper ``add_message``).
 * :mod:`hil.recording.reader`: :func:`read_recording`, also for files cut short.
+* :mod:`hil.recording.trial_taps`: what a trial's loop records and when, with the drive's
+  truth stream (:mod:`hil.recording.truth_receiver`) and the lockstep wait's quiet part
+  (:mod:`hil.recording.quiet_window`).
+* :mod:`hil.recording.run_summary`: the ``"run"`` metadata record of a trial.
 * :mod:`hil.recording.errors`: the errors (all :class:`kernel.errors.BenchError`).
 """
 

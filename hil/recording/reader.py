@@ -418,6 +418,7 @@ class _TopicBuilder:
         self._get_fields: Callable[[dict[str, Any]], tuple[Any, ...]] = (
             getter if len(names) > 1 else lambda obj: (getter(obj),)
         )
+        self._added = spec.added  # older recordings lack them: null
 
     def add(self, log_time: int, data: bytes) -> None:
         try:
@@ -426,6 +427,8 @@ class _TopicBuilder:
             raise self._error(f"message {len(self.log_times)} is not JSON ({err})") from err
         if not isinstance(obj, dict):
             raise self._error(f"message {len(self.log_times)} is not a JSON object")
+        for name in self._added:
+            obj.setdefault(name, None)
         try:
             row = self._get_fields(obj)
         except KeyError as err:

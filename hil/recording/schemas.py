@@ -306,12 +306,14 @@ class TopicSpec:
     :param schema_name: MCAP schema name (the JSON schema's title).
     :param record_type: the dataclass of its records.
     :param description: what one message is.
+    :param added: fields that recordings made before them lack; the reader gives them null.
     """
 
     topic: str
     schema_name: str
     record_type: type[Record]
     description: str
+    added: tuple[str, ...] = ()
 
     @property
     def fields(self) -> tuple[FieldSpec, ...]:
@@ -349,6 +351,7 @@ TOPICS: Final[Mapping[str, TopicSpec]] = {
             "hil.ControllerCycle",
             ControllerCycle,
             "One controller cycle: reference, feedback, force terms and the force sent (SI).",
+            added=("u_sent",),  # before: torque [N m], now at the nut
         ),
         TopicSpec(
             TRUTH_TOPIC,

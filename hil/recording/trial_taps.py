@@ -122,7 +122,7 @@ class TrialTaps:
     # -- pieces ---------------------------------------------------------------------------
 
     def _record_one(self) -> bool:
-        """One piece of recording work, a few microseconds: a tapped frame, else a truth
+        """One piece of recording work, the smallest there is: a tapped frame, else a truth
         record, else a record written to the file; False if there was none."""
         if self._frames:
             self._record_frame(*self._frames.popleft())

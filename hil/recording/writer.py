@@ -9,11 +9,12 @@ Crash safety
 * Chunks are small (default 256 KiB before compression) and a chunk is also closed when its
   oldest message is ``max_chunk_age_s`` old (default 0.1 s), so at most that much recording
   sits in the process when it dies, plus what is queued: with ``thread_backlog`` up to that
-  many records while a loop calls :meth:`Recorder.write_some` (2048 in lockstep trials,
-  about 0.15 s of one), none once the loop has stopped calling it for ``max(2 poll_s, 0.1 s)``.
+  many records while a loop calls :meth:`Recorder.write_some` (2048 in lockstep trials), none
+  once the loop has stopped calling it for ``max(2 poll_s, 0.1 s)``.
 * :meth:`Recorder.close` (also run by ``__exit__``, on exceptions and on Ctrl-C) drains the
-  queue, writes the final metadata record ``"recorder"`` (records written, dropped, rejected)
-  and the summary, index and footer. If the main thread ends without closing the recorder,
+  queue, writes the metadata records given on the way (:meth:`Recorder.add_metadata`), the
+  final one ``"recorder"`` (records written, dropped, rejected) and the summary, index and
+  footer. If the main thread ends without closing the recorder,
   the writer thread notices and finishes the file itself.
 * If the process is killed (SIGKILL, power cut aside), the file lacks its summary and footer,
   but every chunk written before the kill is complete on disk (in the OS page cache);
