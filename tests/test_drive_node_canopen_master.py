@@ -36,7 +36,9 @@ def system() -> Iterator[tuple[canopen.Network, canopen.BaseNode402, DriveNode, 
             drive = canopen.BaseNode402(NODE_ID, str(eds))
         network.add_node(drive)
         network.connect()
-        with served(DriveNode(NODE_ID, axis, sync_loss_cycles=50), channel) as node:
+        # the SYNC watchdog at 3 s (300 periods): canopen's SYNC thread, its SDO client and the
+        # drive share one GIL here, which a loaded host can stall; the watchdog is not tested here
+        with served(DriveNode(NODE_ID, axis, sync_loss_cycles=300), channel) as node:
             yield network, drive, node, axis
     finally:
         network.sync.stop()

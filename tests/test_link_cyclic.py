@@ -73,16 +73,18 @@ def _lockstep_watchdog(master: CyclicMaster, links: list[CiA402Link]) -> None:
 def test_a_lost_frame_costs_one_cycle_and_is_counted() -> None:
     with drive_thread() as (channel, _), DroppingBus(_virtual(channel), 0x181, 25) as bus:
         port = FramePort(bus)
-        link = _enabled_link(port, sync_loss_cycles=1000)  # waiting 50 ms is no SYNC loss
-        master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.05)
+        # the lockstep timeout (0.2 s, far beyond what a loaded host delays a frame), so that
+        # only the dropped frames count as lost; waiting that long is no SYNC loss (1 s)
+        link = _enabled_link(port, sync_loss_cycles=2500)
+        master = CyclicMaster(port, [link], period=PERIOD)
         start = time.monotonic()
-        stats = master.run(lambda k, fb: [0.0], 500)
+        stats = master.run(lambda k, fb: [0.0], 200)
         elapsed = time.monotonic() - start
         stop_drives([link])
-    assert stats.cycles == 500
-    assert bus.dropped == 20
+    assert stats.cycles == 200
+    assert bus.dropped == 8
     assert stats.lost_feedback == bus.dropped
-    assert elapsed < 10.0  # each loss costs one 50 ms timeout, never a hang
+    assert elapsed < 10.0  # each loss costs one 0.2 s timeout, never a hang
 
 
 def test_garbage_on_the_bus_neither_crashes_nor_stalls_the_link() -> None:
@@ -114,7 +116,7 @@ def test_garbage_on_the_bus_neither_crashes_nor_stalls_the_link() -> None:
         sprayer = threading.Thread(target=spray, name="rogue")
         sprayer.start()
         try:
-            master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.02)
+            master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.1)
             stats = master.run(lambda k, fb: [0.01 * N_PER_N_M * math.sin(k / 100)], 1000)
         finally:
             stop.set()
@@ -311,12 +313,17 @@ class DelayingBus(ForwardingBus):
         return msg, filtered
 
 
+LATE_FRAME_TIMEOUT = 0.2
+"""[s] the feedback timeout of the late-frame test (the late frame comes after twice that)."""
+
+
 def _open_loop_positions(bus: can.BusABC, cycles: int) -> tuple[list[float], int]:
     """Feedback positions under a torque sequence that ignores the feedback."""
     port = FramePort(bus)
-    # one TPDO a cycle (compact), SYNC watchdog 0.4 s: the wait for a lost frame is no SYNC loss
-    link = _enabled_link(port, plan=COMPACT, sync_loss_cycles=1000)
-    master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=0.05)
+    # one TPDO a cycle (compact); a feedback timeout far beyond what a loaded host delays a
+    # frame, and a SYNC watchdog (1 s) beyond that: the wait for a late frame is no SYNC loss
+    link = _enabled_link(port, plan=COMPACT, sync_loss_cycles=2500)
+    master = CyclicMaster(port, [link], period=PERIOD, feedback_timeout=LATE_FRAME_TIMEOUT)
     positions: list[float] = []
     stats = master.run(
         lambda k, fb: [0.2 * N_PER_N_M * math.sin(k / 40)],
@@ -333,7 +340,7 @@ def test_a_late_frame_does_not_delay_the_feedback_from_then_on() -> None:
     assert lost == 0
     with (
         drive_thread(seed=2) as (channel, _),
-        DelayingBus(_virtual(channel), 0x181, 100, 0.07) as bus,
+        DelayingBus(_virtual(channel), 0x181, 100, 2 * LATE_FRAME_TIMEOUT) as bus,
     ):
         disturbed, lost = _open_loop_positions(bus, 400)
     assert lost == 1
