@@ -300,13 +300,14 @@ def _tacho(t: Table) -> TachoParams:
     return p
 
 
-def _harmonics(t: Table, name: str) -> tuple[RippleHarmonic, ...]:
+def _harmonics(t: Table, name: str, at_most: float | None = None) -> tuple[RippleHarmonic, ...]:
+    """The harmonics of one ripple, amplitudes relative (at most ``at_most``)."""
     out = []
     for h in t.tables(name):
         out.append(
             RippleHarmonic(
                 per_rev=h.integer("per_rev", at_least=1, at_most=10_000),
-                amplitude=h.number("amplitude", at_least=0.0),
+                amplitude=h.number("amplitude", at_least=0.0, at_most=at_most),
                 phase=h.number("phase", 0.0),
             )
         )
@@ -315,13 +316,9 @@ def _harmonics(t: Table, name: str) -> tuple[RippleHarmonic, ...]:
 
 
 def _ripple(t: Table) -> RippleParams:
-    r = RippleParams(commutation=_harmonics(t, "commutation"), slot=_harmonics(t, "slot"))
-    for i, h in enumerate(r.commutation):
-        if h.amplitude > 0.5:
-            raise t.error(
-                f"commutation[{i}].amplitude",
-                f"{h.amplitude:g} is out of range: expected in [0, 0.5] (relative)",
-            )
+    r = RippleParams(
+        commutation=_harmonics(t, "commutation", at_most=0.5), slot=_harmonics(t, "slot")
+    )
     t.finish()
     return r
 

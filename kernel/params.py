@@ -103,15 +103,16 @@ def check_integer(
     *,
     at_least: int | None = None,
     at_most: int | None = None,
+    strict: bool = False,
 ) -> int:
-    """``value`` as an int if it is an integral number within the bounds (2.0 is accepted,
-    2.5 and True are not).
+    """``value`` as an int if it is an integral number within the bounds (2.0 is accepted
+    unless ``strict``, 2.5 and True never are).
 
     :raises ConfigError: ``(owner, key, "an integer in <interval> <unit>, got <value>")``.
     """
     span = interval(at_least=at_least, at_most=at_most)
     what = f"an integer in {span}{_unit(unit)}, got {value!r}"
-    if isinstance(value, bool) or not isinstance(value, Real):
+    if isinstance(value, bool) or not isinstance(value, int if strict else Real):
         raise ConfigError(owner, key, what)
     number = float(value)
     if not math.isfinite(number) or number != math.floor(number):

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from kernel.errors import ConfigError
-from kernel.params import check_integer, check_number, interval
+from kernel.params import check_integer, check_number
 
 
 class ShippedFiles:
@@ -121,11 +121,9 @@ class Table:
         """An integer within the bounds (:func:`kernel.params.check_integer`); TOML says what
         an integer is, so ``2.0`` is refused here."""
         value = self._raw(name, _REQUIRED if default is None else default)
-        key = self.key(name)
-        if isinstance(value, float):
-            span = interval(at_least=at_least, at_most=at_most)
-            raise ConfigError(self._source, key, f"an integer in {span}, got {value!r}")
-        return check_integer(self._source, key, value, at_least=at_least, at_most=at_most)
+        return check_integer(
+            self._source, self.key(name), value, at_least=at_least, at_most=at_most, strict=True
+        )
 
     def boolean(self, name: str, default: bool | None = None) -> bool:
         value = self._raw(name, _REQUIRED if default is None else default)

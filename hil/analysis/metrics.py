@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hil.bus.load import frame_bits
 from kernel.errors import ConfigError
+from kernel.params import check_integer, check_number
 
 __all__ = [
     "DEFAULT_REVERSAL_WINDOW_S",
@@ -132,10 +133,8 @@ def reversal_errors(
     :param deadband: velocity magnitude treated as zero, m/s, >= 0.
     :param velocity_error: velocity error, m/s (optional; its peak per window is reported).
     """
-    if not window_s >= 0.0:
-        raise ConfigError("reversal_errors", "window_s", f"a time >= 0 s, got {window_s!r}")
-    if not deadband >= 0.0:
-        raise ConfigError("reversal_errors", "deadband", f"a speed >= 0 m/s, got {deadband!r}")
+    check_number("reversal_errors", "window_s", window_s, "s", at_least=0.0)
+    check_number("reversal_errors", "deadband", deadband, "m/s", at_least=0.0)
     times, v, e = _floats(t), _floats(ref_velocity), _floats(error)
     if not times.size == v.size == e.size:
         raise ConfigError(
@@ -346,10 +345,8 @@ def bus_load(
     :param duration_s: time the frames were sent in, s, >= 0.
     :param bitrate: bit rate, bit/s, > 0.
     """
-    if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
-        raise ConfigError("bus_load", "bitrate", f"a positive integer in bit/s, got {bitrate!r}")
-    if not duration_s >= 0.0:
-        raise ConfigError("bus_load", "duration_s", f"a time >= 0 s, got {duration_s!r}")
+    check_integer("bus_load", "bitrate", bitrate, "bit/s", at_least=1, strict=True)
+    check_number("bus_load", "duration_s", duration_s, "s", at_least=0.0)
     codes = np.asarray(dlc, dtype=np.int64).reshape(-1)
     ext = np.asarray(extended, dtype=np.bool_).reshape(-1)
     rtr = np.asarray(remote, dtype=np.bool_).reshape(-1)

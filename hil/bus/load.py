@@ -29,6 +29,7 @@ from enum import IntEnum
 from typing import Final
 
 from kernel.errors import ConfigError
+from kernel.params import check_integer, check_number
 
 __all__ = [
     "ERROR_FRAME_BITS",
@@ -70,8 +71,7 @@ def frame_bits(dlc: int, extended: bool = False, worst_case_stuffing: bool = Tru
     Base frames: nominal 47 + 8 dlc, worst case 55 (dlc 0) to 135 (dlc 8). Extended frames:
     nominal 67 + 8 dlc, worst case 80 to 160.
     """
-    if isinstance(dlc, bool) or not isinstance(dlc, int) or not 0 <= dlc <= MAX_DLC:
-        raise ConfigError("frame_bits", "dlc", f"0..{MAX_DLC} data bytes (CAN 2.0), got {dlc!r}")
+    check_integer("frame_bits", "dlc", dlc, "data bytes", at_least=0, at_most=MAX_DLC, strict=True)
     stuffed = (_STUFFED_HEADER_EXTENDED if extended else _STUFFED_HEADER_BASE) + 8 * dlc
     stuff_bits = (stuffed - 1) // 4 if worst_case_stuffing else 0
     return stuffed + stuff_bits + _UNSTUFFED_TAIL
@@ -86,8 +86,7 @@ def frame_time(
 
 
 def check_bitrate(source: str, bitrate: int) -> None:
-    if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
-        raise ConfigError(source, "bitrate", f"a positive integer in bit/s, got {bitrate!r}")
+    check_integer(source, "bitrate", bitrate, "bit/s", at_least=1, strict=True)
 
 
 @dataclass(frozen=True)
@@ -173,16 +172,11 @@ def cycle_load(frames: Sequence[FrameSpec], cycle_rate_hz: float, bitrate: int) 
     :param bitrate: bit rate, bit/s.
     """
     check_bitrate("cycle_load", bitrate)
-    if not (isinstance(cycle_rate_hz, int | float) and math.isfinite(cycle_rate_hz)):
-        raise ConfigError(
-            "cycle_load", "cycle_rate_hz", f"a finite rate in Hz, got {cycle_rate_hz!r}"
-        )
-    if cycle_rate_hz <= 0:
-        raise ConfigError("cycle_load", "cycle_rate_hz", f"a rate > 0 Hz, got {cycle_rate_hz!r}")
+    rate = check_number("cycle_load", "cycle_rate_hz", cycle_rate_hz, "Hz", above=0.0)
     specs = tuple(frames)
     return BusLoad(
         frames=specs,
-        cycle_rate_hz=float(cycle_rate_hz),
+        cycle_rate_hz=rate,
         bitrate=bitrate,
         bits_worst=sum(f.bits_worst for f in specs),
         bits_nominal=sum(f.bits_nominal for f in specs),
@@ -212,8 +206,7 @@ def check_bus_load(
     :raises ConfigError: if the worst case needs more than the whole bus; the message gives the
         highest cycle rate that fits at this bit rate and the bit rate this cycle rate needs.
     """
-    if not 0.0 < warn_above <= 1.0:
-        raise ConfigError(source, "warn_above", f"a load fraction in (0, 1], got {warn_above!r}")
+    check_number(source, "warn_above", warn_above, above=0.0, at_most=1.0)
     summary = (
         f"{load.bits_worst} bit a cycle with worst-case stuffing ({load.bits_nominal} nominal)"
         f" at {load.cycle_rate_hz:g} Hz is {load.load_worst:.2%} of {load.bitrate} bit/s"

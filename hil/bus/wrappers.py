@@ -13,7 +13,7 @@ import time
 import can
 
 from hil.bus.load import ERROR_FRAME_BITS, MAX_DLC, check_bitrate, frame_bits
-from kernel.errors import ConfigError
+from kernel.params import check_number
 
 __all__ = ["ForwardingBus", "NoEchoBus", "WireTimeBus"]
 
@@ -151,8 +151,7 @@ class WireTimeBus(ForwardingBus):
         spin_s: float = 200e-6,
     ) -> None:
         check_bitrate("WireTimeBus", bitrate)
-        if not spin_s >= 0.0:
-            raise ConfigError("WireTimeBus", "spin_s", f"a time >= 0 s, got {spin_s!r}")
+        check_number("WireTimeBus", "spin_s", spin_s, "s", at_least=0.0)
         super().__init__(inner)
         self.bitrate = bitrate
         self.worst_case_stuffing = worst_case_stuffing

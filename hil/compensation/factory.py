@@ -84,9 +84,7 @@ def _build(kind: str, t: Table, h: float) -> Compensator | None:
         return ModelFeedforward(ArctanFriction(curve, alpha), h)
     if kind == "one-sided-arctan":
         alpha = t.number("alpha", above=0.0, unit="s/m")
-        release = t.number("release_fraction", 0.98, above=0.0)
-        if release >= 1.0:
-            raise t.error("release_fraction", f"expected a fraction below 1, got {release!r}")
+        release = t.number("release_fraction", 0.98, above=0.0, below=1.0)
         return ModelFeedforward(OneSidedArctanFriction(curve, alpha, release), h)
     if kind == "lugre":
         return ModelFeedforward(read_lugre(_required(t, "lugre")).model(curve), h)

@@ -21,8 +21,8 @@ class Feedback:
 
     position [m] (motor encoder, position actual 0x6064); velocity [m/s] (velocity actual
     0x606C); force [N] (torque actual 0x6077, NaN when the PDOs do not carry it); statusword
-    0x6041; fresh: False when this
-    cycle's feedback frames did not arrive and the values are the last ones known.
+    0x6041; fresh: False when this cycle's feedback frames did not arrive and the values are
+    the last ones known.
     """
 
     position: float

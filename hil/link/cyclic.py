@@ -27,6 +27,8 @@ from hil.link.base import DriveLink, Feedback
 from hil.link.mode import Mode
 from hil.link.port import FramePort
 from kernel.errors import ConfigError
+from kernel.params import check_number
+from protocols import codec
 
 __all__ = [
     "LOCKSTEP_FEEDBACK_TIMEOUT",
@@ -38,7 +40,6 @@ __all__ = [
     "StopSignal",
     "stop_drives",
 ]
-from protocols import codec
 
 LOCKSTEP_FEEDBACK_TIMEOUT = 0.2
 """[s] how long a lockstep cycle waits for its feedback before counting it lost: far longer
@@ -120,10 +121,9 @@ class CyclicMaster:
         spin: float = 0.002,
         max_silent_cycles: int | None = None,
     ) -> None:
-        if period <= 0:
-            raise ConfigError("cycle", "period", "expected > 0 s")
+        check_number("CyclicMaster", "period", period, "s", above=0.0)
         if not links:
-            raise ConfigError("cycle", "links", "expected at least one drive")
+            raise ConfigError("CyclicMaster", "links", "at least one drive")
         self.port = port
         self.links = tuple(links)
         self.period = period

@@ -81,7 +81,7 @@ class PdoSpec:
 
 @dataclass(frozen=True)
 class PdoPlan:
-    """The cyclic PDOs of one drive. ``cyclic`` lists the frames sent every cycle."""
+    """The PDOs of one drive; :meth:`cyclic_frames` lists the frames sent every cycle."""
 
     name: str
     rpdos: tuple[PdoSpec, ...]

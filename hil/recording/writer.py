@@ -63,6 +63,7 @@ from hil.recording.schemas import (
     encode_record,
 )
 from kernel.errors import ConfigError
+from kernel.params import check_integer, check_number
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -183,8 +184,7 @@ class Recorder:
         files = _check_attachments(source, attachments)
         _check_options(source, chunk_size, queue_size, thread_backlog, compression)
         for key, seconds in (("max_chunk_age_s", max_chunk_age_s), ("poll_s", poll_s)):
-            if not (isinstance(seconds, int | float) and 0.0 < seconds < float("inf")):
-                raise ConfigError(source, key, f"a time > 0 s, got {seconds!r}")
+            check_number(source, key, seconds, "s", above=0.0)
 
         self._queue: deque[tuple[_Channel, int, Record]] = deque()
         self._queue_size = queue_size
@@ -482,12 +482,9 @@ def _check_options(
     source: str, chunk_size: int, queue_size: int, thread_backlog: int, compression: str
 ) -> None:
     for key, value in (("chunk_size", chunk_size), ("queue_size", queue_size)):
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise ConfigError(source, key, f"a positive integer, got {value!r}")
-    if not (type(thread_backlog) is int and 0 <= thread_backlog < queue_size):
-        raise ConfigError(
-            source, "thread_backlog", f"an integer in [0, queue_size), got {thread_backlog!r}"
-        )
+        check_integer(source, key, value, at_least=1, strict=True)
+    check_integer(source, "thread_backlog", thread_backlog, at_least=0, at_most=queue_size - 1,
+                  strict=True)  # fmt: skip
     if compression not in _COMPRESSION:
         raise ConfigError(source, "compression", f"one of {sorted(_COMPRESSION)}")
 
