@@ -42,9 +42,9 @@ One set is the directional model with both sets equal. The split at F_i = 0 is t
 mathematically void, so the stick update splits only if some k_i^+ != k_i^- (a flag fixed at
 construction); otherwise it loads F_i + s k_i |v| dt (s = sign(v)), the one-set update, so one
 set gives the one-set model's numbers bit for bit. That is also s (s F_i + k_i |v| dt), the
-load in the direction of motion turned back, bit for bit up to the sign of a zero (negation is
-exact and rounding to
-nearest is symmetric), so split and unsplit stick updates share one line of code.
+load in the direction of motion turned back, bit for bit up to the sign of a zero (negation
+is exact and rounding to nearest is symmetric), so split and unsplit stick updates share one
+line of code.
 """
 
 from __future__ import annotations
