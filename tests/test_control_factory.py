@@ -57,7 +57,7 @@ def test_every_kind_builds_its_controller() -> None:
             "pid",
             {"kp": 1, "ki": 1, "kd": 1, "derivative_filter_hz": 10, "integral_limit": 0},
             "integral_limit",
-            "(0, inf) N",
+            "(0, inf] N",  # inf itself is admitted: no limit
         ),
         ("hapticmaster-pid", {"k": 1, "f_pole": 1500}, "f_pole", "(0, 1000) Hz"),
         ("hapticmaster-pd", {"k": 1, "prewarp_hz": -1}, "prewarp_hz", "(0, 1000) Hz"),
