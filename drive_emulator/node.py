@@ -63,14 +63,13 @@ from drive_emulator.pdo_node import (
 )
 from drive_emulator.sdo_server import DEFAULT_TIMEOUT, SdoServer
 from drive_emulator.state_machine import PowerStateMachine
+from drive_emulator.status import statusword
 from protocols import units
 from protocols.abort_codes import AbortCode
 from protocols.cia402 import (
-    TARGET_TORQUE_USED,
     OperationMode,
     PowerState,
     QuickStopOption,
-    Statusword,
 )
 from protocols.codec import (
     NMT_COB_ID,
@@ -92,9 +91,6 @@ SUPPORTED_MODES = frozenset({OperationMode.NO_MODE, OperationMode.CYCLIC_SYNCHRO
 COMMUNICATION_OBJECTS = (0x1000, 0x1FFF)
 """Index range reloaded by NMT reset communication."""
 _SYNC_COB_BITS = (1 << 30) | (1 << 29) | 0x1FFF_F800  # producer, 29-bit, reserved
-_VOLTAGE_AND_REMOTE = int(Statusword.VOLTAGE_ENABLED | Statusword.REMOTE)
-_TARGET_TORQUE_USED = int(TARGET_TORQUE_USED)
-_INTERNAL_LIMIT = int(Statusword.INTERNAL_LIMIT_ACTIVE)
 
 
 class DriveNode:
@@ -408,16 +404,8 @@ class DriveNode:
 
     # -- status and heartbeat -------------------------------------------------------------
     def _refresh_status(self) -> None:
-        state = self._power.state
-        bits = int(self._power.status_bits())
-        if state is not PowerState.NOT_READY_TO_SWITCH_ON:
-            bits |= _VOLTAGE_AND_REMOTE
-        if self._power.torque_enabled:
-            mode = self._store.get_int(Index.MODES_OF_OPERATION_DISPLAY)
-            if mode == OperationMode.CYCLIC_SYNCHRONOUS_TORQUE:
-                bits |= _TARGET_TORQUE_USED
-            if self._cycle.internal_limit:
-                bits |= _INTERNAL_LIMIT
+        mode = self._store.get_int(Index.MODES_OF_OPERATION_DISPLAY)
+        bits = statusword(self._power, mode, self._cycle.internal_limit)
         self._store.put(Index.STATUSWORD, 0, bits)
 
     def _schedule_heartbeat(self) -> None:

@@ -19,7 +19,7 @@ import msgpack
 
 from protocols.records import fields_of, integer, quantity, record_decoder
 
-__all__ = ["AxisTruth", "DriveTruth", "TruthDecoder", "encode"]
+__all__ = ["AxisTruth", "DriveTruth", "TruthDecoder", "drive_truth", "encode"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -53,6 +53,11 @@ _AXIS_VALUES: Final = operator.attrgetter(*_AXIS_FIELDS)
 assert tuple(f.name for f in fields_of(DriveTruth)) == (*_AXIS_FIELDS, "node_id")
 _FIELDS: Final = len(_AXIS_FIELDS) + 1
 _decode: Final = record_decoder(DriveTruth)
+
+
+def drive_truth(state: AxisTruth, node_id: int) -> DriveTruth:
+    """The recorded record of ``state`` from drive ``node_id`` (what :func:`encode` streams)."""
+    return DriveTruth(node_id=node_id, **dict(zip(_AXIS_FIELDS, _AXIS_VALUES(state), strict=True)))
 
 
 def encode(state: AxisTruth, node_id: int) -> bytes:

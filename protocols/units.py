@@ -44,6 +44,11 @@ def microseconds_to_seconds(value: int) -> float:
     return value * 1e-6
 
 
+def seconds_to_microseconds(value: float) -> int:
+    """[s] -> a CiA 301 time in [us] (UNSIGNED32, e.g. 0x1006), rounded to the microsecond."""
+    return _to_int(value * 1e6, DataType.UNSIGNED32, "time", saturate=False)
+
+
 def milliseconds_to_seconds(value: int) -> float:
     """A CiA 301 time in [ms] (e.g. 0x1017 heartbeat time, event timers) -> [s]."""
     if value < 0:
@@ -76,6 +81,14 @@ class DriveScaling:
     counts_per_rev: int
     rated_torque: float
     lead: float | None = None
+
+    @classmethod
+    def from_objects(
+        cls, encoder_increments: int, rated_torque_mnm: int, lead: float | None = None
+    ) -> DriveScaling:
+        """The scaling a master reads from a drive: 0x608F:1 [counts/rev], 0x6076 [mN m] and
+        the lead [m/rev] (0x6092 through :func:`micrometres_to_lead`, or given)."""
+        return cls(encoder_increments, rated_torque_mnm / 1000.0, lead)
 
     def __post_init__(self) -> None:
         if self.counts_per_rev <= 0:
@@ -160,6 +173,20 @@ class DriveScaling:
     def permille_to_force(self, permille: int) -> float:
         """Per mille of rated torque (INTEGER16: 0x6077) -> force at the nut [N]."""
         return self.torque_to_force(self.permille_to_torque(permille))
+
+    def permille_to_max_force(self, permille: int) -> float:
+        """Max torque 0x6072 [per mille, UNSIGNED16] -> force magnitude at the nut [N]."""
+        return self.torque_to_force(self.permille_to_max_torque(permille))
+
+    def feedback_factors(self) -> tuple[float, float, float]:
+        """What one unit of each cyclic feedback value is in SI at the nut: position [m per
+        count], velocity [m/s per count/s], torque actual [N per per mille]. A master decodes
+        a cycle's feedback as value times factor (one multiplication on the hot path)."""
+        return (
+            self.counts_to_position(1),
+            self.counts_to_linear_velocity(1),
+            self.permille_to_force(1),
+        )
 
     def rated_torque_millinewton_metres(self) -> int:
         """The rated torque as object 0x6076 holds it [mN m] (UNSIGNED32)."""

@@ -207,7 +207,7 @@ JSON_KEYS = [
     "cycle_jitter_source", "cycle_period_s", "cycle_jitter_p50_s", "cycle_jitter_p99_s",
     "cycle_jitter_max_s", "sync_frames", "sync_period_s", "sync_jitter_p50_s",
     "sync_jitter_p99_s", "sync_jitter_max_s",
-    "mode", "rate_hz",
+    "mode", "engine", "rate_hz",
     "bus_time_base", "bus_bitrate_bit_per_s", "bus_duration_s", "bus_bits_worst",
     "bus_bits_nominal", "bus_bits_per_s_worst", "bus_bits_per_s_nominal", "bus_load_worst",
     "bus_load_nominal",

@@ -51,6 +51,11 @@ DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
     "hil.cli.drive_cmd": {"drive_emulator.host", "drive_emulator.truth_stream"},
     "hil.cli.presets_cmd": {"drive_emulator.presets"},
     "hil.trial.prepare": {"drive_emulator.presets"},
+    "hil.trial.direct": {
+        "drive_emulator.direct_drive",
+        "drive_emulator.host",
+        "drive_emulator.presets",
+    },
     "hil.trial.spec": {"drive_emulator.preset_files"},
 }
 """The only modules of ``hil`` that import the emulated drive, and what they import of it."""

@@ -244,6 +244,7 @@ def analyze(
     return AnalysisResult(
         file=str(recording.path),
         mode=trial.get("mode"),
+        engine=trial.get("engine"),
         rate_hz=rate,
         integrity=_integrity(recording),
         tracking=_tracking(recording.cycles),

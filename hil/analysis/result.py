@@ -201,6 +201,8 @@ class AnalysisResult:
 
     :param file: the recording's path.
     :param mode: the trial's pacing (``"lockstep"``, ``"realtime"``) from its metadata.
+    :param engine: what ran it (``"bus"``, ``"direct"``: no bus, no frames), None for a
+        recording older than the direct engine (a bus one).
     :param rate_hz: the trial's cycle rate from its metadata, Hz.
     :param integrity: what was read and whether the file is whole.
     :param tracking: position and velocity errors over the whole trial.
@@ -216,6 +218,7 @@ class AnalysisResult:
     reversals: ReversalErrors = nested()
     timing: Timing = nested()
     mode: str | None
+    engine: str | None
     rate_hz: float | None
     bus: BusLoad = nested()
     recorder: RecorderCounts = nested()

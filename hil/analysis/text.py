@@ -125,6 +125,14 @@ def format_report(report: AnalysisResult) -> str:
     A result read back from JSON (:meth:`AnalysisResult.from_dict`) gives the same text.
     """
     lines = _lines(report)
+    if report.engine == "direct":
+        # stepped in one process: no bus, and the cycle times say how fast it ran
+        lines = [
+            (label, text)
+            for label, text in lines
+            if label not in ("deadlines", "SYNC jitter", "bus load")
+        ]
+        lines.append(("engine", "direct (no bus: no frames, no SYNC, no deadlines)"))
     if report.mode == "lockstep":
         # lockstep is not paced by a clock: its cycle timing says how fast it ran, not jitter
         lines = [

@@ -37,6 +37,12 @@ if TYPE_CHECKING:
 )  # fmt: skip
 @click.option("--reference", "reference_kind", default=None, help="reference kind")
 @click.option("--mode", type=click.Choice([m.value for m in Mode]), default=None)
+@click.option(
+    "--engine", type=click.Choice(["bus", "direct"]), default="bus", show_default=True,
+    help="bus: controller and emulated drive in two processes over CAN; direct: the same "
+    "controller, drive and plant stepped in this process without a bus (lockstep results, "
+    "bit for bit, several times faster; no CAN frames recorded)",
+)  # fmt: skip
 @click.option("--rate", type=click.FloatRange(min=1.0, max=100_000.0), default=None, help="Hz")
 @click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, help="s")
 @click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=None)
@@ -61,6 +67,7 @@ def run_command(
     dob_bandwidth: float | None,
     reference_kind: str | None,
     mode: str | None,
+    engine: str,
     rate: float | None,
     duration: float | None,
     seed: int | None,
@@ -89,6 +96,12 @@ def run_command(
         spec = replace(spec, dob=dob if dob_bandwidth > 0.0 else None)
     if not real_drive:
         check_plant(spec)
+    if engine == "direct" and (real_drive or spec.mode is not Mode.LOCKSTEP):
+        raise click.BadParameter(
+            f"direct steps an emulated drive in lockstep (not with --real-drive or mode "
+            f"{spec.mode.value!r})",
+            param_hint="--engine",
+        )
     config = _bus(bus, real_drive, spin_window)
     if real_drive:
         spec = spec.with_overrides(
@@ -97,7 +110,7 @@ def run_command(
     from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
 
     prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
-    result = _execute(prepared, spec)
+    result = _execute(prepared, spec, direct=engine == "direct")
     _summary(prepared, result)
 
 
@@ -117,8 +130,9 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
     return config if spin_window is None else config.with_extra(spin_window=spin_window)
 
 
-def _execute(prepared: PreparedTrial, spec: TrialSpec) -> TrialResult:
+def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> TrialResult:
     """Run the trial with a progress bar; Ctrl-C and SIGTERM stop it at a cycle boundary."""
+    from hil.trial.direct import run_direct
     from hil.trial.runner import execute_trial
 
     stop = StopFlag()  # set by a signal handler: no lock (see hil.stop)
@@ -134,6 +148,8 @@ def _execute(prepared: PreparedTrial, spec: TrialSpec) -> TrialResult:
                 bar.length = total
                 bar.update(done - bar.pos)
 
+            if direct:
+                return run_direct(prepared, record=True, stop=stop, progress=progress).result
             return execute_trial(prepared, stop=stop, progress=progress)
     finally:
         for sig, handler in previous.items():

@@ -154,16 +154,16 @@ class CiA402Link(DriveLink):
             raise LinkError(
                 f"node {self.node_id}: encoder resolution {increments}/{revolutions} unsupported"
             )
-        rated = self.sdo.read_int(Index.MOTOR_RATED_TORQUE) / 1000.0
-        if rated <= 0:
+        rated_mnm = self.sdo.read_int(Index.MOTOR_RATED_TORQUE)
+        if rated_mnm <= 0:
             raise LinkError(f"node {self.node_id}: motor rated torque 0x6076 is zero")
         max_permille = self.sdo.read_int(Index.MAX_TORQUE)
         lead = self._read_lead()
         name = self.sdo.read(Index.MANUFACTURER_DEVICE_NAME)
         identity = [self.sdo.read_int(Index.IDENTITY, sub) for sub in (1, 2, 3)]
-        self._scaling = DriveScaling(increments, rated, lead)
+        self._scaling = DriveScaling.from_objects(increments, rated_mnm, lead)
         max_torque = self._scaling.permille_to_max_torque(max_permille)
-        max_force = self._scaling.torque_to_force(max_torque)
+        max_force = self._scaling.permille_to_max_force(max_permille)
         request = self._limit_request
         self._limit = max_force if request is None else min(request, max_force)
         self.info = DriveInfo(
@@ -173,7 +173,7 @@ class CiA402Link(DriveLink):
             product_code=identity[1],
             revision=identity[2],
             counts_per_rev=increments,
-            rated_torque=rated,
+            rated_torque=self._scaling.rated_torque,
             max_torque=max_torque,
             lead=lead,
         )
@@ -216,7 +216,9 @@ class CiA402Link(DriveLink):
             limits = Index.SOFTWARE_POSITION_LIMIT
             self.sdo.write(limits, 1, scaling.position_to_counts(low))
             self.sdo.write(limits, 2, scaling.position_to_counts(high))
-        self.sdo.write(Index.COMMUNICATION_CYCLE_PERIOD, 0, round(cycle_period * 1e6))
+        self.sdo.write(
+            Index.COMMUNICATION_CYCLE_PERIOD, 0, units.seconds_to_microseconds(cycle_period)
+        )
         self.sdo.write(Index.SYNC_LOSS_LIMIT, 0, self.sync_loss_cycles)
         self.sdo.write(Index.MODES_OF_OPERATION, 0, OperationMode.CYCLIC_SYNCHRONOUS_TORQUE)
         used_rpdos = {p.number for p in self.plan.rpdos}
@@ -378,9 +380,7 @@ class CiA402Link(DriveLink):
         by the factors of :class:`DriveScaling` (the hot path of every cycle)."""
         scaling = self._require_connected()
         layout = codec.pdo_struct(self._mappings[spec])
-        to_metres = scaling.counts_to_position(1)
-        to_metres_per_s = scaling.counts_to_linear_velocity(1)
-        to_newtons = scaling.permille_to_force(1)
+        to_metres, to_metres_per_s, to_newtons = scaling.feedback_factors()
         setters: list[Callable[[int], None]] = []
         for obj in spec.objects:
             if obj == POSITION_ACTUAL:

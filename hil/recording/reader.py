@@ -267,7 +267,7 @@ class _Collector:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self.builders = {topic: _TopicBuilder(path, spec) for topic, spec in TOPICS.items()}
+        self.builders = {topic: TopicBuilder(path, spec) for topic, spec in TOPICS.items()}
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: list[RecordedAttachment] = []
         self.other_topics: dict[str, int] = {}
@@ -404,8 +404,9 @@ def _describe(err: Exception) -> str:
     return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
 
 
-class _TopicBuilder:
-    """Collects one topic's JSON messages and turns them into typed columns."""
+class TopicBuilder:
+    """Collects one topic's JSON messages and turns them into typed columns (also a recording
+    held in memory: :mod:`hil.recording.in_memory`)."""
 
     def __init__(self, path: Path, spec: TopicSpec) -> None:
         self.path = path
@@ -427,6 +428,17 @@ class _TopicBuilder:
             raise self._error(f"message {len(self.log_times)} is not JSON ({err})") from err
         if not isinstance(obj, dict):
             raise self._error(f"message {len(self.log_times)} is not a JSON object")
+        self.add_object(log_time, obj)
+
+    def add_row(self, log_time: int, row: tuple[Any, ...]) -> None:
+        """One message as its field values in schema order, as the record holds them (floats
+        may be NaN, ``data`` bytes, choices their enum members)."""
+        for column, value in zip(self._columns, row, strict=True):
+            column.append(value)
+        self.log_times.append(log_time)
+
+    def add_object(self, log_time: int, obj: dict[str, Any]) -> None:
+        """One message as its JSON object."""
         for name in self._added:
             obj.setdefault(name, None)
         try:
@@ -466,11 +478,16 @@ class _TopicBuilder:
                 return np.array(values, dtype=np.float64)  # None -> NaN
             if kind is Kind.BOOL and types <= {bool}:
                 return np.array(values, dtype=np.bool_)
-            if kind is Kind.HEX and types <= {str}:
+            if kind is Kind.HEX and types <= {str, bytes}:
                 column = np.empty(len(values), dtype=object)
-                column[:] = [bytes.fromhex(v) for v in values]
+                column[:] = [v if isinstance(v, bytes) else bytes.fromhex(v) for v in values]
                 return column
-            if kind is Kind.CHOICE and types <= {str} and set(values) <= set(spec.choices):
+            if (
+                kind is Kind.CHOICE
+                and all(issubclass(t, str) for t in types)
+                and set(values) <= set(spec.choices)
+            ):
+                values = [str(v) for v in values]
                 longest = max(map(len, spec.choices))
                 return np.array(values, dtype=f"<U{longest}")
         except (ValueError, OverflowError) as err:

@@ -71,9 +71,12 @@ def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> Tr
     return TrialPlan(rate, cycles, output or spec.output or default_output(spec))
 
 
-def recording_metadata(spec: TrialSpec, plan: TrialPlan) -> dict[str, dict[str, str]]:
-    """The metadata records a trial's recording starts with: the trial (resolved), the plant
-    (and an emulated plant's preset text), the software and the host."""
+def recording_metadata(
+    spec: TrialSpec, plan: TrialPlan, engine: str = "bus"
+) -> dict[str, dict[str, str]]:
+    """The metadata records a trial's recording starts with: the trial (resolved, and the
+    engine that ran it: ``bus`` or ``direct``), the plant (and an emulated plant's preset
+    text), the software and the host."""
     resolved = asdict(spec)
     resolved.pop("text")
     trial = {
@@ -83,6 +86,7 @@ def recording_metadata(spec: TrialSpec, plan: TrialPlan) -> dict[str, dict[str, 
         "rate_hz": repr(plan.rate),
         "cycles": str(plan.cycles),
         "mode": spec.mode.value,
+        "engine": engine,
         "seed": str(spec.seed),
         "pdo": spec.pdo,
     }

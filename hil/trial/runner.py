@@ -19,15 +19,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.bus import BusConfig
-from hil.control.law import ControlTerms
 from hil.link.base import Feedback
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
-from hil.recording import ControllerCycle, Recorder
+from hil.recording import Recorder
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.trial_taps import TrialTaps
-from hil.reference.base import ReferenceSample
+from hil.trial.controller import TrialController
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
@@ -198,23 +197,22 @@ def _exit_problems(emulator: EmulatedDriveProcess) -> list[str]:
 
 
 class _Cycles:
-    """The controller and the observer of one trial's cycle loop."""
+    """The controller and the observer of one trial's cycle loop on the bus."""
 
     def __init__(self, trial: PreparedTrial, taps: TrialTaps) -> None:
         self.trial = trial
         self.taps = taps
-        self.h = 1.0 / trial.plan.rate
-        self.terms: ControlTerms | None = None  # of the cycle being observed
-        self.ref: ReferenceSample = trial.reference.sample(0.0)
+        self.controller = TrialController(trial)
 
     def run(
         self, master: CyclicMaster, stop: StopSignal | None, progress: Progress | None
     ) -> CycleStats:
         cycles = self.trial.plan.cycles
         every = max(1, cycles // 200)
+        record_of = self.controller.record
 
         def observe(record: CycleRecord) -> None:
-            self.taps.record_cycle(self.record(record))
+            self.taps.record_cycle(record_of(record))
             if progress is not None and (record.index % every == 0 or record.index == cycles - 1):
                 progress(record.index + 1, cycles)
 
@@ -226,33 +224,6 @@ class _Cycles:
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
         """Cycle ``k``'s force command [N at the nut] from its feedback."""
-        fb = feedback[0]
-        if fb.fresh:
+        if feedback[0].fresh:
             self.taps.feedback_arrived()
-        self.ref = ref = self.trial.reference.sample(k * self.h)
-        self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
-        return [out.total]
-
-    def record(self, record: CycleRecord) -> ControllerCycle:
-        """The recorded cycle: reference, feedback, the law's terms, what was sent."""
-        out, ref, fb = self.terms, self.ref, record.feedback[0]
-        assert out is not None
-        return ControllerCycle(
-            cycle=record.index,
-            t=record.index * self.h,
-            ref_position=ref.position,
-            ref_velocity=ref.velocity,
-            ref_acceleration=ref.acceleration,
-            position=fb.position,
-            velocity=fb.velocity,
-            error=out.error,
-            velocity_error=out.velocity_error,
-            u_inertia=out.inertia,
-            u_friction=out.friction,
-            u_feedback=out.feedback,
-            u_extra=sum(out.extra),
-            u_total=out.total,
-            u_sent=record.forces[0],
-            fresh=fb.fresh,
-            slack=record.slack,
-        )
+        return self.controller.control(k, feedback)

@@ -1,0 +1,62 @@
+"""A trial's controller side of one cycle: reference, control law, and the cycle's record.
+
+:class:`TrialController` is what every engine runs per cycle (the bus engines through
+:class:`~hil.link.cyclic.CyclicMaster`, the direct engine in its own loop): cycle ``k``'s
+reference at ``k h``, the law's force from the feedback, and the recorded
+:class:`~hil.recording.schemas.ControllerCycle` of what was sent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from hil.control.law import ControlTerms
+from hil.link.base import Feedback
+from hil.link.cyclic import CycleRecord
+from hil.recording import ControllerCycle
+from hil.reference.base import ReferenceSample
+from hil.trial.prepare import PreparedTrial
+
+__all__ = ["TrialController"]
+
+
+class TrialController:
+    """The reference and control law of ``trial``, one cycle at a time."""
+
+    def __init__(self, trial: PreparedTrial) -> None:
+        self.trial = trial
+        self.h = 1.0 / trial.plan.rate
+        self.terms: ControlTerms | None = None  # of the last cycle
+        self.ref: ReferenceSample = trial.reference.sample(0.0)
+
+    def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
+        """Cycle ``k``'s force command [N at the nut] from its feedback."""
+        fb = feedback[0]
+        self.ref = ref = self.trial.reference.sample(k * self.h)
+        self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
+        return [out.total]
+
+    def record(self, record: CycleRecord) -> ControllerCycle:
+        """The recorded cycle (the last one :meth:`control` computed): reference, feedback,
+        the law's terms, what was sent."""
+        out, ref, fb = self.terms, self.ref, record.feedback[0]
+        assert out is not None
+        return ControllerCycle(
+            cycle=record.index,
+            t=record.index * self.h,
+            ref_position=ref.position,
+            ref_velocity=ref.velocity,
+            ref_acceleration=ref.acceleration,
+            position=fb.position,
+            velocity=fb.velocity,
+            error=out.error,
+            velocity_error=out.velocity_error,
+            u_inertia=out.inertia,
+            u_friction=out.friction,
+            u_feedback=out.feedback,
+            u_extra=sum(out.extra),
+            u_total=out.total,
+            u_sent=record.forces[0],
+            fresh=fb.fresh,
+            slack=record.slack,
+        )

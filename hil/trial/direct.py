@@ -1,0 +1,201 @@
+"""The direct engine: a trial stepped in one process, without a bus.
+
+The same controller and compensator (:class:`~hil.trial.controller.TrialController`), the same
+drive application (:class:`~drive_emulator.direct_drive.DirectDrive`: the emulated drive's
+cycle on its own object store, with its per-mille torque and counts conversions and its
+monitors) and the same plant with the same seed (command latency, quantization, jitter, ripple)
+as a lockstep trial, in the lockstep order: cycle ``k`` applies the force the controller sent
+in cycle ``k - 1``, advances the plant one period 0x1006 and hands its feedback to the
+controller. The results equal the lockstep engine's for the same trial and seed, bit for bit
+(tested), at a fraction of the cost; nothing is sent, so there are no CAN frames: the
+recording (when asked for) holds the controller cycles, the drive's truth and the metadata
+(``engine = "direct"``), and its frames topic is empty.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import operator
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from drive_emulator.direct_drive import DirectDrive
+from drive_emulator.host import build_axes
+from drive_emulator.presets import load_preset
+from hil.link.cyclic import CycleRecord, StopSignal
+from hil.link.direct import DirectLink
+from hil.link.mode import Mode
+from hil.recording import ControllerCycle, Recorder, Recording
+from hil.recording.in_memory import recording_of
+from hil.recording.run_summary import RUN_METADATA
+from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
+from hil.trial.controller import TrialController
+from hil.trial.prepare import PreparedTrial, recording_metadata
+from hil.trial.runner import Progress, TrialResult
+from kernel.errors import ConfigError
+from protocols.truth import drive_truth
+
+__all__ = ["DirectRun", "run_direct"]
+
+ENGINE = "direct"
+
+_WRITE_BATCH = 4096
+"""Records handed to the recorder between two writes in this thread (well below its queue)."""
+
+
+@dataclass(frozen=True)
+class DirectRun:
+    """A trial run by the direct engine: its result and its recording, held in memory (the
+    same tables a file of it reads back as; frames empty)."""
+
+    result: TrialResult
+    recording: Recording
+
+
+@dataclass
+class _Records:
+    """What the cycles produced, with log times [ns since the epoch]."""
+
+    cycles: list[tuple[int, Record]] = field(default_factory=list)
+    truth: list[tuple[int, Record]] = field(default_factory=list)
+
+
+def _drive(trial: PreparedTrial) -> DirectDrive:
+    """The emulated drive the lockstep engine would start for ``trial``: the preset's axes
+    numbered from the trial's node id, each seeded as the drive process seeds it; the one at
+    the trial's node id."""
+    spec = trial.spec
+    axes = build_axes(load_preset(spec.plant), spec.node_id, spec.seed)
+    hosted = next(a for a in axes if a.node_id == spec.node_id)
+    return DirectDrive(hosted.node_id, hosted.axis)
+
+
+def _check(trial: PreparedTrial) -> None:
+    spec = trial.spec
+    if not trial.emulated:
+        raise ConfigError(spec.source, "bus", "no [bus] table: the direct engine has no bus")
+    if spec.mode is not Mode.LOCKSTEP:
+        raise ConfigError(
+            spec.source, "mode", f"lockstep for the direct engine, got {spec.mode.value!r}"
+        )
+
+
+def run_direct(
+    trial: PreparedTrial,
+    *,
+    record: bool = False,
+    truth: bool | None = None,
+    stop: StopSignal | None = None,
+    progress: Progress | None = None,
+) -> DirectRun:
+    """Run ``trial`` on the direct engine; with ``record`` also write its recording to the
+    trial's output file. ``truth`` keeps the drive's ground truth (one record per cycle; by
+    default when recording: no metric of the analysis needs it). ``stop`` ends the cycles at
+    a cycle boundary; the drive then gets zero torque and is disabled, as on the bus."""
+    _check(trial)
+    if truth is None:
+        truth = record
+    spec, plan = trial.spec, trial.plan
+    drive = _drive(trial)
+    link = DirectLink(drive, plan=trial.pdo)
+    link.connect()
+    link.configure(1.0 / plan.rate, spec.position_limits)
+    link.enable()
+    records = _Records()
+    started = time.perf_counter()
+    try:
+        cycles, aborted = _loop(trial, drive, link, records, truth, stop, progress)
+    finally:
+        wall_time = time.perf_counter() - started
+        link.send_force(0.0)
+        link.disable()
+    result = TrialResult(
+        output=plan.output,
+        cycles=cycles,
+        planned_cycles=plan.cycles,
+        stopped_early=cycles < plan.cycles,
+        lost_feedback=0,
+        missed_deadlines=0,
+        wall_time=wall_time,
+        truth_records=len(records.truth),
+        frames_sent=0,
+        frames_received=0,
+        dropped_records=0,
+        rate=plan.rate,
+        aborted=aborted,
+    )
+    metadata = recording_metadata(spec, plan, engine=ENGINE)
+    metadata[RUN_METADATA] = result.metadata()
+    topics = {CYCLE_TOPIC: records.cycles, TRUTH_TOPIC: records.truth}
+    if record:
+        result = _write(trial, metadata, topics, result)
+    return DirectRun(result, recording_of(plan.output, metadata, topics))
+
+
+def _loop(
+    trial: PreparedTrial,
+    drive: DirectDrive,
+    link: DirectLink,
+    records: _Records,
+    truth: bool,
+    stop: StopSignal | None,
+    progress: Progress | None,
+) -> tuple[int, str]:
+    """The cycles; returns how many ran and why they ended early (empty if they did not)."""
+    controller = TrialController(trial)
+    control, record_of = controller.control, controller.record
+    node_id = link.node_id
+    cycles = trial.plan.cycles
+    every = max(1, cycles // 200)
+    cycle_list, truth_list = records.cycles, records.truth
+    clock, wall_ns = time.perf_counter, time.time_ns
+    start = clock()
+    for k in range(cycles):
+        if stop is not None and stop.is_set():
+            return k, ""
+        sync_time = clock() - start
+        link.sync()
+        now = wall_ns()
+        if truth:
+            truth_list.append((now, drive_truth(drive.truth(), node_id)))
+        feedback = (link.feedback(),)
+        fault = link.fault()
+        if fault is not None:
+            return k, fault
+        forces = control(k, feedback)
+        sent = (link.send_force(forces[0]),)
+        cycle: ControllerCycle = record_of(CycleRecord(k, sync_time, feedback, sent, math.nan))
+        cycle_list.append((now, cycle))
+        if progress is not None and (k % every == 0 or k == cycles - 1):
+            progress(k + 1, cycles)
+    return cycles, ""
+
+
+def _write(
+    trial: PreparedTrial,
+    metadata: dict[str, dict[str, str]],
+    topics: dict[str, list[tuple[int, Record]]],
+    result: TrialResult,
+) -> TrialResult:
+    """The recording file of a direct run (no frames), written in this thread."""
+    spec, plan = trial.spec, trial.plan
+    plan.output.parent.mkdir(parents=True, exist_ok=True)
+    attachments = [(Path(spec.source).name, spec.text.encode("utf-8"), "application/toml")]
+    run = metadata.pop(RUN_METADATA)
+    with Recorder(
+        plan.output, metadata=metadata, attachments=attachments, overwrite=trial.force
+    ) as recorder:
+        in_time_order = heapq.merge(
+            *([(t, topic, r) for t, r in records] for topic, records in topics.items()),
+            key=operator.itemgetter(0),
+        )
+        for i, (log_time, topic, record) in enumerate(in_time_order, start=1):
+            recorder.record(topic, log_time, record)
+            if i % _WRITE_BATCH == 0:
+                while recorder.write_some(_WRITE_BATCH):
+                    pass
+        recorder.add_metadata(RUN_METADATA, run)
+    metadata[RUN_METADATA] = run
+    return replace(result, dropped_records=recorder.stats.dropped)

@@ -1,0 +1,115 @@
+"""The direct engine against the lockstep engine: the same trial and seed give the same
+controller cycles and the same plant truth, bit for bit, on every trial of 002 Table 7.1 and
+on the ball screw of 000 (in the lockstep engine the controller and the emulated drive are two
+processes talking CiA 402 over CAN; in the direct engine the same code runs in one process
+without a bus)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hil.analysis.report import analyze
+from hil.cli.main import cli
+from hil.link.mode import Mode
+from hil.recording import read_recording
+from hil.recording.reader import LOG_TIME, Recording, Table
+from hil.trial.direct import run_direct
+from hil.trial.matrix import HAPTICMASTER_TABLE_7_1
+from hil.trial.prepare import prepare_trial
+from hil.trial.runner import run_trial
+from hil.trial.spec import load_trial
+from kernel.errors import ConfigError
+
+DURATION = 0.6
+"""[s] long enough for the compensators' state and the tacho offset estimate to matter, short
+enough for eight lockstep trials in the suite: what equal means does not depend on length."""
+
+TRIALS = [row.trial for row in HAPTICMASTER_TABLE_7_1] + ["ballscrew-x-pid-sinc"]
+
+
+def _assert_tables_equal(a: Table, b: Table) -> None:
+    assert a.names == b.names
+    assert len(a) == len(b) > 0
+    for name in a.names:
+        if name == LOG_TIME:
+            continue  # when each was written, wall clock
+        x, y = a[name], b[name]
+        if x.dtype.kind == "f":
+            assert np.array_equal(x, y, equal_nan=True), name
+        else:
+            assert np.array_equal(x, y), name
+
+
+def _physics(recording: Recording) -> dict[str, object]:
+    """What an analysis says about the motion (not about the bus or the wall clock)."""
+    result = analyze(recording)
+    return {
+        "tracking": result.tracking,
+        "reversals": result.reversals,
+        "cycles": result.integrity.cycles,
+    }
+
+
+@pytest.mark.parametrize("trial", TRIALS)
+def test_direct_equals_lockstep_bit_for_bit(trial: str, tmp_path: Path) -> None:
+    spec = load_trial(trial).with_overrides(duration=DURATION, seed=3)
+    lockstep = run_trial(spec, output=tmp_path / "lockstep.mcap")
+    assert lockstep.lost_feedback == 0 and lockstep.aborted == ""
+    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"), record=True)
+    assert direct.result.cycles == lockstep.cycles == lockstep.planned_cycles
+    on_bus = read_recording(tmp_path / "lockstep.mcap")
+    from_file = read_recording(tmp_path / "direct.mcap")
+    for recording in (direct.recording, from_file):
+        _assert_tables_equal(on_bus.cycles, recording.cycles)
+        _assert_tables_equal(on_bus.truth, recording.truth)
+        assert _physics(recording) == _physics(on_bus)
+    assert len(from_file.frames) == 0 and len(on_bus.frames) > 3 * lockstep.cycles
+    assert from_file.metadata["trial"]["engine"] == "direct"
+    assert on_bus.metadata["trial"]["engine"] == "bus"
+
+
+def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: Path) -> None:
+    """The reversal heads for -0.2 m; limits of [-0.01, 0.05] m fault the drive (EMCY 0x8612,
+    reference limit) in the same cycle on either engine. The direct master sees the fault in
+    that cycle; over CAN with the compact plan the statusword travels in an event-driven TPDO
+    sent after the cycle's feedback, which the master takes in that cycle or the next,
+    as the two processes happen to be scheduled: the run ends there."""
+    spec = load_trial("hapticmaster-pd-none").with_overrides(
+        position_limits=(-0.01, 0.05), duration=3.0
+    )
+    lockstep = run_trial(spec, output=tmp_path / "lockstep.mcap")
+    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"))
+    assert "EMCY 0x8612" in lockstep.aborted and "EMCY 0x8612" in direct.result.aborted
+    cycles = direct.result.cycles
+    assert 1000 < cycles <= lockstep.cycles <= cycles + 1 < lockstep.planned_cycles
+    on_bus = read_recording(tmp_path / "lockstep.mcap")
+    faulted = on_bus.truth["cycle"] == cycles  # the cycle the drive faulted in, on either engine
+    assert np.array_equal(on_bus.truth["commanded_torque"][faulted], [0.0])
+    for name in ("position", "error", "u_sent"):
+        np.testing.assert_array_equal(on_bus.cycles[name][:cycles], direct.recording.cycles[name])
+
+
+def test_the_direct_engine_refuses_what_it_cannot_run(tmp_path: Path) -> None:
+    spec = load_trial("hapticmaster-pd-gms")
+    realtime = prepare_trial(spec.with_overrides(mode=Mode.REALTIME), output=tmp_path / "r.mcap")
+    with pytest.raises(ConfigError, match="mode.*lockstep"):
+        run_direct(realtime)
+    code = CliRunner().invoke(cli, ["run", "--engine", "direct", "--mode", "realtime"])
+    assert code.exit_code == 2 and "--engine" in code.output
+
+
+def test_hil_run_engine_direct_records_cycles_and_truth_and_no_frames(tmp_path: Path) -> None:
+    out = tmp_path / "d.mcap"
+    args = ["run", "hapticmaster-pd-gms", "--engine", "direct", "--duration", "0.4"]
+    result = CliRunner().invoke(cli, [*args, "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "engine              direct" in result.output
+    rec = read_recording(out)
+    assert len(rec.cycles) == len(rec.truth) == 1000 and len(rec.frames) == 0
+    assert not rec.truncated and rec.metadata["run"]["cycles"] == "1000"
+    again = CliRunner().invoke(cli, [*args, "--out", str(out)])
+    assert again.exit_code != 0 and "exists" in again.output  # never overwritten
