@@ -96,7 +96,7 @@ def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: 
 def test_the_direct_engine_refuses_what_it_cannot_run(tmp_path: Path) -> None:
     spec = load_trial("hapticmaster-pd-gms")
     realtime = prepare_trial(spec.with_overrides(mode=Mode.REALTIME), output=tmp_path / "r.mcap")
-    with pytest.raises(ConfigError, match="mode.*lockstep"):
+    with pytest.raises(ConfigError, match=r"mode.*lockstep"):
         run_direct(realtime)
     code = CliRunner().invoke(cli, ["run", "--engine", "direct", "--mode", "realtime"])
     assert code.exit_code == 2 and "--engine" in code.output
