@@ -64,6 +64,11 @@ def _live_children() -> set[int]:
     return child_processes(os.getpid())
 
 
+PROCESS_WIDE_THREADS = ("Dask-Offload",)
+"""Threads a library keeps for the life of the process once used (distributed's offload
+executor), not a test's to stop."""
+
+
 @pytest.fixture(autouse=True)
 def no_leaks() -> Iterator[None]:
     """Every test must stop the threads and processes it starts (buses, drive nodes,
@@ -73,7 +78,11 @@ def no_leaks() -> Iterator[None]:
     yield
     deadline = time.monotonic() + 2.0
     while True:
-        leaked = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+        leaked = [
+            t
+            for t in threading.enumerate()
+            if t not in before and t.is_alive() and not t.name.startswith(PROCESS_WIDE_THREADS)
+        ]
         processes = (_live_children() - children_before) if os.path.isdir("/proc") else set()
         if not (leaked or processes) or time.monotonic() > deadline:
             break

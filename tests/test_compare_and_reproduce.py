@@ -7,8 +7,6 @@ import io
 import json
 import math
 import re
-import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,14 +16,12 @@ from click.testing import CliRunner
 from hil.analysis.compare import ComparisonRow, comparison_row, to_csv, to_json, to_markdown
 from hil.cli.main import cli
 from hil.recording import CYCLE_TOPIC, ControllerCycle, Recorder, read_recording
-from hil.trial.matrix import (
+from hil.sweep.matrix import (
     HAPTICMASTER_TABLE_7_1,
-    DocumentRow,
     MatrixResult,
     check_table_7_1,
     matrix_table,
     run_matrix,
-    slot_cores,
 )
 
 RATE = 1000.0
@@ -145,10 +141,12 @@ def test_a_failed_trial_is_a_row_with_its_error(tmp_path: Path) -> None:
 
 
 def test_reproduce_hapticmaster_keeps_the_orderings_of_table_7_1(tmp_path: Path) -> None:
-    """The 002 matrix on the emulated HapticMaster (one trial per pair of cores): every
-    ordering of Table 7.1 holds and each PD row is within a factor 2 of the document
-    (velocity at the reversals); each trial's speed is printed."""
-    result = CliRunner().invoke(cli, ["reproduce", "hapticmaster", "--out", str(tmp_path)])
+    """The 002 matrix on the emulated HapticMaster, on the direct engine (which equals the
+    lockstep engine bit for bit: tests/test_direct_engine.py) on a local Dask cluster of two
+    workers: every ordering of Table 7.1 holds and each PD row is within a factor 2 of the
+    document (velocity at the reversals); each trial's speed is printed."""
+    args = ["reproduce", "hapticmaster", "--engine", "direct", "--jobs", "2"]
+    result = CliRunner().invoke(cli, [*args, "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert "FAILS" not in result.output, result.output
     assert result.output.count("holds ") == 18
@@ -156,43 +154,4 @@ def test_reproduce_hapticmaster_keeps_the_orderings_of_table_7_1(tmp_path: Path)
     for row in HAPTICMASTER_TABLE_7_1:
         rec = read_recording(tmp_path / f"{row.trial}.mcap")
         assert not rec.truncated and len(rec.cycles) == 30000 and len(rec.truth) == 30000
-
-
-def test_each_trial_gets_two_cores_until_there_are_more_jobs_than_pairs() -> None:
-    assert slot_cores([0, 1], 1) == (None, False)  # the whole machine, polling
-    assert slot_cores([0, 1, 2, 3], 2) == ([{0, 1}, {2, 3}], False)
-    assert slot_cores([0, 1], 2) == ([{0}, {1}], True)  # sharing: one core each, sleeping
-    assert slot_cores([0, 1, 2], 3) == ([{0}, {1}, {2}], True)
-    assert slot_cores([0, 1], 3) == ([{0}, {1}, {0}], True)
-
-
-def test_trials_are_watched_while_recordings_are_read_back(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Two slots, trials that take 0.3-0.6 s and a read-back of 1.5 s each: each trial's wall
-    time is its own (a loop that waited for a read-back would report trial b, which ends while
-    a is read, at 1.8 s or more), the next trial starts when a slot frees, and the shared
-    slots run `hil run` with the sleeping wait."""
-    import hil.trial.matrix as matrix
-
-    seconds = {"a": 0.3, "b": 0.6, "c": 0.3, "d": 0.3}
-    commands: list[list[str]] = []
-
-    def fake_command(trial: str, output: Path, force: bool, shared: bool) -> list[str]:
-        cmd = [sys.executable, "-c", f"import time; time.sleep({seconds[trial]})"]
-        commands.append([*cmd, "--spin-window 0" if shared else "polling"])
-        return cmd
-
-    def slow_result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixResult:
-        time.sleep(1.5)
-        return MatrixResult(row, None, wall, "not a real trial")
-
-    monkeypatch.setattr(matrix, "_command", fake_command)
-    monkeypatch.setattr(matrix, "_result", slow_result)
-    [template] = [r for r in HAPTICMASTER_TABLE_7_1 if r.trial == "hapticmaster-pd-none"]
-    rows = [replace(template, trial=name) for name in seconds]
-    results = run_matrix(rows, tmp_path, jobs=2)
-    assert [r.row.trial for r in results] == list(seconds)
-    for r in results:  # start-up of a Python process and the 50 ms polling included
-        assert seconds[r.row.trial] <= r.wall_time_s < seconds[r.row.trial] + 1.0, r
-    assert all(c[-1] == "--spin-window 0" for c in commands) and len(commands) == 4
+        assert rec.metadata["trial"]["engine"] == "direct"

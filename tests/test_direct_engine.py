@@ -17,8 +17,8 @@ from hil.cli.main import cli
 from hil.link.mode import Mode
 from hil.recording import read_recording
 from hil.recording.reader import LOG_TIME, Recording, Table
+from hil.sweep.matrix import HAPTICMASTER_TABLE_7_1
 from hil.trial.direct import run_direct
-from hil.trial.matrix import HAPTICMASTER_TABLE_7_1
 from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import load_trial

@@ -40,8 +40,10 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
         "hil.recording", "hil.analysis",
     },
+    "hil.sweep": {"hil.bus", "hil.link", "hil.recording", "hil.analysis", "hil.trial"},
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
+        "hil.sweep",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all

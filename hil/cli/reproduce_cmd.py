@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from hil.cli.common import friendly_errors
-from hil.trial.matrix import MATRICES, MatrixResult, check_table_7_1, matrix_table, run_matrix
+from hil.sweep.matrix import MATRICES, MatrixResult, check_table_7_1, matrix_table, run_matrix
+from hil.sweep.point import Engine
 
 
 @click.command("reproduce")
@@ -20,19 +21,35 @@ from hil.trial.matrix import MATRICES, MatrixResult, check_table_7_1, matrix_tab
 )  # fmt: skip
 @click.option(
     "--jobs", type=click.IntRange(min=1), default=None,
-    help="trials at a time [default: one per pair of cores; more share the cores, slower each]",
+    help="trials at a time: local Dask workers [default: lockstep one per pair of cores (more "
+    "share the cores, slower each), direct one per core]",
+)  # fmt: skip
+@click.option(
+    "--engine", type=click.Choice(["lockstep", "direct"]), default="lockstep", show_default=True,
+    help="lockstep: each trial over CAN with its emulated drive process; direct: stepped in "
+    "one process without a bus (the same results, faster)",
+)  # fmt: skip
+@click.option(
+    "--scheduler", default=None, metavar="ADDRESS",
+    help="run the trials on this Dask cluster instead of a local one (tcp://host:8786)",
 )  # fmt: skip
 @click.option("--force", is_flag=True, help="overwrite recordings already in the folder")
 @click.option("--markdown", is_flag=True, help="print the table as Markdown")
 @friendly_errors
 def reproduce_command(
-    matrix: str, folder: Path | None, jobs: int | None, force: bool, markdown: bool
+    matrix: str,
+    folder: Path | None,
+    jobs: int | None,
+    engine: Engine,
+    scheduler: str | None,
+    force: bool,
+    markdown: bool,
 ) -> None:
     """Run MATRIX (hapticmaster: 002 Table 7.1, PD with none, classic, one-sided arctan, LuGre
-    and GMS, PID with none and GMS) in lockstep as independent trials, as many at a time as
-    there are pairs of cores (a trial is two processes; more jobs share the cores, slower
-    each), record each, and print the results beside the document's values and the orderings
-    it must keep (exit status 1 if a trial failed or an ordering does not hold)."""
+    and GMS, PID with none and GMS) as independent trials on a Dask cluster (local by default,
+    as many lockstep trials at a time as there are pairs of cores), record each, and print the
+    results beside the document's values and the orderings it must keep (exit status 1 if a
+    trial failed or an ordering does not hold)."""
     rows = MATRICES[matrix]
     folder = folder or Path("recordings") / f"reproduce-{matrix}-{time.strftime('%Y%m%d-%H%M%S')}"
     click.echo(f"{len(rows)} trials into {folder}/")
@@ -43,7 +60,9 @@ def reproduce_command(
         click.echo(f"  {result.row.trial}: {status} ({result.wall_time_s:.1f} s{speed})")
 
     start = time.monotonic()
-    results = run_matrix(rows, folder, jobs=jobs, force=force, progress=done)
+    results = run_matrix(
+        rows, folder, jobs=jobs, force=force, progress=done, engine=engine, scheduler=scheduler
+    )
     click.echo(f"all trials in {time.monotonic() - start:.1f} s")
     click.echo("")
     click.echo(matrix_table(results, markdown=markdown))

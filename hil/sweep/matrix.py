@@ -19,21 +19,16 @@ the peak is the tacho ripple at full speed, the same for every compensator.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import subprocess
-import sys
-import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil.analysis.compare import ComparisonRow, comparison_row
+from hil.analysis.compare import ComparisonRow
 from hil.recording.errors import RecordingExistsError
-from hil.recording.reader import read_recording
-from hil.recording.run_summary import recorded_real_time_factor
+from hil.sweep.cluster import available_cores
+from hil.sweep.point import Engine
+from hil.trial.spec import load_trial
 from kernel.errors import BenchError, ConfigError
 
 
@@ -98,38 +93,6 @@ class Check:
 Progress = Callable[[MatrixResult], None]
 
 
-def _command(trial: str, output: Path, force: bool, shared: bool) -> list[str]:
-    cmd = [sys.executable, "-m", "hil", "run", trial, "--out", str(output)]
-    if shared:
-        cmd += ["--spin-window", "0"]  # sharing the cores: wait asleep, not polling
-    return [*cmd, "--force"] if force else cmd
-
-
-def _pin(pid: int, cores: set[int]) -> None:
-    """Run ``pid`` on ``cores`` only; set at once after the start, long before the trial
-    starts its emulated drive (which inherits it). Not pinned where that is not possible."""
-    with contextlib.suppress(AttributeError, OSError):
-        os.sched_setaffinity(pid, cores)
-
-
-def _cores() -> list[int]:
-    try:
-        return sorted(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return list(range(os.cpu_count() or 1))
-
-
-def slot_cores(cores: Sequence[int], jobs: int) -> tuple[list[set[int]] | None, bool]:
-    """The cores of each of ``jobs`` slots, and whether the slots share (one core each,
-    sleeping waits). One slot: the whole machine, unpinned. Slots that fit two cores each get
-    a pair; more slots than pairs get one core each (round robin)."""
-    if jobs == 1:
-        return None, False
-    if 2 * jobs <= len(cores):
-        return [{cores[2 * k], cores[2 * k + 1]} for k in range(jobs)], False
-    return [{cores[k % len(cores)]} for k in range(jobs)], True
-
-
 def run_matrix(
     rows: Sequence[DocumentRow],
     folder: Path,
@@ -137,98 +100,55 @@ def run_matrix(
     jobs: int | None = None,
     force: bool = False,
     progress: Progress | None = None,
+    engine: Engine = "lockstep",
+    scheduler: str | None = None,
 ) -> list[MatrixResult]:
-    """Run every row's trial into ``folder/TRIAL.mcap`` (what it prints into ``TRIAL.log``),
-    ``jobs`` at a time (default: one per pair of cores), and read the recordings back. A
-    trial that fails gives a row with its error; an existing recording is an error unless
-    ``force``."""
-    cores = _cores()
-    jobs = max(1, len(cores) // 2) if jobs is None else jobs
-    if jobs < 1:
+    """Run every row's trial into ``folder/TRIAL.mcap`` on ``engine``, as the points of a
+    sweep on Dask (:mod:`hil.sweep.cluster`): a local cluster of ``jobs`` workers (default
+    one per pair of cores for lockstep, one per core for direct) or the cluster at
+    ``scheduler``. A trial that fails gives a row with its error; an existing recording is
+    an error unless ``force``."""
+    from hil.sweep.cluster import dask_client, default_workers, run_tasks
+    from hil.sweep.point import PointOutcome, PointTask
+
+    if jobs is not None and jobs < 1:
         raise ConfigError("reproduce", "jobs", f"at least 1, got {jobs}")
-    pinning, shared = slot_cores(cores, jobs)
     folder.mkdir(parents=True, exist_ok=True)
     outputs = {r.trial: folder / f"{r.trial}.mcap" for r in rows}
     if not force:
         for path in outputs.values():
-            for existing in (path, _log(path)):
-                if existing.exists():
-                    raise RecordingExistsError(existing, "exists; use --force to overwrite it")
-    pending = list(rows)
-    running: dict[int, tuple[DocumentRow, subprocess.Popen[bytes], float]] = {}  # by slot
-    reading: list[tuple[DocumentRow, Future[MatrixResult]]] = []  # in the order they ended
+            if path.exists():
+                raise RecordingExistsError(path, "exists; use --force to overwrite it")
+    workers = default_workers(engine) if jobs is None else jobs
+    # lockstep trials beyond a pair of cores each share the cores: their waits sleep
+    shared = engine == "lockstep" and 2 * workers > available_cores()
     results: dict[str, MatrixResult] = {}
-    # recordings are read back by a worker thread, so that the loop goes on watching the
-    # trials (their end, hence their wall time and the start of the next) meanwhile
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="read-back") as reader:
+    tasks = []
+    for index, row in enumerate(rows):
         try:
-            while pending or running or reading:
-                for slot, (row, process, started) in list(running.items()):
-                    if process.poll() is not None:
-                        del running[slot]
-                        wall = time.monotonic() - started
-                        job = reader.submit(
-                            _result, row, outputs[row.trial], process.returncode, wall
-                        )
-                        reading.append((row, job))
-                for slot in range(jobs):
-                    if slot in running or not pending:
-                        continue
-                    row = pending.pop(0)
-                    with _log(outputs[row.trial]).open("wb") as log:
-                        process = subprocess.Popen(
-                            _command(row.trial, outputs[row.trial], force, shared),
-                            stdout=log,
-                            stderr=subprocess.STDOUT,
-                        )
-                    if pinning is not None:
-                        _pin(process.pid, pinning[slot])
-                    running[slot] = (row, process, time.monotonic())
-                while reading and reading[0][1].done():
-                    row, job = reading.pop(0)
-                    results[row.trial] = result = job.result()
-                    if progress is not None:
-                        progress(result)
-                time.sleep(0.05)
-        finally:
-            for _, process, _ in running.values():
-                process.terminate()  # Ctrl-C: each trial stops at a cycle boundary, finished
-            for _, process, _ in running.values():
-                try:
-                    process.wait(timeout=30.0)
-                except subprocess.TimeoutExpired:
-                    process.kill()
-                    process.wait()
-            for _, job in reading:
-                job.cancel()
+            spec = load_trial(row.trial)
+        except BenchError as err:
+            results[row.trial] = MatrixResult(row, None, 0.0, str(err))
+            continue
+        output = outputs[row.trial]
+        spin = 0.0 if shared else None
+        tasks.append(PointTask(index, row.trial, spec, engine, output, force, spin))
+    by_trial = {r.trial: r for r in rows}
+
+    def done(outcome: PointOutcome) -> None:
+        row = by_trial[outcome.key]
+        measured = outcome.comparison if outcome.status == "ok" else None
+        results[row.trial] = result = MatrixResult(
+            row, measured, outcome.wall_time_s, outcome.error, outcome.real_time_factor
+        )
+        if progress is not None:
+            progress(result)
+
+    if tasks:
+        with dask_client(scheduler, workers, engine, dashboard=False) as client:
+            if not run_tasks(client, tasks, done):
+                raise KeyboardInterrupt
     return [results[r.trial] for r in rows]
-
-
-def _log(output: Path) -> Path:
-    """What a trial's ``hil run`` printed: beside its recording."""
-    return output.with_suffix(".log")
-
-
-def _result(row: DocumentRow, output: Path, code: int, wall: float) -> MatrixResult:
-    """The row of a trial that ended with exit status ``code`` after ``wall`` [s]."""
-    try:
-        text = _log(output).read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        text = ""
-    if code != 0:
-        lines = [line for line in text.strip().splitlines() if line.strip()]
-        return MatrixResult(row, None, wall, lines[-1] if lines else f"exit status {code}")
-    try:
-        recording = read_recording(output)
-        measured = comparison_row(recording)
-    except BenchError as err:
-        return MatrixResult(row, None, wall, str(err))
-    factor = recorded_real_time_factor(recording.metadata)
-    planned = recording.metadata.get("trial", {}).get("cycles", "")
-    if measured.truncated or not planned.isdigit() or measured.cycles < int(planned):
-        why = "cut short" if measured.truncated else f"{measured.cycles} of {planned} cycles"
-        return MatrixResult(row, None, wall, f"incomplete recording ({why})", factor)
-    return MatrixResult(row, measured, wall, real_time_factor=factor)
 
 
 def _by(results: Sequence[MatrixResult], feedback: str, strategy: str) -> MatrixResult | None:
