@@ -17,6 +17,7 @@ from typing import Protocol
 import can
 
 from drive_emulator.node import DriveNode
+from drive_emulator.overrides import PlantOverrides
 from drive_emulator.plant import LeadScrewAxis
 from drive_emulator.presets import PlantPreset, load_preset
 from drive_emulator.truth_stream import TruthSender
@@ -131,8 +132,11 @@ def describe(preset_name: str, axes: Sequence[HostedAxis]) -> list[str]:
     ]
 
 
-def load(preset_name: str, first_node_id: int, seed: int) -> tuple[PlantPreset, list[HostedAxis]]:
-    preset = load_preset(preset_name)
+def load(
+    preset_name: str, first_node_id: int, seed: int, overrides: PlantOverrides | None = None
+) -> tuple[PlantPreset, list[HostedAxis]]:
+    """The preset (with ``overrides`` on every axis) and its drives (:func:`build_axes`)."""
+    preset = load_preset(preset_name, overrides)
     return preset, build_axes(preset, first_node_id, seed)
 
 

@@ -3,7 +3,9 @@
 A preset names one plant (``hapticmaster-z``, ``ballscrew-x``, ``xy-stage``) with one table per
 axis under ``[axes.NAME]``; an axis may ``inherit`` another axis of the same file and override
 some of its keys. Every key is checked: a missing or out-of-range value, or an unknown key, fails
-at load with a message naming the file, the key and the allowed range.
+at load with a message naming the file, the key and the allowed range. A trial's plant
+overrides (:mod:`drive_emulator.overrides`) change every axis table before it is checked; an
+error they cause names the override, not the preset file.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, cast
 
+from drive_emulator.overrides import PlantOverrides
 from drive_emulator.params import (
     AxisParams,
     EncoderParams,
@@ -66,14 +69,20 @@ class PlantPreset:
         return self.axes[name]
 
 
-def load_preset(name: str) -> PlantPreset:
-    """Load a shipped preset by name, or a preset file by path (ending in ``.toml``)."""
+def load_preset(name: str, overrides: PlantOverrides | None = None) -> PlantPreset:
+    """Load a shipped preset by name, or a preset file by path (ending in ``.toml``), with
+    ``overrides`` applied to every axis."""
     path = preset_path(name)
-    return parse_preset(read_toml(path), str(path))
+    return parse_preset(read_toml(path), str(path), overrides)
 
 
-def parse_preset(data: Mapping[str, Any], source: str) -> PlantPreset:
-    """Build a preset from parsed TOML ``data``; ``source`` names the file in errors."""
+def parse_preset(
+    data: Mapping[str, Any], source: str, overrides: PlantOverrides | None = None
+) -> PlantPreset:
+    """Build a preset from parsed TOML ``data``; ``source`` names the file in errors.
+
+    ``overrides`` change every axis table (``inherit`` merged) before it is checked; an error
+    they cause names the override's source and key (:meth:`PlantOverrides.explain`)."""
     root = Table(data, source)
     name = root.string("name")
     description = root.string("description", "")
@@ -86,8 +95,19 @@ def parse_preset(data: Mapping[str, Any], source: str) -> PlantPreset:
     axes: dict[str, AxisParams] = {}
     for axis_name in axes_table.names():
         merged = _inherited(raw_axes, axis_name, source)
-        axis = Table(merged, source, f"axes.{axis_name}")
-        axes[axis_name] = _axis(axis, f"{name}.{axis_name}", description, cycle_rate)
+        full_name, key = f"{name}.{axis_name}", f"axes.{axis_name}"
+        if not overrides:
+            axes[axis_name] = _axis(Table(merged, source, key), full_name, description, cycle_rate)
+        else:
+            where = f"plant {name} axis {axis_name}"
+            changed = overrides.apply(merged, where=where)
+            try:
+                axis = _axis(Table(changed, source, key), full_name, description, cycle_rate)
+            except ConfigError as err:
+                # the preset's own error, if it has one without the overrides
+                _axis(Table(merged, source, key), full_name, description, cycle_rate)
+                raise overrides.explain(err, merged, key, where) from err
+            axes[axis_name] = axis
         axes_table.table(axis_name)
     root.finish()
     return PlantPreset(name, description, cycle_rate, axes, source)

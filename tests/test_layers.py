@@ -48,10 +48,14 @@ HIL_LAYERS: dict[str, set[str]] = {
 its modules, or one module; ``hil`` itself, the version, is open to all)."""
 
 DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
-    "hil.cli.drive_cmd": {"drive_emulator.host", "drive_emulator.truth_stream"},
+    "hil.cli.drive_cmd": {
+        "drive_emulator.host",
+        "drive_emulator.overrides",
+        "drive_emulator.truth_stream",
+    },
     "hil.cli.presets_cmd": {"drive_emulator.presets"},
-    "hil.trial.prepare": {"drive_emulator.presets"},
-    "hil.trial.spec": {"drive_emulator.preset_files"},
+    "hil.trial.prepare": {"drive_emulator.presets", "drive_emulator.plant"},
+    "hil.trial.spec": {"drive_emulator.preset_files", "drive_emulator.overrides"},
 }
 """The only modules of ``hil`` that import the emulated drive, and what they import of it."""
 

@@ -12,6 +12,7 @@ from types import FrameType
 import click
 
 from drive_emulator import host
+from drive_emulator.overrides import PlantOverrides
 from drive_emulator.truth_stream import TruthSender
 from hil.bus import BusConfig
 from hil.cli.bus_options import BusOptions, bus_options
@@ -48,6 +49,11 @@ def _stop_with_parent(parent_pid: int) -> None:
     help="udp_loopback: poll for this long after a frame instead of sleeping [default 0.002]",
 )  # fmt: skip
 @click.option(
+    "--plant-overrides", default=None, metavar="JSON",
+    help='change the plant: e.g. \'{"friction.coulomb_scale": 1.1}\' (keys as in a trial\'s '
+    "[plant_overrides] table)",
+)  # fmt: skip
+@click.option(
     "--resolved-bus", default=None, hidden=True, metavar="JSON",
     help="the whole bus configuration as the trial runner resolved it (BusConfig.to_json); "
     "the bus options are then not used",
@@ -63,6 +69,7 @@ def drive_command(
     node_id: int,
     seed: int,
     truth_socket: str | None,
+    plant_overrides: str | None,
     spin_window: float | None,
     resolved_bus: str | None,
     parent_pid: int | None,
@@ -78,7 +85,8 @@ def drive_command(
         bus_config = bus.resolve()
     if spin_window is not None:
         bus_config = bus_config.with_extra(spin_window=spin_window)
-    preset, axes = host.load(plant, node_id, seed)
+    overrides = PlantOverrides.from_json(plant_overrides) if plant_overrides is not None else None
+    preset, axes = host.load(plant, node_id, seed, overrides)
     if node_id + len(axes) - 1 > 127:
         raise click.BadParameter(f"{len(axes)} axes do not fit from node id {node_id}")
     stop = StopFlag()  # set by a signal handler: no lock (see hil.stop)
@@ -93,6 +101,8 @@ def drive_command(
             click.echo(f"emulated {preset.name} on {bus_config.describe()}")
             for line in host.describe(preset.name, axes):
                 click.echo(f"  {line}")
+            if overrides:
+                click.echo(f"  plant overrides: {overrides.to_json()}")
             if bus_config.extra:
                 options = " ".join(f"{k}={v!r}" for k, v in sorted(bus_config.extra.items()))
                 click.echo(f"  bus keyword arguments: {options}")

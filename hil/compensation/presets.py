@@ -21,7 +21,9 @@ _CURVE_KINDS = ("static", "classic", "arctan", "one-sided-arctan", "lugre", "gms
 
 def identified_parameters(plant: str, kind: str, source: str) -> dict[str, Any]:
     """The shipped ``[compensator]`` parameters of ``kind`` for ``plant`` (empty for none,
-    and for an unknown kind, which the factory then reports).
+    and for an unknown kind, which the factory then reports). They are what was identified on
+    the machine, read from these files, never from the emulated plant's preset: a trial's
+    plant overrides do not reach the compensator.
 
     :raises ConfigError: naming ``source`` (the trial) when the plant has no such parameters.
     """

@@ -24,7 +24,8 @@ class EmulatedDriveProcess:
     ``spin_window``), so that it opens the very bus this side opens. On entry it waits (at most
     ``ready_timeout`` s) for the drive to say it is ready and keeps the lines it printed before
     (:attr:`banner`); on exit it sends SIGTERM, waits, and kills it if it does not stop. stderr
-    is collected in :attr:`errors`.
+    is collected in :attr:`errors`. ``plant_overrides`` is the trial's overrides as JSON text
+    (``PlantOverrides.to_json``), for the drive to load its plant with.
     """
 
     def __init__(
@@ -35,6 +36,7 @@ class EmulatedDriveProcess:
         seed: int = 0,
         node_id: int = 1,
         truth_socket: str | None = None,
+        plant_overrides: str | None = None,
         ready_timeout: float = 30.0,
     ) -> None:
         self.args = [sys.executable, "-m", "hil", "drive", "--plant", plant, "--seed", str(seed)]
@@ -42,6 +44,8 @@ class EmulatedDriveProcess:
         self.args += ["--parent-pid", str(os.getpid())]  # it stops when this process dies
         if truth_socket is not None:
             self.args += ["--truth-socket", truth_socket]
+        if plant_overrides is not None:
+            self.args += ["--plant-overrides", plant_overrides]
         self.ready_timeout = ready_timeout
         self.banner: list[str] = []
         self.output: list[str] = []

@@ -1,6 +1,12 @@
 """A trial checked and built before anything starts: reference, controller, compensator, bus,
-bus load, cycle plan and output file. Every bad input fails here, in one line, before a drive is
-started or a recording is opened."""
+bus load, cycle plan, output file and the emulated plant's overrides. Every bad input fails
+here, in one line, before a drive is started or a recording is opened.
+
+The controller side takes nothing from the overridden plant: the cycle rate comes from the
+untouched preset, the feedforward mass from the trial file, a compensator's parameters from the
+trial file or the identified ones (``hil/compensation/presets``). The overrides only go to the
+emulated drive (and into the recording); the plant is loaded with them here only to check
+them."""
 
 from __future__ import annotations
 
@@ -31,6 +37,7 @@ from kernel.errors import ConfigError
 __all__ = [
     "PreparedTrial",
     "TrialPlan",
+    "check_plant_overrides",
     "default_output",
     "plan_trial",
     "prepare_trial",
@@ -53,6 +60,8 @@ def default_output(spec: TrialSpec, folder: Path = Path("recordings")) -> Path:
 
 
 def _plant_rate(spec: TrialSpec) -> float:
+    """The trial's rate, else the emulated plant's (the untouched preset: overrides change
+    axis tables, never the cycle rate)."""
     if spec.rate is not None:
         return spec.rate
     if spec.bus is not None:
@@ -60,6 +69,36 @@ def _plant_rate(spec: TrialSpec) -> float:
     from drive_emulator.presets import load_preset  # the emulated plant's own rate
 
     return load_preset(spec.plant).axis(spec.axis).cycle_rate
+
+
+def check_plant_overrides(spec: TrialSpec) -> None:
+    """Load the emulated plant with the trial's overrides and build its axes, so that a bad
+    override fails now, naming the trial file and ``plant_overrides.KEY``.
+
+    :raises ConfigError: also for overrides on a real drive (``--real-drive``).
+    """
+    overrides = spec.plant_overrides
+    if not overrides:
+        return
+    if spec.bus is not None:
+        raise ConfigError(
+            spec.source, "plant_overrides", "a real drive (a bus was given) has no emulated plant"
+        )
+    from drive_emulator.plant import LeadScrewAxis  # the plant models, as the drive builds them
+    from drive_emulator.presets import load_preset
+
+    preset = load_preset(spec.plant, overrides)
+    for name, params in preset.axes.items():
+        try:
+            LeadScrewAxis(params, seed=spec.seed)
+        except ConfigError as err:
+            key = overrides.key(next(iter(overrides))) if len(overrides) == 1 else "plant_overrides"
+            raise ConfigError(
+                spec.source,
+                key,
+                f"({', '.join(overrides)}) leave plant {preset.name} axis {name} unfit to "
+                f"emulate: '{err.key}': {err.expected}",
+            ) from err
 
 
 def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> TrialPlan:
@@ -73,9 +112,12 @@ def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> Tr
 
 def recording_metadata(spec: TrialSpec, plan: TrialPlan) -> dict[str, dict[str, str]]:
     """The metadata records a trial's recording starts with: the trial (resolved), the plant
-    (and an emulated plant's preset text), the software and the host."""
+    (an emulated plant's preset text, untouched, and the overrides as JSON, ``{}`` for none),
+    the software and the host."""
     resolved = asdict(spec)
     resolved.pop("text")
+    overrides = spec.plant_overrides
+    resolved["plant_overrides"] = dict(overrides) if overrides is not None else None
     trial = {
         "name": spec.name,
         "source": spec.source,
@@ -86,7 +128,11 @@ def recording_metadata(spec: TrialSpec, plan: TrialPlan) -> dict[str, dict[str, 
         "seed": str(spec.seed),
         "pdo": spec.pdo,
     }
-    plant = {"preset": spec.plant, "axis": spec.axis or ""}
+    plant = {
+        "preset": spec.plant,
+        "axis": spec.axis or "",
+        "overrides": overrides.to_json() if overrides is not None else "{}",
+    }
     if spec.bus is None:
         from drive_emulator.presets import preset_path
 
@@ -120,7 +166,8 @@ class PreparedTrial:
 def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
     """The trial's compensator, and the trial with the parameters it got: a ``[compensator]``
     table with only the kind takes those identified for the plant (``hil/compensation/
-    presets``; errors then name that file), and the recording says which they were."""
+    presets``; errors then name that file), and the recording says which they were. Never
+    from the plant preset: the plant overrides stay unseen by the compensator."""
     if spec.compensator:
         params, source = dict(spec.compensator), spec.source
     else:
@@ -150,7 +197,7 @@ def prepare_trial(
     bus_config: BusConfig | None = None,
 ) -> PreparedTrial:
     """Check and build everything a trial needs (reference, controller, compensator, bus, bus
-    load, output file) without starting anything.
+    load, output file, the plant with its overrides) without starting anything.
 
     The drive is emulated unless the trial has a ``[bus]`` table (or ``--real-drive`` gave it
     one); ``bus_config`` is the bus to use, by default a fresh port for an emulated drive and
@@ -158,6 +205,7 @@ def prepare_trial(
     base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
     reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)
     plan = plan_trial(spec, reference, output)
+    check_plant_overrides(spec)
     if plan.output.exists() and not force:
         raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
     h = 1.0 / plan.rate

@@ -147,9 +147,10 @@ def _run(
             idle=taps.idle if lockstep else None,
         )
         if trial.emulated:
+            overrides = spec.plant_overrides.to_json() if spec.plant_overrides else None
             emulator = EmulatedDriveProcess(
                 trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
-                truth_socket=taps.truth_socket,
+                truth_socket=taps.truth_socket, plant_overrides=overrides,
             )  # fmt: skip
             stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
             stack.enter_context(emulator)

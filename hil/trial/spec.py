@@ -2,7 +2,9 @@
 
 A trial names a plant (a preset of the emulated drive, or a real drive reached through the
 ``[bus]`` table), a controller, a reference, an optional friction compensator, the cycle rate,
-the duration, lockstep or real time, a seed and where the recording goes. Shipped trials live
+the duration, lockstep or real time, a seed, where the recording goes and, for an emulated
+drive, ``[plant_overrides]`` (changes to the emulated plant that the compensator does not see,
+:mod:`drive_emulator.overrides`). Shipped trials live
 in ``hil/trial/presets/``; ``hil run NAME`` takes one of them, ``hil run FILE.toml`` a file.
 Every key is checked; an error names the file, the key and what was expected.
 """
@@ -14,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from drive_emulator.overrides import PlantOverrides, parse_overrides
 from drive_emulator.preset_files import preset_path
 from hil.link.mode import Mode
 from hil.link.pdo_plan import PLANS
@@ -73,6 +76,7 @@ class TrialSpec:
     output: Path | None = None
     position_limits: tuple[float, float] | None = None  # m: the drive faults beyond them
     dob: DobSpec | None = None  # disturbance observer, None: off
+    plant_overrides: PlantOverrides | None = None  # the emulated plant's, unseen by the controller
 
     def with_overrides(self, **changes: Any) -> TrialSpec:
         """A copy with command-line overrides (None values are ignored)."""
@@ -176,6 +180,20 @@ def _bus(root: Table) -> BusSpec | None:
     return bus
 
 
+def _plant_overrides(root: Table, source: str, bus: BusSpec | None) -> PlantOverrides | None:
+    """The ``[plant_overrides]`` table, checked against a plant when the trial is prepared."""
+    if not root.has("plant_overrides"):
+        return None
+    if bus is not None:
+        raise root.error(
+            "plant_overrides", "a drive on a [bus] is a real one: it has no emulated plant"
+        )
+    raw = root.raw("plant_overrides")
+    if not isinstance(raw, Mapping):
+        raise root.error("plant_overrides", f"a table, got {raw!r}")
+    return parse_overrides(raw, source, "plant_overrides")
+
+
 def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSpec:
     """Build a :class:`TrialSpec` from parsed TOML ``data``; ``source`` names the file. Keys
     are read (and refused) in the order the file format lists them."""
@@ -194,14 +212,15 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     reference_kind, reference = _kind_and_params(root.table("reference"))
     mass = _feedforward_mass(root)
     compensator_kind, compensator = _kind_and_params(root.table("compensator", required=False))
+    dob, bus = _dob(root), _bus(root)
     spec = TrialSpec(
         name=name, description=description, source=source, text=text, plant=plant, axis=axis,
         rate=rate, duration=duration, mode=mode, seed=seed, pdo=pdo, node_id=node_id,
         controller_kind=controller_kind, controller=controller,
         reference_kind=reference_kind, reference=reference, feedforward_mass=mass,
         compensator_kind=compensator_kind, compensator=compensator,
-        dob=_dob(root), bus=_bus(root), output=Path(output) if output else None,
-        position_limits=limits,
+        dob=dob, bus=bus, output=Path(output) if output else None, position_limits=limits,
+        plant_overrides=_plant_overrides(root, source, bus),
     )  # fmt: skip
     root.finish()
     return spec
