@@ -321,3 +321,14 @@ def test_a_run_with_overrides_has_other_truth_and_records_them(tmp_path: Path) -
     # the controller side ran the same law: the friction feedforward (none) and the reference
     for column in ("ref_position", "u_friction"):
         np.testing.assert_array_equal(recordings[0].cycles[column], recordings[1].cycles[column])
+
+
+def test_hil_drive_reports_bad_plant_overrides_in_one_line() -> None:
+    args = ["drive", "--plant", "ballscrew-x", "--plant-overrides", '{"friction.static_scale": 2}']
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1
+    assert result.output.strip().splitlines()[-1] == (
+        "Error: --plant-overrides: 'friction.static_scale': nothing to scale in plant "
+        "ballscrew-x axis x (friction model 'rolling'): scales static of both sides "
+        "(static, lugre, gms)"
+    )
