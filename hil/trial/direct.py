@@ -64,10 +64,10 @@ class _Records:
 
 def _drive(trial: PreparedTrial) -> DirectDrive:
     """The emulated drive the lockstep engine would start for ``trial``: the preset's axes
-    numbered from the trial's node id, each seeded as the drive process seeds it; the one at
-    the trial's node id."""
+    (with the trial's plant overrides) numbered from the trial's node id, each seeded as the
+    drive process seeds it; the one at the trial's node id."""
     spec = trial.spec
-    axes = build_axes(load_preset(spec.plant), spec.node_id, spec.seed)
+    axes = build_axes(load_preset(spec.plant, spec.plant_overrides), spec.node_id, spec.seed)
     hosted = next(a for a in axes if a.node_id == spec.node_id)
     return DirectDrive(hosted.node_id, hosted.axis)
 
