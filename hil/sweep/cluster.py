@@ -73,13 +73,18 @@ def dask_client(
     n = default_workers(engine) if workers is None else workers
     if n < 1:
         raise ConfigError("--workers", str(n), "at least 1 worker")
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0" if dashboard else None,
-        silence_logs=logging.ERROR,
-    )
+    import dask
+
+    # the workers' statistical profiler samples every thread's stack every 10 ms: in a point's
+    # pure-Python cycle loop that takes the GIL often enough to halve its speed
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0" if dashboard else None,
+            silence_logs=logging.ERROR,
+        )
     try:
         with Client(cluster) as client:
             yield client

@@ -14,6 +14,7 @@ recording (when asked for) holds the controller cycles, the drive's truth and th
 
 from __future__ import annotations
 
+import gc
 import heapq
 import math
 import operator
@@ -104,11 +105,18 @@ def run_direct(
     link.configure(1.0 / plan.rate, spec.position_limits)
     link.enable()
     records = _Records()
+    # as the lockstep master does: the young generations are still collected, but a full
+    # pass no longer walks every object of the set-up (or of the worker process hosting it)
+    freezing = gc.isenabled() and gc.get_freeze_count() == 0
+    if freezing:
+        gc.freeze()
     started = time.perf_counter()
     try:
         cycles, aborted = _loop(trial, drive, link, records, truth, stop, progress)
     finally:
         wall_time = time.perf_counter() - started
+        if freezing:
+            gc.unfreeze()
         link.send_force(0.0)
         link.disable()
     result = TrialResult(
