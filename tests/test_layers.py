@@ -40,6 +40,9 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
         "hil.recording", "hil.analysis",
     },
+    "hil.sweep": {
+        "hil.reference", "hil.compensation", "hil.control", "hil.analysis", "hil.trial",
+    },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
     },

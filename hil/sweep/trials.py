@@ -1,0 +1,224 @@
+"""A sweep's points as trials: the point's values set into the base trial, checked as a trial
+file is, errors named by the sweep file and key.
+
+:func:`point_trial` sets each swept key into a copy of the base trial's TOML and parses it
+with :func:`hil.trial.spec.parse_trial`; :func:`check_sweep` does so for every point and also
+builds each point's reference, controller, compensator and disturbance observer (as
+:func:`hil.trial.prepare.prepare_trial` will), so that a misspelt key or a bad grid value fails
+at once, in one line naming the sweep file and the key (``grid."compensator.gms.attraction"``).
+A random draw that a point's trial refuses (out of range) is that point's error, reported in
+its row, unless every point refuses its draws (then the key is wrong: a sweep error). What only
+the runner finds (the plant's own checks of an override, a fault while running) is the point's
+error too, recorded in its row: the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hil.compensation import build_compensator
+from hil.compensation.presets import identified_parameters, preset_source
+from hil.control.dob import DisturbanceObserver
+from hil.control.factory import build_controller
+from hil.reference.factory import build_reference
+from hil.sweep.points import Point, sweep_points
+from hil.sweep.spec import Sweep, section_key, trial_key
+from hil.trial.prepare import plan_trial
+from hil.trial.spec import TrialSpec, check_plant, parse_trial
+from kernel.errors import ConfigError
+
+__all__ = ["PointTrial", "check_sweep", "check_trial", "point_data", "point_text", "point_trial"]
+
+
+@dataclass(frozen=True)
+class PointTrial:
+    """A point and its trial, or why the trial was refused (one line; ``spec`` is None)."""
+
+    point: Point
+    spec: TrialSpec | None
+    error: str = ""
+
+
+def point_data(sweep: Sweep, point: Point) -> dict[str, Any]:
+    """The base trial's TOML with the point's values set: named ``SWEEP@INDEX``, the point's
+    seed, no ``output`` (the runner names recordings). When a swept key is in
+    ``[compensator]`` and the base's table gives only the kind, the table is first filled with
+    the parameters identified for the plant, so that the other parameters keep their values.
+
+    :raises ConfigError: naming the base trial and the trial key (:func:`point_trial` names
+        the sweep instead).
+    """
+    data = copy.deepcopy(dict(sweep.base_data))
+    data.pop("output", None)
+    data["name"] = f"{sweep.name}@{point.index}"
+    _fill_compensator(data, sweep, point)
+    for key, value in point.values.items():
+        _set(data, key, copy.deepcopy(value), sweep.base_source)
+    return data
+
+
+def _fill_compensator(data: dict[str, Any], sweep: Sweep, point: Point) -> None:
+    table = data.get("compensator")
+    swept = [k for k in point.values if k.startswith("compensator.") and k != "compensator.kind"]
+    if not swept or not isinstance(table, dict) or set(table) != {"kind"}:
+        return
+    kind = point.values.get("compensator.kind", table["kind"])
+    plant = point.values.get("plant", data.get("plant"))
+    if isinstance(kind, str) and isinstance(plant, str):
+        params = identified_parameters(plant, kind, sweep.base_source)
+        data["compensator"] = {"kind": table["kind"], **copy.deepcopy(params)}
+
+
+def _set(data: dict[str, Any], key: str, value: Any, source: str) -> None:
+    """Set sweep ``key`` in the trial ``data`` (``plant.X``: one dotted key of
+    ``[plant_overrides]``), creating intermediate tables."""
+    plant = key.startswith("plant.")
+    path = ["plant_overrides", key[len("plant.") :]] if plant else key.split(".")
+    table = data
+    for depth, name in enumerate(path[:-1]):
+        table = table.setdefault(name, {})
+        if not isinstance(table, dict):
+            where = ".".join(path[: depth + 1])
+            raise ConfigError(source, where, f"a table (to set {trial_key(key)}), got {table!r}")
+    table[path[-1]] = value
+
+
+def point_text(sweep: Sweep, point: Point) -> str:
+    """The trial's text for its recording: the base file, then a comment block with the
+    sweep, the point and its values."""
+    lines = [
+        f"# hil sweep {sweep.name} ({sweep.source}): point {point.index}, key {point.key}",
+        *(f"# {key} = {_toml(value)}" for key, value in point.values.items()),
+    ]
+    return sweep.base_text.rstrip("\n") + "\n\n" + "\n".join(lines) + "\n"
+
+
+def _toml(value: Any) -> str:
+    """A value written the TOML way (for a comment)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+    return str(value)
+
+
+def point_trial(sweep: Sweep, point: Point) -> TrialSpec:
+    """The point's trial, parsed as a trial file is.
+
+    :raises ConfigError: naming the sweep file and the swept key that fails
+        (``grid."reference.peak_velocity"``), or the trial's file and key when no swept key is
+        involved (the sweep and the point are named then).
+    """
+    try:
+        return _parsed(sweep, point)
+    except ConfigError as err:
+        raise _for_sweep(sweep, point, err)[1] from err
+
+
+def _parsed(sweep: Sweep, point: Point) -> TrialSpec:
+    return parse_trial(point_data(sweep, point), sweep.base_source, point_text(sweep, point))
+
+
+def check_sweep(sweep: Sweep) -> list[PointTrial]:
+    """Every point's trial, built and checked before anything runs (the base trial first).
+
+    :raises ConfigError: for the base trial (naming its file), a grid key or value, or a
+        random key every point refuses (naming the sweep file and the key).
+    """
+    check_trial(sweep.base_spec)
+    checked: list[PointTrial] = []
+    refused: dict[str, list[ConfigError]] = {}
+    for point in sweep_points(sweep):
+        try:
+            spec = _parsed(sweep, point)
+            check_trial(spec)
+        except ConfigError as err:
+            section, mapped = _for_sweep(sweep, point, err)
+            if section != "random":
+                raise mapped from err
+            refused.setdefault(mapped.key, []).append(mapped)
+            checked.append(PointTrial(point, None, str(mapped)))
+        else:
+            checked.append(PointTrial(point, spec))
+    for errors in refused.values():
+        if len(errors) == len(checked):
+            raise errors[0]
+    return checked
+
+
+def _for_sweep(sweep: Sweep, point: Point, err: ConfigError) -> tuple[str | None, ConfigError]:
+    """``err`` (keyed by the trial's dotted key) named by the swept key it comes from, with its
+    section (``grid`` or ``random``); None and the error with the point added if none."""
+    swept = {trial_key(a.key): ("grid", a.key) for a in sweep.grid}
+    swept |= {trial_key(d.key): ("random", d.key) for d in sweep.random}
+    failing = err.key.replace('"', "")
+    matches = [
+        k for k in swept
+        if failing == k or failing.startswith((k + ".", k + "[")) or k.startswith(failing + ".")
+    ]  # fmt: skip
+    if not matches:
+        where = f"sweep {sweep.source}, point {point.index}: {point.key}"
+        return None, ConfigError(err.source, err.key, f"{err.expected} ({where})")
+    section, key = swept[max(matches, key=len)]
+    detail = err.expected if failing == trial_key(key) else f"{failing}: {err.expected}"
+    return section, ConfigError(
+        sweep.source, section_key(section, key), f"{detail} (point {point.index})"
+    )
+
+
+def check_trial(spec: TrialSpec) -> None:
+    """Build what :func:`hil.trial.prepare.prepare_trial` builds from the trial's tables (plant
+    name, reference, controller, compensator, disturbance observer) and drop it: nothing
+    started, no bus, no output file.
+
+    :raises ConfigError: keyed by the trial's dotted key (``reference.peak_velocity``, not the
+        factory's ``peak_velocity``).
+    """
+    with _keyed("plant"):
+        check_plant(spec)
+    base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
+    with _keyed("reference"):
+        reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)
+    with _keyed("plant"):
+        h = 1.0 / plan_trial(spec, reference, Path("unused.mcap")).rate
+    with _keyed("controller"):
+        build_controller(spec.controller_kind, spec.controller, h, spec.source)
+    with _keyed("compensator"):
+        params, source = dict(spec.compensator), spec.source
+        if not params:
+            params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
+            source = preset_source(spec.plant) if params else spec.source
+        build_compensator(spec.compensator_kind, params, source, h)
+    dob = spec.dob
+    mass = dob.mass if dob is not None and dob.mass is not None else spec.feedforward_mass
+    if dob is not None and mass > 0.0:
+        with _keyed("dob"):
+            DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit)
+
+
+@contextmanager
+def _keyed(table: str) -> Iterator[None]:
+    """Re-raise a factory's ConfigError keyed within ``table`` by the trial's dotted key."""
+    try:
+        yield
+    except ConfigError as err:
+        key = err.key
+        if table == "plant":
+            key = "rate" if key == "rate" else "plant"
+        elif key in ("", "-"):
+            key = table
+        elif key != table and not key.startswith(table + "."):
+            key = f"{table}.{key}"
+        raise ConfigError(err.source, key, err.expected) from err
