@@ -39,9 +39,7 @@ def test_points_are_the_grid_product_in_file_order_with_seeds_innermost(tmp_path
     assert sweep.name == "my-sweep"  # the file's stem
     assert sweep.size() == len(points) == 12
     assert sweep.swept_keys() == ["reference.peak_velocity", "compensator.gms.attraction", "seed"]
-    expected = [
-        (v, c, s) for v in (0.05, 0.1) for c in (5e3, 1e4, 2e4) for s in (3, 7)
-    ]  # fmt: skip
+    expected = [(v, c, s) for v in (0.05, 0.1) for c in (5e3, 1e4, 2e4) for s in (3, 7)]
     assert [tuple(p.values.values()) for p in points] == expected
     assert [p.index for p in points] == list(range(12))
     assert points[5].key == (
@@ -149,8 +147,8 @@ def test_random_draws_repeat_and_do_not_depend_on_order_or_grid(tmp_path: Path) 
 
 
 def test_random_draws_follow_their_distribution() -> None:
-    normal = [draw(Draw("plant.friction.coulomb_scale", "normal", (1.0, 0.1)), 0, s)
-              for s in range(1, 2001)]  # fmt: skip
+    d = Draw("plant.friction.coulomb_scale", "normal", (1.0, 0.1))
+    normal = [draw(d, 0, s) for s in range(1, 2001)]
     assert statistics.fmean(normal) == pytest.approx(1.0, abs=4 * 0.1 / 2000**0.5)
     assert statistics.stdev(normal) == pytest.approx(0.1, rel=0.06)
     uniform = [draw(Draw("k", "uniform", (2.0, 3.0)), 0, s) for s in range(2000)]
@@ -198,6 +196,9 @@ def _error(tmp_path: Path, body: str) -> ConfigError:
          'random."reference.stroke".uniform', "low < high"),
         ("sed = 3\n", "sed", "unknown key"),
         ("seed = {range = [5, 2]}\n", "seed.range", "first <= last"),
+        ("seed = {range = [0, 4000000]}\n", "seed.range", "at most 1000000"),
+        ('seed = {range = [1, 1000]}\n[grid]\n"controller.k" = {linspace = [1e5, 2e5, 1001]}\n',
+         "grid", "at most 1000000 points, got 1001000"),
         ("seed = -1\n", "seed", "an integer in [0,"),
     ],
 )  # fmt: skip
@@ -213,6 +214,9 @@ def test_an_unknown_base_is_named_by_the_base_key(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     path.write_text('base = "no-such-trial"\n', encoding="utf-8")
     with pytest.raises(ConfigError, match=r"s\.toml: 'base': unknown trial"):
+        load_sweep(str(path))
+    path.write_text('base = "nowhere/t.toml"\n', encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"s\.toml: 'base': a trial file: .*nowhere/t\.toml"):
         load_sweep(str(path))
 
 
@@ -246,11 +250,11 @@ def test_plant_keys_set_the_preset_and_the_plant_overrides(tmp_path: Path) -> No
     data = point_data(sweep, point)
     assert data["plant"] == "hapticmaster-z"
     scale = point.values["plant.friction.coulomb_scale"]
-    assert data["plant_overrides"] == {"friction.positive.coulomb": 30.0,
-                                       "friction.coulomb_scale": scale}  # fmt: skip
+    overrides = {"friction.positive.coulomb": 30.0, "friction.coulomb_scale": scale}
+    assert data["plant_overrides"] == overrides
     if "plant_overrides" in {f.name for f in dataclasses.fields(TrialSpec)}:
         spec = point_trial(sweep, point)
-        assert dict(spec.plant_overrides) == data["plant_overrides"]  # type: ignore[attr-defined]
+        assert dict(spec.plant_overrides) == overrides  # type: ignore[attr-defined]
     else:  # until trial files take [plant_overrides]: refused, named by the swept key
         with pytest.raises(ConfigError) as caught:
             point_trial(sweep, point)

@@ -42,7 +42,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,6 +56,7 @@ from kernel.tables import ShippedFiles, Table, read_toml
 
 __all__ = [
     "DISTRIBUTIONS",
+    "MAX_POINTS",
     "Axis",
     "Draw",
     "Sweep",
@@ -79,6 +80,8 @@ _RESERVED = {
 _CHOICES = "{normal = [mean, sigma]}, {uniform = [low, high]}, {lognormal = [mu, sigma]}"
 _KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
 _SEED_MAX = 2**32 - 1
+MAX_POINTS = 1_000_000
+"""The most points a sweep may have."""
 
 
 @dataclass(frozen=True)
@@ -199,6 +202,9 @@ def parse_sweep(data: Mapping[str, Any], source: str, text: str = "") -> Sweep:
     random = _random(root.table("random", required=False), source)
     root.finish()
     _check_keys([a.key for a in grid], [d.key for d in random], source)
+    size = math.prod(len(a.values) for a in grid) * len(seeds)
+    if size > MAX_POINTS:
+        raise ConfigError(source, "grid", f"at most {MAX_POINTS} points, got {size}")
     return Sweep(
         name=name, description=description, source=source, text=text, base=base,
         base_source=str(base_path), base_data=base_data, base_text=base_spec.text,
@@ -208,8 +214,10 @@ def parse_sweep(data: Mapping[str, Any], source: str, text: str = "") -> Sweep:
 
 def _base_path(base: str, source: str) -> Path:
     if base.endswith(".toml"):
-        path = Path(base)
-        return path if path.is_absolute() else Path(source).parent / path
+        path = Path(base) if Path(base).is_absolute() else Path(source).parent / base
+        if not path.is_file():
+            raise ConfigError(source, "base", f"a trial file: {path} is not there")
+        return path
     try:
         return trial_path(base)
     except ConfigError as err:
@@ -227,8 +235,10 @@ def _seeds(root: Table, source: str, default: int) -> tuple[int, ...]:
         if not isinstance(pair, list) or len(pair) != 2:
             raise table.error("range", f"[first, last] (both included), got {pair!r}")
         first, last = (_seed(source, f"seed.range[{i}]", v) for i, v in enumerate(pair))
-        if first > last:
-            raise table.error("range", f"[first, last] with first <= last, got {pair!r}")
+        if not first <= last < first + MAX_POINTS:
+            raise table.error(
+                "range", f"[first, last] with first <= last, at most {MAX_POINTS}, got {pair!r}"
+            )
         return tuple(range(first, last + 1))
     if isinstance(value, list):
         if not value:
@@ -252,7 +262,9 @@ def _unique(source: str, key: str, values: Sequence[Any]) -> None:
         seen.add(encoded)
 
 
-def _flat(table: Table | None, is_leaf: Any, prefix: str = "") -> list[tuple[str, Any]]:
+def _flat(
+    table: Table | None, is_leaf: Callable[[Mapping[str, Any]], bool], prefix: str = ""
+) -> list[tuple[str, Any]]:
     """The keys of ``table`` as dotted keys, unquoted dotted keys (nested tables) flattened;
     ``is_leaf(value)`` says where a value starts."""
     if table is None:
