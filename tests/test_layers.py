@@ -40,7 +40,10 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
         "hil.recording", "hil.analysis",
     },
-    "hil.sweep": {"hil.bus", "hil.link", "hil.recording", "hil.analysis", "hil.trial"},
+    "hil.sweep": {
+        "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
+        "hil.recording", "hil.analysis", "hil.trial",
+    },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
         "hil.sweep",
