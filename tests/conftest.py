@@ -60,8 +60,22 @@ def child_processes(parent: int) -> set[int]:
     return children
 
 
+PROCESS_WIDE_CHILDREN = ("multiprocessing.resource_tracker",)
+"""Helper processes a library keeps for the life of the process once used (multiprocessing's
+resource tracker, started by the first spawned process: Dask's local workers)."""
+
+
+def _process_wide(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            cmdline = f.read().decode(errors="replace")
+    except OSError:
+        return False
+    return any(name in cmdline for name in PROCESS_WIDE_CHILDREN)
+
+
 def _live_children() -> set[int]:
-    return child_processes(os.getpid())
+    return {pid for pid in child_processes(os.getpid()) if not _process_wide(pid)}
 
 
 PROCESS_WIDE_THREADS = ("Dask-Offload",)

@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from hil.analysis.report import analyze
+from hil.analysis.report import AnalysisResult, analyze
 from hil.recording.reader import Recording
 
 
@@ -57,9 +57,10 @@ def _resolved(recording: Recording) -> Mapping[str, Any]:
     return value if isinstance(value, dict) else {}
 
 
-def comparison_row(recording: Recording) -> ComparisonRow:
-    """The row of one recording (read with :func:`hil.recording.reader.read_recording`)."""
-    report = analyze(recording)
+def comparison_row(recording: Recording, report: AnalysisResult | None = None) -> ComparisonRow:
+    """The row of one recording (read with :func:`hil.recording.reader.read_recording`), from
+    its analysis (made here unless given)."""
+    report = analyze(recording) if report is None else report
     resolved = _resolved(recording)
     dob = resolved.get("dob")
     return ComparisonRow(

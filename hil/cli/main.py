@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "presets": ("hil.cli.presets_cmd", "presets_command"),
     "reproduce": ("hil.cli.reproduce_cmd", "reproduce_command"),
     "run": ("hil.cli.run_cmd", "run_command"),
+    "sweep": ("hil.cli.sweep_cmd", "sweep_command"),
 }
 """Subcommand name -> (module, click command in it)."""
 

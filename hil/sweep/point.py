@@ -106,7 +106,10 @@ def _run(task: PointTask, stop: StopSignal | None, started: float) -> PointOutco
             result = execute_trial(prepared, stop=stop)
             recording = read_recording(output)
         report = analyze(recording, bitrate=bus.bitrate)
-        comparison = comparison_row(recording)
+        comparison = comparison_row(recording, report)
+    metrics = report.as_dict()
+    if task.output is None:
+        metrics["file"] = ""  # a scratch file, gone
     error = result.aborted or (
         f"stopped after {result.cycles} of {result.planned_cycles} cycles"
         if result.stopped_early
@@ -123,6 +126,6 @@ def _run(task: PointTask, stop: StopSignal | None, started: float) -> PointOutco
         cycles=result.cycles,
         planned_cycles=result.planned_cycles,
         output=str(task.output or ""),
-        metrics=report.as_dict(),
+        metrics=metrics,
         comparison=comparison,
     )

@@ -1,0 +1,229 @@
+"""``hil sweep``: a sweep file's points as trials on a Dask cluster, one results row each.
+
+The sweep and every point's trial are checked before a worker starts (a typo fails at once, in
+one line). Then the points not yet done in ``--out`` run as Dask tasks; each finished point's
+row goes into the results file (rewritten atomically every few seconds and at the end), so a
+re-run with the same ``--out`` skips what is done, and Ctrl-C (or SIGTERM) stops the points in
+flight at a cycle boundary and keeps what finished.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import time
+from dataclasses import replace
+from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, cast
+
+import click
+
+from hil.cli.common import friendly_errors
+
+if TYPE_CHECKING:
+    from hil.sweep.point import Engine
+    from hil.sweep.points import Point
+    from hil.sweep.results import ResultsTable
+    from hil.sweep.spec import Sweep
+    from hil.sweep.trials import PointTrial
+
+WRITE_EVERY_S = 5.0
+"""[s] how often the results file is rewritten while points finish."""
+PROGRESS_EVERY_S = 5.0
+"""[s] how often a progress line is printed (also when the output is piped)."""
+
+
+class _Progress:
+    """Points done, their rate and the time still to go, a line every few seconds."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.done = 0
+        self.failed = 0
+        self.started = time.monotonic()
+        self._next = self.started + PROGRESS_EVERY_S
+
+    def point(self, ok: bool) -> None:
+        self.done += 1
+        self.failed += 0 if ok else 1
+        now = time.monotonic()
+        if now >= self._next or self.done == self.total:
+            self._next = now + PROGRESS_EVERY_S
+            click.echo(self.line(now))
+
+    def line(self, now: float) -> str:
+        elapsed = now - self.started
+        rate = self.done / elapsed if elapsed > 0 else math.nan
+        left = (self.total - self.done) / rate if rate > 0 else math.nan
+        eta = "" if math.isnan(left) or self.done == self.total else f", ETA {left:.0f} s"
+        failed = f" ({self.failed} failed)" if self.failed else ""
+        return f"  {self.done}/{self.total} points{failed}, {rate:.2f} points/s{eta}"
+
+
+def _recording(folder: Path, sweep_name: str, index: int) -> Path:
+    """``folder/SWEEP-INDEX.mcap``, or the first ``-N`` after it that does not exist (a point
+    run again never overwrites its earlier recording)."""
+    path = folder / f"{sweep_name}-{index:05d}.mcap"
+    n = 2
+    while path.exists():
+        path = folder / f"{sweep_name}-{index:05d}-{n}.mcap"
+        n += 1
+    return path
+
+
+@click.command("sweep")
+@click.argument("sweep_name", metavar="SWEEP")
+@click.option(
+    "--engine", type=click.Choice(["direct", "lockstep"]), default="direct", show_default=True,
+    help="direct: each trial stepped in its worker without a bus; lockstep: over CAN with "
+    "its own emulated drive process (the same results, slower)",
+)  # fmt: skip
+@click.option(
+    "--scheduler", default=None, metavar="ADDRESS",
+    help="an existing Dask cluster's scheduler (tcp://host:8786) instead of a local one",
+)  # fmt: skip
+@click.option(
+    "--workers", type=click.IntRange(min=1), default=None,
+    help="local worker processes [default: direct one per core, lockstep one per pair]",
+)  # fmt: skip
+@click.option(
+    "--out", "output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="results file, .parquet or .csv [default: recordings/sweeps/SWEEP.parquet]; "
+    "points it already has (status ok) are not run again",
+)  # fmt: skip
+@click.option(
+    "--record", "record_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="also record every point to DIR/SWEEP-INDEX.mcap (never overwriting)",
+)  # fmt: skip
+@click.option(
+    "--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="draw the metric over the swept axes into DIR",
+)  # fmt: skip
+@click.option(
+    "--metric", default="tracking.peak_position_error_m", show_default=True,
+    help="the results column --plot draws",
+)  # fmt: skip
+@click.option("--format", "fmt", type=click.Choice(["png", "svg"]), default="png")
+@friendly_errors
+def sweep_command(
+    sweep_name: str,
+    engine: str,
+    scheduler: str | None,
+    workers: int | None,
+    output: Path | None,
+    record_dir: Path | None,
+    plot_dir: Path | None,
+    metric: str,
+    fmt: str,
+) -> None:
+    """Run SWEEP (a shipped sweep name or a .toml file: a base trial, a grid over its keys,
+    seeds and random draws) on Dask: a local cluster by default, or the one at --scheduler.
+    Exit status 1 if a point failed (its row says why), 130 if stopped."""
+    from hil.sweep.results import ResultsTable, metric_columns
+    from hil.sweep.spec import load_sweep
+    from hil.sweep.trials import check_sweep
+
+    if scheduler is not None and workers is not None:
+        raise click.BadParameter("give --scheduler or --workers, not both", param_hint="--workers")
+    sweep = load_sweep(sweep_name)
+    if plot_dir is not None and metric not in metric_columns():
+        raise click.BadParameter(f"{metric!r} is no metric column", param_hint="--metric")
+    output = output or Path("recordings") / "sweeps" / f"{sweep.name}.parquet"
+    table = ResultsTable(output, sweep)  # refuses another sweep's file before anything runs
+    checked = {c.point.key: c for c in check_sweep(sweep)}
+    pending = table.pending()
+    click.echo(
+        f"sweep {sweep.name}: {sweep.size()} points, {sweep.size() - len(pending)} already in "
+        f"{output}, {len(pending)} to run on the {engine} engine"
+    )
+    completed = _run(
+        sweep, table, checked, pending, cast("Engine", engine), scheduler, workers, record_dir
+    )
+    table.write()
+    rows = table.rows()
+    failed = [r for r in rows if r["status"] != "ok"]
+    click.echo(f"results: {output} ({len(rows) - len(failed)} ok, {len(failed)} failed)")
+    for row in failed[:5]:
+        click.echo(f"  point {row['point']}: {row['error']}")
+    if plot_dir is not None:
+        from hil.sweep.plot import plot_sweep
+
+        for path in plot_sweep(rows, sweep, metric, plot_dir, fmt):
+            click.echo(f"plot: {path}")
+    if not completed:
+        click.echo("stopped: run the same command again to go on")
+        raise SystemExit(130)
+    if failed:
+        raise click.ClickException(f"{len(failed)} of {len(rows)} points failed")
+
+
+def _run(
+    sweep: Sweep,
+    table: ResultsTable,
+    checked: dict[str, PointTrial],
+    pending: list[Point],
+    engine: Engine,
+    scheduler: str | None,
+    workers: int | None,
+    record_dir: Path | None,
+) -> bool:
+    """Run the pending points; False if stopped. Points whose trial was refused get their
+    row at once."""
+    from hil.sweep.cluster import available_cores, dask_client, run_tasks
+    from hil.sweep.point import PointOutcome, PointTask
+    from hil.sweep.results import result_row
+
+    progress = _Progress(len(pending))
+    points: dict[int, Point] = {}
+    tasks: list[PointTask] = []
+    for point in pending:
+        trial = checked[point.key]
+        if trial.spec is None:
+            table.add(result_row(sweep, point, engine=engine, wall_time_s=0.0, error=trial.error))
+            progress.point(ok=False)
+            continue
+        output = None if record_dir is None else _recording(record_dir, sweep.name, point.index)
+        points[point.index] = point
+        tasks.append(PointTask(point.index, point.key, trial.spec, engine, output))
+    if not tasks:
+        return True
+    if scheduler is None and engine == "lockstep":
+        n = workers or max(1, available_cores() // 2)
+        if 2 * n > available_cores():  # trials share the cores: their waits sleep
+            tasks = [replace(t, spin_window=0.0) for t in tasks]
+    next_write = time.monotonic() + WRITE_EVERY_S
+
+    def done(outcome: PointOutcome) -> None:
+        nonlocal next_write
+        from hil.analysis.result import AnalysisResult
+
+        result = AnalysisResult.from_dict(outcome.metrics) if outcome.metrics else None
+        point = points[outcome.index]
+        row = result_row(
+            sweep, point, engine=engine, wall_time_s=outcome.wall_time_s, result=result,
+            error=outcome.error,
+        )  # fmt: skip
+        table.add(row)
+        progress.point(outcome.status == "ok")
+        if time.monotonic() >= next_write:
+            table.write()
+            next_write = time.monotonic() + WRITE_EVERY_S
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        with dask_client(scheduler, workers, engine) as client:
+            link = client.dashboard_link if scheduler is None else "the scheduler's"
+            click.echo(f"dashboard: {link}; {len(client.scheduler_info()['workers'])} workers")
+            return run_tasks(client, tasks, done)
+    except KeyboardInterrupt:  # before the tasks were submitted
+        return False
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum: int, _frame: FrameType | None) -> None:
+    """SIGTERM stops a sweep as Ctrl-C does."""
+    raise KeyboardInterrupt
