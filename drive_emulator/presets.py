@@ -76,6 +76,22 @@ def load_preset(name: str, overrides: PlantOverrides | None = None) -> PlantPres
     return parse_preset(read_toml(path), str(path), overrides)
 
 
+def check_override_keys(name: str, overrides: PlantOverrides) -> None:
+    """Check that every override names something the preset ``name`` has on each axis (a
+    replacement's value, a scale's quantities), not the values they give (which only the
+    preset's parser judges: :func:`load_preset`).
+
+    :raises ConfigError: naming the override's source and key."""
+    path = preset_path(name)
+    data = read_toml(path)
+    raw_axes = data.get("axes")
+    if not isinstance(raw_axes, Mapping):
+        return  # the preset's own error, from load_preset
+    for axis_name in raw_axes:
+        merged = _inherited(raw_axes, axis_name, str(path))
+        overrides.apply(merged, where=f"plant {data.get('name', name)} axis {axis_name}")
+
+
 def parse_preset(
     data: Mapping[str, Any], source: str, overrides: PlantOverrides | None = None
 ) -> PlantPreset:

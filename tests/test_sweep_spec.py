@@ -3,7 +3,6 @@ and errors in one line naming the sweep file and the key."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import statistics
 from pathlib import Path
@@ -252,13 +251,8 @@ def test_plant_keys_set_the_preset_and_the_plant_overrides(tmp_path: Path) -> No
     scale = point.values["plant.friction.coulomb_scale"]
     overrides = {"friction.positive.coulomb": 30.0, "friction.coulomb_scale": scale}
     assert data["plant_overrides"] == overrides
-    if "plant_overrides" in {f.name for f in dataclasses.fields(TrialSpec)}:
-        spec = point_trial(sweep, point)
-        assert dict(spec.plant_overrides) == overrides  # type: ignore[attr-defined]
-    else:  # until trial files take [plant_overrides]: refused, named by the swept key
-        with pytest.raises(ConfigError) as caught:
-            point_trial(sweep, point)
-        assert caught.value.key == 'grid."plant.friction.positive.coulomb"'
+    spec = point_trial(sweep, point)
+    assert spec.plant_overrides is not None and dict(spec.plant_overrides) == overrides
 
 
 def test_the_shipped_examples() -> None:
@@ -272,5 +266,24 @@ def test_the_shipped_examples() -> None:
     mc = load_sweep("hapticmaster-coulomb-mc")
     scales = [p.values["plant.friction.coulomb_scale"] for p in sweep_points(mc)]
     assert len(scales) == 50 and mc.swept_keys() == ["seed", "plant.friction.coulomb_scale"]
-    assert statistics.fmean(scales) == pytest.approx(1.0, abs=4 * 0.05 / 50**0.5)
+    assert all(0.9 <= x <= 1.1 for x in scales)  # uniform within +-10 %
+    assert statistics.fmean(scales) == pytest.approx(1.0, abs=4 * 0.2 / 12**0.5 / 50**0.5)
+    mc_checked = check_sweep(mc)
+    assert all(c.spec is not None and c.spec.plant_overrides for c in mc_checked)
     assert json.loads(sweep_points(mc)[0].key) == {"seed": 1}
+
+
+def test_a_plant_key_the_preset_lacks_fails_before_anything_runs_its_value_in_the_row(
+    tmp_path: Path,
+) -> None:
+    """A misspelt override (a key the plant has no value for) is the sweep's error; a value
+    the plant refuses (a Coulomb level above the static one) is left to the point's row."""
+    for key, has in (
+        ("friction.coulomb_scal", "friction has: model"),
+        ("friction.positive.colomb", "friction.positive has: coulomb"),
+    ):
+        err = _error(tmp_path, f'[grid]\n"plant.{key}" = [1.0, 1.1]\n')
+        assert err.key == f'grid."plant.{key}"' and has in err.expected, str(err)
+    path = _sweep_file(tmp_path, '[grid]\n"plant.friction.coulomb_scale" = [1.0, 1.5]\n')
+    checked = check_sweep(load_sweep(str(path)))
+    assert all(c.spec is not None for c in checked)

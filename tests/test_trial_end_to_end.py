@@ -23,6 +23,8 @@ from hil.bus.load import frame_bits
 from hil.cli.main import cli
 from hil.recording import read_recording
 from hil.recording.run_summary import recorded_real_time_factor
+from hil.trial.direct import run_direct
+from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import DobSpec, load_trial, parse_trial
 from tests.conftest import child_processes, process_state
@@ -113,13 +115,13 @@ def test_hil_run_records_every_frame_cycle_and_truth_and_analyze_agrees(tmp_path
 
 def _peak_error_um(trial: str, tmp_path: Path) -> float:
     out = tmp_path / f"{trial}.mcap"
-    run_trial(load_trial(trial), output=out)
-    cycles = read_recording(out).cycles
+    cycles = run_direct(prepare_trial(load_trial(trial), output=out)).recording.cycles
     return float(np.max(np.abs(cycles["ref_position"] - cycles["position"]))) * 1e6
 
 
 def test_pd_on_the_002_reversal_matches_the_document_and_gms_cuts_it_4x(tmp_path: Path) -> None:
-    """002 Table 7.1: PD without compensation 140 um peak; with GMS feedforward 18 um."""
+    """002 Table 7.1: PD without compensation 140 um peak; with GMS feedforward 18 um (on the
+    direct engine, which equals lockstep bit for bit: tests/test_direct_engine.py)."""
     none = _peak_error_um("hapticmaster-pd-none", tmp_path)
     gms = _peak_error_um("hapticmaster-pd-gms", tmp_path)
     assert 140 / 2 < none < 140 * 2
@@ -324,13 +326,15 @@ def test_the_sinc_compensator_removes_most_of_the_ball_screws_reversal_error(
 ) -> None:
     """000 on its own plant: a 10 mm sine at 1 m/min; the sinc compensator takes the error at
     the velocity reversal down by far more than half (000: 4.2 -> 0.92 um with its PTC + DOB
-    loop; this bench's assumed PID gives larger errors, the ratio is the point)."""
+    loop; this bench's assumed PID gives larger errors, the ratio is the point). On the direct
+    engine, which equals lockstep bit for bit (tests/test_direct_engine.py)."""
     errors = {}
     for kind in ("none", "sinc"):
-        result = run_trial(load_trial(f"ballscrew-x-pid-{kind}"), output=tmp_path / f"{kind}.mcap")
+        spec = load_trial(f"ballscrew-x-pid-{kind}")
+        run = run_direct(prepare_trial(spec, output=tmp_path / f"{kind}.mcap"))
+        result = run.result
         assert result.aborted == "" and result.cycles == result.planned_cycles
-        rec = read_recording(tmp_path / f"{kind}.mcap")
-        t, error = rec.cycles["t"], rec.cycles["error"]
+        t, error = run.recording.cycles["t"], run.recording.cycles["error"]
         near = np.abs(t - math.pi / (0.0166667 / 0.01)) < 0.1  # the reversal at t = pi / w
         errors[kind] = float(np.max(np.abs(error[near])))
     assert errors["none"] > 30e-6  # the rolling friction's 2 A0 swing against the PID

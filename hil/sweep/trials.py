@@ -180,14 +180,18 @@ def _for_sweep(sweep: Sweep, point: Point, err: ConfigError) -> tuple[str | None
 
 def check_trial(spec: TrialSpec) -> None:
     """Build what :func:`hil.trial.prepare.prepare_trial` builds from the trial's tables (plant
-    name, reference, controller, compensator, disturbance observer) and drop it: nothing
-    started, no bus, no output file.
+    name, the keys of the plant overrides, reference, controller, compensator, disturbance
+    observer) and drop it: nothing started, no bus, no output file.
 
     :raises ConfigError: keyed by the trial's dotted key (``reference.peak_velocity``, not the
         factory's ``peak_velocity``).
     """
     with _keyed("plant"):
         check_plant(spec)
+    if spec.plant_overrides and spec.bus is None:
+        from drive_emulator.presets import check_override_keys
+
+        check_override_keys(spec.plant, spec.plant_overrides)  # their values: in the row
     base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
     with _keyed("reference"):
         reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)
