@@ -66,6 +66,7 @@ DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
         "drive_emulator.presets",
     },
     "hil.trial.spec": {"drive_emulator.preset_files", "drive_emulator.overrides"},
+    "hil.sweep.trials": {"drive_emulator.presets"},
 }
 """The only modules of ``hil`` that import the emulated drive, and what they import of it."""
 

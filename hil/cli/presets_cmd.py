@@ -1,4 +1,4 @@
-"""``hil presets``: the plants available."""
+"""``hil presets``: the plants, trials and sweeps shipped with the bench."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hil.trial.spec import load_trial, trial_names
 @click.command("presets")
 @friendly_errors
 def presets_command() -> None:
-    """List the plant presets and the trials shipped with the bench."""
+    """List the plant presets, the trials and the sweeps shipped with the bench."""
     click.echo("plants:")
     for name in preset_names():
         preset = load_preset(name)
@@ -24,3 +24,9 @@ def presets_command() -> None:
     for name in trial_names():
         trial = load_trial(name)
         click.echo(f"  {name:22s} {trial.plant:16s} {trial.description}")
+    from hil.sweep.spec import load_sweep, sweep_names
+
+    click.echo("sweeps:")
+    for name in sweep_names():
+        sweep = load_sweep(name)
+        click.echo(f"  {name:22s} {sweep.size():5d} points  {sweep.description}")
