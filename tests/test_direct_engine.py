@@ -72,6 +72,47 @@ def test_direct_equals_lockstep_bit_for_bit(trial: str, tmp_path: Path) -> None:
     assert on_bus.metadata["trial"]["engine"] == "bus"
 
 
+XY_TRIAL = """name = "xy-x-pid"
+description = "the X axis of the two-axis stage; Y idles (enabled by no one)"
+plant = "xy-stage"
+axis = "x"
+seed = 5
+pdo = "standard"
+[reference]
+kind = "sine"
+amplitude = 0.01
+peak_velocity = 0.0166667
+cycles = 1
+[controller]
+kind = "pid"
+kp = 3.9e7
+ki = 2.0e8
+kd = 4.3e5
+derivative_filter_hz = 400.0
+[feedforward]
+mass = 2467.0
+"""
+
+
+def test_a_two_axis_plant_both_drives_truth_bit_for_bit(tmp_path: Path) -> None:
+    """The xy-stage preset is two drives (nodes 1 and 2); the trial commands node 1, node 2
+    gets every SYNC and no command (its own default cycle period 0x1006 = 1 ms): the direct
+    engine steps and records both as the drive process does."""
+    path = tmp_path / "xy.toml"
+    path.write_text(XY_TRIAL, encoding="utf-8")
+    spec = load_trial(str(path)).with_overrides(duration=0.2)
+    lockstep = run_trial(spec, output=tmp_path / "lockstep.mcap")
+    assert lockstep.lost_feedback == 0 and lockstep.aborted == ""
+    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"))
+    on_bus = read_recording(tmp_path / "lockstep.mcap")
+    _assert_tables_equal(on_bus.cycles, direct.recording.cycles)
+    _assert_tables_equal(on_bus.truth, direct.recording.truth)
+    nodes = direct.recording.truth["node_id"]
+    assert sorted(set(nodes.tolist())) == [1, 2] and len(nodes) == 2 * 400
+    idle = direct.recording.truth["t"][nodes == 2]
+    assert idle[-1] == pytest.approx(400 * 1e-3)  # its own 1 ms period
+
+
 def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: Path) -> None:
     """The reversal heads for -0.2 m; limits of [-0.01, 0.05] m fault the drive (EMCY 0x8612,
     reference limit) in the same cycle on either engine. The direct master sees the fault in

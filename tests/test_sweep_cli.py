@@ -70,6 +70,17 @@ def test_a_2x3_sweep_on_two_workers_gives_every_row_in_order_and_resumes(tmp_pat
     rerun = read_results(out, sweep)
     assert [r["wall_time_s"] for r in rerun[:3]] == [r["wall_time_s"] for r in rows[:3]]
     assert [r["status"] for r in rerun] == ["ok"] * 3 + ["error"] * 3
+    # the failing value taken out of the sweep: the sweep file changed, so its points run
+    # again (another fingerprint), and the rows of the points no longer in it count for
+    # nothing (they stay in the file)
+    text = sweep_file.read_text(encoding="utf-8").replace("[1.0, 1.5]", "[1.0]")
+    sweep_file.write_text(text, encoding="utf-8")
+    fewer = CliRunner().invoke(cli, args)
+    assert fewer.exit_code == 0, fewer.output
+    assert "3 points, 0 already in" in fewer.output and "(3 ok, 0 failed)" in fewer.output
+    assert len(read_results(out, load_sweep(str(sweep_file)))) == 6
+    again = CliRunner().invoke(cli, args)
+    assert again.exit_code == 0 and "3 points, 3 already in" in again.output, again.output
 
 
 def test_a_results_file_of_another_sweep_is_refused_and_kept(tmp_path: Path) -> None:
@@ -78,6 +89,14 @@ def test_a_results_file_of_another_sweep_is_refused_and_kept(tmp_path: Path) -> 
     result = CliRunner().invoke(cli, ["sweep", str(_sweep_file(tmp_path)), "--out", str(out)])
     assert result.exit_code == 1 and "--out" in result.output
     assert out.read_text(encoding="utf-8") == "point,other\n0,1\n"
+
+
+def test_a_bad_scheduler_address_is_one_line(tmp_path: Path) -> None:
+    args = ["sweep", str(_sweep_file(tmp_path)), "--out", str(tmp_path / "r.csv")]
+    result = CliRunner().invoke(cli, [*args, "--scheduler", "nonsense"])
+    assert result.exit_code == 1 and "--scheduler" in result.output, result.output
+    assert "Traceback" not in result.output and len(result.output.strip().splitlines()) == 2
+    assert not (tmp_path / "r.csv").exists()
 
 
 def test_a_misspelt_sweep_key_fails_before_anything_runs(tmp_path: Path) -> None:
@@ -126,15 +145,16 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
     )
     out = tmp_path / "r.csv"
     cmd = [sys.executable, "-m", "hil", "sweep", str(sweep_file), "--workers", "1"]
-    proc = subprocess.Popen(
-        [*cmd, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
+    proc = subprocess.Popen(  # a session of its own: Ctrl-C as a terminal sends it
+        [*cmd, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True,
+    )  # fmt: skip
     assert proc.stdout is not None
     deadline = time.monotonic() + 60.0
     while "dashboard" not in proc.stdout.readline():
         assert time.monotonic() < deadline and proc.poll() is None
     time.sleep(2.5)  # the first point or two are done, one is running
-    os.kill(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # to the whole group, the workers included
     output, _ = proc.communicate(timeout=60.0)
     assert proc.returncode == 130, output
     assert "stopped: run the same command again" in output

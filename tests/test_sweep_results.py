@@ -63,6 +63,7 @@ def _result(peak: float) -> AnalysisResult:
             sync_frames=30000, sync_jitter=Jitter(),
         ),
         mode="lockstep",
+        engine="direct",
         rate_hz=2500.0,
         bus=BusLoad(
             time_base="simulated", bitrate_bit_per_s=1_000_000, duration_s=12.0,
@@ -216,3 +217,20 @@ def test_an_interrupted_write_leaves_the_previous_file(
     monkeypatch.undo()
     assert read_results(path, sweep) == rows[:2]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.parquet", "res.toml"]
+
+
+def test_rows_of_another_fingerprint_are_not_done(tmp_path: Path) -> None:
+    """A row made from another sweep text, base trial or engine runs again."""
+    from hil.sweep.results import ResultsTable, fingerprint, result_row
+
+    sweep = _sweep(tmp_path)
+    direct, lockstep = fingerprint(sweep, "direct"), fingerprint(sweep, "lockstep")
+    assert direct != lockstep and len(direct) == 16
+    path = tmp_path / "r.csv"
+    table = ResultsTable(path, sweep, direct)
+    for point in table.points:
+        table.add(result_row(sweep, point, engine="direct", wall_time_s=1.0,
+                             result=_result(1e-5), fingerprint=direct))  # fmt: skip
+    table.write()
+    assert ResultsTable(path, sweep, direct).pending() == []
+    assert len(ResultsTable(path, sweep, lockstep).pending()) == len(table.points)

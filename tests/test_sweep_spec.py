@@ -12,7 +12,7 @@ import pytest
 from hil.sweep.points import draw, point_key, sweep_points
 from hil.sweep.spec import Draw, load_sweep, sweep_names, sweep_path
 from hil.sweep.trials import check_sweep, point_data, point_trial
-from hil.trial.spec import TrialSpec, trial_path
+from hil.trial.spec import TrialSpec, load_trial, trial_path
 from kernel.errors import ConfigError
 
 IDENTIFIED_STIFFNESSES = [1.1e7, 9.1e5, 2.0e5, 5.0e4]  # hapticmaster-z.toml, kinds.gms.gms
@@ -287,3 +287,18 @@ def test_a_plant_key_the_preset_lacks_fails_before_anything_runs_its_value_in_th
     path = _sweep_file(tmp_path, '[grid]\n"plant.friction.coulomb_scale" = [1.0, 1.5]\n')
     checked = check_sweep(load_sweep(str(path)))
     assert all(c.spec is not None for c in checked)
+
+
+def test_a_swept_plant_key_replaces_the_base_trials_nested_override(tmp_path: Path) -> None:
+    """TOML nests ``friction.coulomb_scale = 1.05`` in the base's [plant_overrides]; the
+    sweep's ``plant.friction.coulomb_scale`` replaces it, the base's other overrides stay."""
+    base = load_trial("hapticmaster-pd-gms")
+    text = base.text + "\n[plant_overrides]\nfriction.coulomb_scale = 1.05\nmass_scale = 0.9\n"
+    (tmp_path / "base.toml").write_text(text, encoding="utf-8")
+    body = '[grid]\n"plant.friction.coulomb_scale" = [0.95, 1.1]\n'
+    sweep = load_sweep(str(_sweep_file(tmp_path, body, base="base.toml")))
+    specs = [c.spec for c in check_sweep(sweep)]
+    assert [dict(s.plant_overrides or {}) for s in specs if s] == [
+        {"friction.coulomb_scale": 0.95, "mass_scale": 0.9},
+        {"friction.coulomb_scale": 1.1, "mass_scale": 0.9},
+    ]

@@ -121,7 +121,7 @@ def sweep_command(
     """Run SWEEP (a shipped sweep name or a .toml file: a base trial, a grid over its keys,
     seeds and random draws) on Dask: a local cluster by default, or the one at --scheduler.
     Exit status 1 if a point failed (its row says why), 130 if stopped."""
-    from hil.sweep.results import ResultsTable, metric_columns
+    from hil.sweep.results import ResultsTable, fingerprint, metric_columns
     from hil.sweep.spec import load_sweep
     from hil.sweep.trials import check_sweep
 
@@ -131,18 +131,26 @@ def sweep_command(
     if plot_dir is not None and metric not in metric_columns():
         raise click.BadParameter(f"{metric!r} is no metric column", param_hint="--metric")
     output = output or Path("recordings") / "sweeps" / f"{sweep.name}.parquet"
-    table = ResultsTable(output, sweep)  # refuses another sweep's file before anything runs
-    checked = {c.point.key: c for c in check_sweep(sweep)}
+    # refuses another sweep's file before anything runs
+    table = ResultsTable(output, sweep, fingerprint(sweep, engine))
+    checked = check_sweep(sweep)
+    _check_engine(sweep, checked, engine)
     pending = table.pending()
     click.echo(
         f"sweep {sweep.name}: {sweep.size()} points, {sweep.size() - len(pending)} already in "
         f"{output}, {len(pending)} to run on the {engine} engine"
     )
-    completed = _run(
-        sweep, table, checked, pending, cast("Engine", engine), scheduler, workers, record_dir
-    )
-    table.write()
-    rows = table.rows()
+    record = None if record_dir is None else record_dir.resolve()  # the same on every worker
+    by_key = {c.point.key: c for c in checked}
+    try:
+        completed = _run(
+            sweep, table, by_key, pending, cast("Engine", engine), scheduler, workers, record
+        )
+    finally:
+        if table.rows():
+            table.write()  # whatever happened: what finished is kept
+    current = {p.key for p in table.points}
+    rows = [r for r in table.rows() if r["point_key"] in current]
     failed = [r for r in rows if r["status"] != "ok"]
     click.echo(f"results: {output} ({len(rows) - len(failed)} ok, {len(failed)} failed)")
     for row in failed[:5]:
@@ -150,13 +158,32 @@ def sweep_command(
     if plot_dir is not None:
         from hil.sweep.plot import plot_sweep
 
-        for path in plot_sweep(rows, sweep, metric, plot_dir, fmt):
+        paths = plot_sweep(rows, sweep, metric, plot_dir, fmt)
+        for path in paths:
             click.echo(f"plot: {path}")
+        if not paths:
+            click.echo(f"plot: no values of {metric} to draw")
     if not completed:
         click.echo("stopped: run the same command again to go on")
         raise SystemExit(130)
     if failed:
         raise click.ClickException(f"{len(failed)} of {len(rows)} points failed")
+
+
+def _check_engine(sweep: Sweep, checked: list[PointTrial], engine: str) -> None:
+    """Both engines run emulated drives in lockstep: refuse a point that is not that."""
+    from hil.link.mode import Mode
+    from kernel.errors import ConfigError
+
+    for c in checked:
+        spec = c.spec
+        if spec is None:
+            continue
+        if spec.bus is not None:
+            raise ConfigError(sweep.source, "base", "a trial on the emulated drive (no [bus])")
+        if spec.mode is not Mode.LOCKSTEP:
+            where = f"point {c.point.index}: mode {spec.mode.value!r}"
+            raise ConfigError(sweep.source, "mode", f"lockstep trials for a sweep ({where})")
 
 
 def _run(
@@ -178,10 +205,14 @@ def _run(
     progress = _Progress(len(pending))
     points: dict[int, Point] = {}
     tasks: list[PointTask] = []
+    mark = table.fingerprint
     for point in pending:
         trial = checked[point.key]
         if trial.spec is None:
-            table.add(result_row(sweep, point, engine=engine, wall_time_s=0.0, error=trial.error))
+            row = result_row(
+                sweep, point, engine=engine, wall_time_s=0.0, error=trial.error, fingerprint=mark
+            )
+            table.add(row)
             progress.point(ok=False)
             continue
         output = None if record_dir is None else _recording(record_dir, sweep.name, point.index)
@@ -193,35 +224,55 @@ def _run(
         n = workers or max(1, available_cores() // 2)
         if 2 * n > available_cores():  # trials share the cores: their waits sleep
             tasks = [replace(t, spin_window=0.0) for t in tasks]
-    next_write = time.monotonic() + WRITE_EVERY_S
+    writes = _Writes(table)
 
     def done(outcome: PointOutcome) -> None:
-        nonlocal next_write
-        from hil.analysis.result import AnalysisResult
-
-        result = AnalysisResult.from_dict(outcome.metrics) if outcome.metrics else None
         point = points[outcome.index]
+        try:
+            from hil.analysis.result import AnalysisResult
+
+            result = AnalysisResult.from_dict(outcome.metrics) if outcome.metrics else None
+            error = outcome.error
+        except Exception as err:  # e.g. a worker of another version: the row says so
+            result, error = None, f"the point's result could not be read: {err}"
         row = result_row(
             sweep, point, engine=engine, wall_time_s=outcome.wall_time_s, result=result,
-            error=outcome.error,
+            error=error, fingerprint=mark,
         )  # fmt: skip
         table.add(row)
-        progress.point(outcome.status == "ok")
-        if time.monotonic() >= next_write:
-            table.write()
-            next_write = time.monotonic() + WRITE_EVERY_S
+        progress.point(row["status"] == "ok")
+        writes.maybe()
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         with dask_client(scheduler, workers, engine) as client:
-            link = client.dashboard_link if scheduler is None else "the scheduler's"
-            click.echo(f"dashboard: {link}; {len(client.scheduler_info()['workers'])} workers")
+            workers_now = len(client.scheduler_info()["workers"])
+            click.echo(f"dashboard: {client.dashboard_link}; {workers_now} workers")
             return run_tasks(client, tasks, done)
     except KeyboardInterrupt:  # before the tasks were submitted
         return False
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+class _Writes:
+    """Rewrites the results file while points finish: every ``WRITE_EVERY_S`` seconds, and
+    never more than a twentieth of the time (a large table takes a while to write)."""
+
+    def __init__(self, table: ResultsTable) -> None:
+        self.table = table
+        self.interval = WRITE_EVERY_S
+        self.next = time.monotonic() + self.interval
+
+    def maybe(self) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            return
+        self.table.write()
+        took = time.monotonic() - now
+        self.interval = max(WRITE_EVERY_S, 20.0 * took)
+        self.next = time.monotonic() + self.interval
 
 
 def _interrupt(signum: int, _frame: FrameType | None) -> None:

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from hil.sweep.point import Engine, PointOutcome, PointTask, run_point
 from kernel.errors import ConfigError
@@ -60,11 +61,12 @@ def dask_client(
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        _check_reachable(scheduler)
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as err:
-            why = f"a reachable Dask scheduler ({err})"
-            raise ConfigError("--scheduler", scheduler, why) from err
+        except Exception as err:  # unreachable, malformed, or not a Dask scheduler
+            why = f"the address of a reachable Dask scheduler ({type(err).__name__}: {err})"
+            raise ConfigError("--scheduler", scheduler, " ".join(why.split())) from err
         try:
             yield client
         finally:
@@ -84,12 +86,34 @@ def dask_client(
             processes=True,
             dashboard_address=":0" if dashboard else None,
             silence_logs=logging.ERROR,
+            preload=["hil.sweep.worker_setup"],  # the workers ignore a terminal's Ctrl-C
         )
     try:
         with Client(cluster) as client:
             yield client
     finally:
         cluster.close()
+
+
+def _check_reachable(address: str) -> None:
+    """A scheduler address is ``[tcp://]HOST:PORT`` with something listening there (checked
+    before a client starts its event loop on it).
+
+    :raises ConfigError: naming ``--scheduler``."""
+    from distributed.comm.addressing import get_address_host_port, parse_address
+
+    try:
+        scheme, _ = parse_address(address)
+        host, port = get_address_host_port(address)
+    except ValueError as err:
+        raise ConfigError("--scheduler", address, f"tcp://HOST:PORT ({err})") from err
+    if scheme not in ("tcp", "tls"):
+        return  # another transport: the client judges
+    try:
+        socket.create_connection((host, port), timeout=5.0).close()
+    except OSError as err:
+        why = f"a Dask scheduler listening at {host}:{port} ({err.strerror or err})"
+        raise ConfigError("--scheduler", address, why) from err
 
 
 class _SweepStop:
@@ -113,11 +137,25 @@ class _SweepStop:
 
 
 def _run_on_worker(task: PointTask, stop_name: str) -> PointOutcome:
-    return run_point(task, _SweepStop(stop_name))
+    stop = _SweepStop(stop_name)
+    if stop.is_set():  # queued when the sweep was stopped: not run, not a row
+        return PointOutcome(task.index, task.key, task.engine, "cancelled", "sweep stopped")
+    return run_point(task, stop)
 
 
 def _lost(task: PointTask, why: str) -> PointOutcome:
     return PointOutcome(task.index, task.key, task.engine, "error", why.splitlines()[0])
+
+
+def _in_flight(client: Client) -> int:
+    """Tasks to keep submitted: twice the workers' threads (each worker has one queued
+    behind the one it runs), at least 4; the rest wait here, not on the scheduler."""
+    try:
+        workers = client.scheduler_info()["workers"].values()
+        threads = int(sum(w.get("nthreads", 1) for w in workers))
+    except Exception:  # an exotic scheduler: a moderate batch
+        threads = 8
+    return max(4, 2 * threads)
 
 
 def run_tasks(
@@ -125,29 +163,53 @@ def run_tasks(
     tasks: Sequence[PointTask],
     on_outcome: Callable[[PointOutcome], None],
 ) -> bool:
-    """Run every task on ``client``'s cluster; ``on_outcome`` gets each outcome as it
-    completes (in this thread). Returns False if a Ctrl-C stopped the sweep (the points in
-    flight then ended at a cycle boundary and were handed over, the others were cancelled)."""
+    """Run every task on ``client``'s cluster, a bounded number submitted at a time;
+    ``on_outcome`` gets each outcome as it completes (in this thread; an exception it raises
+    ends the sweep). Returns False if a Ctrl-C stopped the sweep: the points in flight ended
+    at a cycle boundary and were handed over, the others were not run."""
     from distributed import Event, as_completed
 
     if not tasks:
         return True
     run_id = uuid.uuid4().hex[:12]
     stop = Event(f"hil-sweep-stop-{run_id}", client=client)
-    futures: dict[Future[PointOutcome], PointTask] = {
-        client.submit(
-            _run_on_worker, task, stop.name, key=f"hil-point-{run_id}-{task.index}", pure=False
-        ): task
-        for task in tasks
-    }
+    waiting = iter(tasks)
+    submitted: dict[Future[PointOutcome], PointTask] = {}
+    reported: set[Future[PointOutcome]] = set()
+
+    def submit() -> Future[PointOutcome] | None:
+        task = next(waiting, None)
+        if task is None:
+            return None
+        key = f"hil-point-{run_id}-{task.index}"
+        future: Future[PointOutcome] = client.submit(
+            _run_on_worker, task, stop.name, key=key, pure=False
+        )
+        submitted[future] = task
+        return future
+
+    first = [f for f in (submit() for _ in range(_in_flight(client))) if f is not None]
+    completed = as_completed(first)
     try:
-        for future in as_completed(futures):
-            on_outcome(_outcome(future, futures[future]))
+        for future in completed:
+            reported.add(future)
+            _hand_over(future, submitted[future], on_outcome)
+            following = submit()
+            if following is not None:
+                completed.add(following)
     except KeyboardInterrupt:
         stop.set()
-        _finish_running(client, futures, on_outcome)
+        _finish_running(client, submitted, reported, on_outcome)
         return False
     return True
+
+
+def _hand_over(
+    future: Future[PointOutcome], task: PointTask, on_outcome: Callable[[PointOutcome], None]
+) -> None:
+    outcome = _outcome(future, task)
+    if outcome.status != "cancelled":
+        on_outcome(outcome)
 
 
 def _outcome(future: Future[PointOutcome], task: PointTask) -> PointOutcome:
@@ -158,38 +220,31 @@ def _outcome(future: Future[PointOutcome], task: PointTask) -> PointOutcome:
         assert isinstance(outcome, PointOutcome)
         return outcome
     if future.status == "cancelled":
-        return _lost(task, "cancelled")
+        return PointOutcome(task.index, task.key, task.engine, "cancelled", "cancelled")
     error = future.exception()
     return _lost(task, f"task failed: {type(error).__name__}: {error}")
 
 
 def _finish_running(
     client: Client,
-    futures: dict[Future[PointOutcome], PointTask],
+    submitted: dict[Future[PointOutcome], PointTask],
+    reported: set[Future[PointOutcome]],
     on_outcome: Callable[[PointOutcome], None],
 ) -> None:
-    """After a stop: cancel what has not started, wait for what runs to stop, hand it over."""
+    """After a stop: hand over what finished but was not reported yet, wait for what runs to
+    stop at a cycle boundary and hand it over; what had not started returns without running
+    (it sees the stop as it starts) or is cancelled."""
     from distributed import wait
 
-    pending = [f for f in futures if not f.done()]
+    unreported = [f for f in submitted if f not in reported]
     try:
-        processing = set(client.run_on_scheduler(_processing, keys=[f.key for f in pending]))
-    except Exception:  # the scheduler is going: nothing to save
-        processing = set()
-    running = [f for f in pending if f.key in processing]
-    for future in pending:
-        if future.key not in processing:
-            future.cancel()
-    if running:
-        wait(running, timeout=STOP_GRACE_S)
-    for future in running:
+        wait(unreported, timeout=STOP_GRACE_S)
+    except TimeoutError:
+        pass  # a point that does not stop in time is lost, the others are kept
+    except Exception:  # the scheduler is gone: keep what arrived
+        pass
+    for future in unreported:
         if future.done():
-            on_outcome(_outcome(future, futures[future]))
+            _hand_over(future, submitted[future], on_outcome)
         else:
             future.cancel()
-
-
-def _processing(dask_scheduler: Any, keys: list[str]) -> list[str]:
-    """Of ``keys``, the tasks running on a worker now (run on the scheduler)."""
-    tasks = dask_scheduler.tasks
-    return [k for k in keys if k in tasks and tasks[k].state == "processing"]

@@ -1,16 +1,17 @@
-"""Experiment matrices of the source documents, run as independent trials in parallel.
+"""Experiment matrices of the source documents, run as the points of a sweep on Dask.
 
-``hil reproduce hapticmaster`` runs 002's Table 7.1 on the emulated HapticMaster in lockstep:
-PD control without compensation and with the classic, one-sided arctan, LuGre and GMS
-compensators, PID control without compensation and with GMS. Each row is a shipped trial run
-by its own ``hil run`` process (with its own emulated drive and bus port), at most ``jobs`` at a
-time. A lockstep trial is two processes that take turns (controller, then drive), each polling
-its socket while the other works; so by default each trial gets two cores of its own (``jobs``
-= cores // 2, pinned to its pair when there are several), where it runs at its full speed.
-More jobs than core pairs share: one core each, and a waiting side sleeps instead of polling
-(``--spin-window 0``), because polling sides would take the cores from each other's trials
-(the README's measured figures: ``bench/bench_trials.py``).
-A finished trial's recording is read back while the next trial starts up.
+``hil reproduce hapticmaster`` runs 002's Table 7.1 on the emulated HapticMaster: PD control
+without compensation and with the classic, one-sided arctan, LuGre and GMS compensators, PID
+control without compensation and with GMS. Each row is a shipped trial, run as one task on a
+Dask cluster (:mod:`hil.sweep.cluster`: local by default, or the one at a scheduler address) on
+either engine: ``lockstep`` (the worker is the controller, the emulated drive a process of its
+own on a bus port of its own) or ``direct`` (stepped in the worker; the same figures). A
+lockstep trial is two processes that take turns (controller, then drive), each polling its
+socket while the other works; so by default a local cluster has one worker per pair of cores
+(the OS places them; nothing is pinned), where each trial runs at its full speed. More workers
+than core pairs share: a waiting side then sleeps instead of polling (spin window 0), because
+polling sides would take the cores from each other's trials. Each worker reads its own
+recording back, in parallel with the others.
 
 The velocity column of Table 7.1 is compared with the peak velocity error around the velocity
 reversals (±0.1 s): 002's velocity figures are the zoomed reversals, and over the whole trial
@@ -113,6 +114,7 @@ def run_matrix(
 
     if jobs is not None and jobs < 1:
         raise ConfigError("reproduce", "jobs", f"at least 1, got {jobs}")
+    folder = folder.resolve()  # the same path on every worker
     folder.mkdir(parents=True, exist_ok=True)
     outputs = {r.trial: folder / f"{r.trial}.mcap" for r in rows}
     if not force:

@@ -48,14 +48,15 @@ class PointTask:
 
 @dataclass(frozen=True)
 class PointOutcome:
-    """What a point came to: ``status`` ``"ok"`` or ``"error"`` (``error`` says why, one
-    line); the analysis (``hil analyze --json``'s flat dict, SI) and the comparison row when
-    the trial ran; its wall time [s] and speed (simulated over wall time of the cycles)."""
+    """What a point came to: ``status`` ``"ok"``, ``"error"`` (``error`` says why, one
+    line) or ``"cancelled"`` (not run: the sweep was stopped before it started); the analysis
+    (``hil analyze --json``'s flat dict, SI) and the comparison row when the trial ran; its
+    wall time [s] and speed (simulated over wall time of the cycles)."""
 
     index: int
     key: str
     engine: Engine
-    status: Literal["ok", "error"]
+    status: Literal["ok", "error", "cancelled"]
     error: str = ""
     wall_time_s: float = math.nan
     real_time_factor: float = math.nan

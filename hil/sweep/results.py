@@ -1,29 +1,32 @@
 """A sweep's results: one row per point, written to Parquet or CSV, resumable.
 
-Columns, in order: ``point`` (the index), the sweep keys (:meth:`hil.sweep.spec.Sweep.swept_keys`,
-each named as the key: ``compensator.gms.attraction``, ``seed``,
-``plant.friction.coulomb_scale``), ``status`` (``"ok"`` or ``"error"``), ``error`` (one line,
-``""`` if none), ``point_key``, ``engine``, ``software_version``, ``wall_time_s``, then every
-metric of ``hil analyze`` (:class:`hil.analysis.result.AnalysisResult`) in SI, named by its
-place in the result: ``tracking.peak_position_error_m``, ``reversals.worst_error_m``,
-``timing.cycle_jitter.p99_s``, ``bus.load_worst``; the result's own scalars are
-``recording.file``, ``recording.mode``, ``recording.rate_hz``. The per-reversal list is left out
-(``reversals.count`` and the worst are kept). A metric with no value, and every metric of a
-point that failed before it had a result, is null.
+Columns, in order: ``point`` (the index), the sweep keys
+(:meth:`hil.sweep.spec.Sweep.swept_keys`, each named as the key: ``compensator.gms.attraction``,
+``seed``, ``plant.friction.coulomb_scale``), ``status`` (``"ok"`` or ``"error"``), ``error``
+(one line, ``""`` if none), ``point_key``, ``fingerprint`` (:func:`fingerprint`), ``engine``,
+``software_version``, ``wall_time_s``, then every metric of ``hil analyze``
+(:class:`hil.analysis.result.AnalysisResult`) in SI, named by its place in the result:
+``tracking.peak_position_error_m``, ``reversals.worst_error_m``, ``timing.cycle_jitter.p99_s``,
+``bus.load_worst``; the result's own scalars are ``recording.file``, ``recording.mode``,
+``recording.rate_hz``. The per-reversal list is left out (``reversals.count`` and the worst are
+kept). A metric with no value, and every metric of a point that failed before it had a result,
+is null.
 
 Types are fixed by the sweep, whatever the rows hold: integers int64, other numbers float64,
 flags bool, text string; a grid axis of integers is int64, of numbers float64, of strings
 string, of anything else (lists, tables) its values' JSON as string; random keys are float64.
 
-The file is rewritten whole at each :meth:`ResultsTable.write`, through a temporary file
-renamed over it, so an interrupted write leaves the previous file. A re-run reads it back and
-skips the points done (status ok, same key, same random draws); failed points run again. A file
-whose columns are not this sweep's is refused, never overwritten.
+The file is rewritten whole at each :meth:`ResultsTable.write`, through a temporary file renamed
+over it, so an interrupted write leaves the previous file. A re-run reads it back and skips the
+points done (status ok, same key, same random draws, same fingerprint: sweep file, base trial
+and engine unchanged); failed points run again. A file whose columns are not this sweep's is
+refused, never overwritten.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import types
@@ -49,6 +52,7 @@ __all__ = [
     "Row",
     "check_results_path",
     "error_line",
+    "fingerprint",
     "load_done",
     "metric_columns",
     "metric_values",
@@ -62,7 +66,9 @@ Row = dict[str, Any]
 """One results row: column name -> value (None: null)."""
 
 SUFFIXES = (".parquet", ".csv")
-FIXED_COLUMNS = ("status", "error", "point_key", "engine", "software_version", "wall_time_s")
+FIXED_COLUMNS = (
+    "status", "error", "point_key", "fingerprint", "engine", "software_version", "wall_time_s",
+)  # fmt: skip
 _SCALARS: dict[Any, Any] = {
     bool: pa.bool_(),
     int: pa.int64(),
@@ -130,7 +136,7 @@ def results_schema(sweep: Sweep) -> Any:
     :raises ConfigError: a sweep key is also the name of a result column.
     """
     fixed: dict[str, Any] = {"status": pa.string(), "error": pa.string()}
-    fixed |= {"point_key": pa.string(), "engine": pa.string()}
+    fixed |= {"point_key": pa.string(), "fingerprint": pa.string(), "engine": pa.string()}
     fixed |= {"software_version": pa.string(), "wall_time_s": pa.float64()}
     columns = {"point": pa.int64()}
     for key, (kind, _) in _key_types(sweep).items():
@@ -172,6 +178,7 @@ def result_row(
     wall_time_s: float,
     result: AnalysisResult | None = None,
     error: BaseException | str = "",
+    fingerprint: str = "",
 ) -> Row:
     """The row of ``point``: ok with ``result``'s metrics, or an error (one line) with what
     metrics there are (none if ``result`` is None).
@@ -183,6 +190,7 @@ def result_row(
         raise ValueError(f"point {point.index}: a row needs a result or an error")
     row: Row = {"point": point.index, **_encoded(sweep, point)}
     row |= {"status": "error" if line else "ok", "error": line, "point_key": point.key}
+    row |= {"fingerprint": fingerprint}
     row |= {"engine": engine, "software_version": hil.__version__}
     row |= {"wall_time_s": float(wall_time_s), **metric_values(result)}
     return row
@@ -259,11 +267,14 @@ class ResultsTable:
     sweep's) and those added, by point key.
 
     :param path: ``.parquet`` or ``.csv``; need not exist.
+    :param fingerprint: what the rows must have been made by to count as done (see
+        :func:`fingerprint`): a row of another base trial, sweep file or engine runs again.
     """
 
-    def __init__(self, path: Path, sweep: Sweep) -> None:
+    def __init__(self, path: Path, sweep: Sweep, fingerprint: str = "") -> None:
         self.path = check_results_path(path)
         self.sweep = sweep
+        self.fingerprint = fingerprint
         self.points = sweep_points(sweep)
         self._rows: dict[str, Row] = {}
         if path.exists():
@@ -275,7 +286,12 @@ class ResultsTable:
         done = {}
         for point in self.points:
             row = self._rows.get(point.key)
-            if row is not None and row["status"] == "ok" and self._same_draws(row, point):
+            if (
+                row is not None
+                and row["status"] == "ok"
+                and row["fingerprint"] == self.fingerprint
+                and self._same_draws(row, point)
+            ):
                 done[point.key] = row
         return done
 
@@ -306,6 +322,16 @@ class ResultsTable:
     def write(self) -> None:
         """Write every row to the file (atomically)."""
         write_results(self.path, self.rows(), self.sweep)
+
+
+def fingerprint(sweep: Sweep, engine: str) -> str:
+    """What decides a point's result besides its values: the sweep file's text, the base
+    trial's text and the engine (a SHA-256 prefix)."""
+    digest = hashlib.sha256()
+    for part in (sweep.text, sweep.base_text, engine):
+        digest.update(part.encode("utf-8"))
+        digest.update(b"\0")
+    return digest.hexdigest()[:16]
 
 
 def load_done(path: Path, sweep: Sweep) -> dict[str, Row]:

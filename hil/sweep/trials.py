@@ -58,6 +58,8 @@ def point_data(sweep: Sweep, point: Point) -> dict[str, Any]:
     data.pop("output", None)
     data["name"] = f"{sweep.name}@{point.index}"
     _fill_compensator(data, sweep, point)
+    if any(k.startswith("plant.") for k in point.values):
+        _flatten_overrides(data)
     for key, value in point.values.items():
         _set(data, key, copy.deepcopy(value), sweep.base_source)
     return data
@@ -73,6 +75,27 @@ def _fill_compensator(data: dict[str, Any], sweep: Sweep, point: Point) -> None:
     if isinstance(kind, str) and isinstance(plant, str):
         params = identified_parameters(plant, kind, sweep.base_source)
         data["compensator"] = {"kind": table["kind"], **copy.deepcopy(params)}
+
+
+def _flatten_overrides(data: dict[str, Any]) -> None:
+    """The base's ``[plant_overrides]`` as one dotted key per value (TOML nests
+    ``friction.coulomb_scale = 1.1`` into tables), so that a swept ``plant.X`` replaces the
+    base's X instead of giving it twice."""
+    table = data.get("plant_overrides")
+    if not isinstance(table, dict):
+        return
+    flat: dict[str, Any] = {}
+
+    def walk(node: dict[str, Any], prefix: str) -> None:
+        for name, value in node.items():
+            key = f"{prefix}{name}"
+            if isinstance(value, dict):
+                walk(value, f"{key}.")
+            else:
+                flat[key] = value
+
+    walk(table, "")
+    data["plant_overrides"] = flat
 
 
 def _set(data: dict[str, Any], key: str, value: Any, source: str) -> None:
@@ -140,10 +163,15 @@ def check_sweep(sweep: Sweep) -> list[PointTrial]:
     check_trial(sweep.base_spec)
     checked: list[PointTrial] = []
     refused: dict[str, list[ConfigError]] = {}
+    seen: set[str] = set()  # the values (the seed aside) of points already checked
     for point in sweep_points(sweep):
         try:
             spec = _parsed(sweep, point)
-            check_trial(spec)
+            values = {k: v for k, v in point.values.items() if k != "seed"}
+            same = json.dumps(values, sort_keys=True, default=str)
+            if same not in seen:  # the seed changes nothing check_trial looks at
+                check_trial(spec)
+                seen.add(same)
         except ConfigError as err:
             section, mapped = _for_sweep(sweep, point, err)
             if section != "random":

@@ -63,14 +63,20 @@ class _Records:
     truth: list[tuple[int, Record]] = field(default_factory=list)
 
 
-def _drive(trial: PreparedTrial) -> DirectDrive:
-    """The emulated drive the lockstep engine would start for ``trial``: the preset's axes
-    (with the trial's plant overrides) numbered from the trial's node id, each seeded as the
-    drive process seeds it; the one at the trial's node id."""
+def _drives(trial: PreparedTrial) -> tuple[DirectDrive, list[DirectDrive]]:
+    """The emulated drives the lockstep engine would start for ``trial``: one per axis of the
+    preset (with the trial's plant overrides), numbered from the trial's node id, each seeded
+    as the drive process seeds it; the one at the trial's node id, and the others (they get
+    every SYNC and no command, as the nodes the trial does not enable on the bus)."""
     spec = trial.spec
     axes = build_axes(load_preset(spec.plant, spec.plant_overrides), spec.node_id, spec.seed)
-    hosted = next(a for a in axes if a.node_id == spec.node_id)
-    return DirectDrive(hosted.node_id, hosted.axis)
+    if axes[-1].node_id > 127:
+        raise ConfigError(
+            spec.source, "node_id", f"{len(axes)} axes do not fit from node id {spec.node_id}"
+        )
+    drives = [DirectDrive(a.node_id, a.axis) for a in axes]
+    controlled = next(d for d in drives if d.node_id == spec.node_id)
+    return controlled, [d for d in drives if d is not controlled]
 
 
 def _check(trial: PreparedTrial) -> None:
@@ -87,19 +93,17 @@ def run_direct(
     trial: PreparedTrial,
     *,
     record: bool = False,
-    truth: bool | None = None,
+    truth: bool = True,
     stop: StopSignal | None = None,
     progress: Progress | None = None,
 ) -> DirectRun:
     """Run ``trial`` on the direct engine; with ``record`` also write its recording to the
-    trial's output file. ``truth`` keeps the drive's ground truth (one record per cycle; by
-    default when recording: no metric of the analysis needs it). ``stop`` ends the cycles at
+    trial's output file. ``truth`` keeps the drives' ground truth (one record per cycle and
+    drive, as the bus engine records it). ``stop`` ends the cycles at
     a cycle boundary; the drive then gets zero torque and is disabled, as on the bus."""
     _check(trial)
-    if truth is None:
-        truth = record
     spec, plan = trial.spec, trial.plan
-    drive = _drive(trial)
+    drive, others = _drives(trial)
     link = DirectLink(drive, plan=trial.pdo)
     link.connect()
     link.configure(1.0 / plan.rate, spec.position_limits)
@@ -112,7 +116,7 @@ def run_direct(
         gc.freeze()
     started = time.perf_counter()
     try:
-        cycles, aborted = _loop(trial, drive, link, records, truth, stop, progress)
+        cycles, aborted = _loop(trial, drive, others, link, records, truth, stop, progress)
     finally:
         wall_time = time.perf_counter() - started
         if freezing:
@@ -145,6 +149,7 @@ def run_direct(
 def _loop(
     trial: PreparedTrial,
     drive: DirectDrive,
+    others: list[DirectDrive],
     link: DirectLink,
     records: _Records,
     truth: bool,
@@ -168,6 +173,9 @@ def _loop(
         now = wall_ns()
         if truth:
             truth_list.append((now, drive_truth(drive.truth(), node_id)))
+            for other in others:  # nothing of theirs reaches the controlled axis
+                other.sync(0)
+                truth_list.append((now, drive_truth(other.truth(), other.node_id)))
         feedback = (link.feedback(),)
         fault = link.fault()
         if fault is not None:
