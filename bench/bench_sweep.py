@@ -1,16 +1,17 @@
 """What a sweep costs: the direct engine against the lockstep engine, and Dask workers.
 
 1. One trial (default the shipped HapticMaster PD + GMS, 12 s simulated) on the lockstep
-   engine (controller here, emulated drive process, CAN over udp_loopback) and on the direct
-   engine (one process, no bus), interleaved, ``--repeats`` times: the cycle loop's speed
-   (real-time factor) and the whole trial's wall time (set-up, the emulated drive's start and
-   the recording included), medians, and their ratios.
+   engine (controller here, emulated drive process, CAN over udp_loopback; it always
+   records) and on the direct engine (one process, no bus), recorded and not (a sweep point's
+   default), interleaved, ``--repeats`` times: the cycle loop's speed (real-time factor) and
+   the whole trial's wall time (set-up, the emulated drive's start, the recording and the
+   analysis included), medians, and their ratios.
 2. Plant cycles per second of one direct-engine worker (the cycle loop of one point).
 3. A sweep of ``--points`` points (the trial at that many seeds, ``--duration`` s each) on a
    local Dask cluster of one worker and of two, interleaved: the wall time from submitting to
    the last result (the cluster's start-up excluded, printed apart), medians, the speed-up.
-4. What that predicts: per point, the wall time of one worker's point; for N points on W
-   workers, N / W points each plus the per-point overhead measured in 3.
+4. What that predicts: a point of the whole trial costs the sweep's point scaled to its
+   length; N points on W workers, N / W points each, plus the per-point overhead of 3.
 
     python bench/bench_sweep.py [--repeats R] [--points N] [--duration S] [--trial NAME]
 """
@@ -30,9 +31,10 @@ from hil.sweep.point import Engine, PointOutcome, PointTask, run_point
 from hil.trial.spec import load_trial
 
 
-def _trial(trial: str, engine: Engine, folder: Path, k: int) -> PointOutcome:
+def _trial(trial: str, engine: Engine, folder: Path | None, k: int) -> PointOutcome:
     spec = load_trial(trial)
-    task = PointTask(k, f"{engine}-{k}", spec, engine, folder / f"{engine}-{k}.mcap")
+    output = None if folder is None else folder / f"{engine}-{k}.mcap"
+    task = PointTask(k, f"{engine}-{k}", spec, engine, output)
     outcome = run_point(task)
     if outcome.status != "ok":
         raise SystemExit(f"{engine} trial failed: {outcome.error}")
@@ -64,32 +66,38 @@ def main() -> None:
     args = parser.parse_args()
     print(f"host {platform.node()}: {available_cores()} cores, {platform.platform()}")
 
-    lock_rtf: list[float] = []
-    lock_wall: list[float] = []
-    direct_rtf: list[float] = []
-    direct_wall: list[float] = []
+    variants: dict[str, tuple[Engine, bool]] = {
+        "lockstep": ("lockstep", True),  # a lockstep trial always records
+        "direct, recorded": ("direct", True),
+        "direct, not recorded (a sweep point)": ("direct", False),
+    }
+    rtfs: dict[str, list[float]] = {name: [] for name in variants}
+    walls: dict[str, list[float]] = {name: [] for name in variants}
+    cycles, rate = 0, math.nan
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for k in range(args.repeats):
-            runs: tuple[tuple[Engine, list[float], list[float]], ...] = (
-                ("lockstep", lock_rtf, lock_wall),
-                ("direct", direct_rtf, direct_wall),
-            )
-            for engine, rtf, wall in runs:
-                outcome = _trial(args.trial, engine, folder, k)
-                rtf.append(outcome.real_time_factor)
-                wall.append(outcome.wall_time_s)
+            for name, (engine, recorded) in variants.items():
+                outcome = _trial(args.trial, engine, folder if recorded else None, k)
+                rtfs[name].append(outcome.real_time_factor)
+                walls[name].append(outcome.wall_time_s)
                 cycles, rate_hz = outcome.cycles, outcome.metrics["rate_hz"]
                 rate = float(rate_hz) if isinstance(rate_hz, int | float) else math.nan
     med = statistics.median
     print(f"\n{args.trial}, {cycles} cycles, medians of {args.repeats} interleaved runs:")
-    for name, rtf, wall in (("lockstep", lock_rtf, lock_wall), ("direct", direct_rtf, direct_wall)):
-        print(f"  {name + ':':9} cycle loop {med(rtf):6.2f}x real time, trial {med(wall):5.2f} s")
-    print(
-        f"  direct / lockstep: cycle loop x{med(direct_rtf) / med(lock_rtf):.2f}, "
-        f"whole trial x{med(lock_wall) / med(direct_wall):.2f}"
-    )
-    print(f"  one direct worker: {med(direct_rtf) * rate:,.0f} plant cycles/s")
+    for name in variants:
+        print(
+            f"  {name + ':':38} cycle loop {med(rtfs[name]):6.2f}x real time, "
+            f"trial {med(walls[name]):5.2f} s"
+        )
+    lock_rtf, lock_wall = med(rtfs["lockstep"]), med(walls["lockstep"])
+    for name in list(variants)[1:]:
+        print(
+            f"  {name} against lockstep: cycle loop x{med(rtfs[name]) / lock_rtf:.2f}, "
+            f"whole trial x{lock_wall / med(walls[name]):.2f} (goal: 10x)"
+        )
+    direct_rtf = med(rtfs["direct, not recorded (a sweep point)"])
+    print(f"  one direct worker: {direct_rtf * rate:,.0f} plant cycles/s")
 
     ups: list[float] = []
     one: list[float] = []
@@ -111,7 +119,7 @@ def main() -> None:
     overhead = max(0.0, med(one) / args.points - point)
     print(f"  per point: {point:.2f} s of work, {overhead:.3f} s of scheduling and transfer")
     n, w = 10_000, 100
-    full = med(direct_wall)  # one whole trial on one direct worker (part 1)
+    full = point * cycles / (args.duration * rate)  # a sweep point of the whole trial
     predicted = math.ceil(n / w) * (full + overhead)
     print(
         f"  predicted: {n} points of the full {args.trial} on {w} such workers: "

@@ -103,7 +103,7 @@ def test_a_two_axis_plant_both_drives_truth_bit_for_bit(tmp_path: Path) -> None:
     spec = load_trial(str(path)).with_overrides(duration=0.2)
     lockstep = run_trial(spec, output=tmp_path / "lockstep.mcap")
     assert lockstep.lost_feedback == 0 and lockstep.aborted == ""
-    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"))
+    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"), truth=True)
     on_bus = read_recording(tmp_path / "lockstep.mcap")
     _assert_tables_equal(on_bus.cycles, direct.recording.cycles)
     _assert_tables_equal(on_bus.truth, direct.recording.truth)

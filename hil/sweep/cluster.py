@@ -33,6 +33,20 @@ __all__ = ["dask_client", "default_workers", "run_tasks"]
 
 STOP_POLL_S = 0.2
 """[s] how often a running point asks the scheduler whether the sweep was stopped."""
+QUIET: dict[str, object] = {
+    # the workers' statistical profiler samples every thread's stack every 10 ms: in a point's
+    # pure-Python cycle loop that takes the GIL often enough to halve its speed
+    "distributed.worker.profile.enabled": False,
+    # an idle local cluster's periodic work (the event-loop tick every 20 ms, the memory
+    # monitor every 100 ms, the system monitor every 500 ms, work stealing every 100 ms) took
+    # 12 % of a core here; a lockstep trial's two polling processes need both cores whole
+    # (2 % with these)
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.scheduler.work-stealing": False,  # points are alike and fed two per worker
+}
+"""Dask configuration of a local sweep cluster."""
 STOP_GRACE_S = 30.0
 """[s] how long a stopped sweep waits for its running points to end at a cycle boundary."""
 
@@ -77,9 +91,7 @@ def dask_client(
         raise ConfigError("--workers", str(n), "at least 1 worker")
     import dask
 
-    # the workers' statistical profiler samples every thread's stack every 10 ms: in a point's
-    # pure-Python cycle loop that takes the GIL often enough to halve its speed
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    with dask.config.set(QUIET):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,

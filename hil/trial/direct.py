@@ -93,15 +93,18 @@ def run_direct(
     trial: PreparedTrial,
     *,
     record: bool = False,
-    truth: bool = True,
+    truth: bool | None = None,
     stop: StopSignal | None = None,
     progress: Progress | None = None,
 ) -> DirectRun:
     """Run ``trial`` on the direct engine; with ``record`` also write its recording to the
     trial's output file. ``truth`` keeps the drives' ground truth (one record per cycle and
-    drive, as the bus engine records it). ``stop`` ends the cycles at
+    drive, as the bus engine records it; by default when recording: no metric needs it, and
+    it costs about a quarter of the run). ``stop`` ends the cycles at
     a cycle boundary; the drive then gets zero torque and is disabled, as on the bus."""
     _check(trial)
+    if truth is None:
+        truth = record
     spec, plan = trial.spec, trial.plan
     drive, others = _drives(trial)
     link = DirectLink(drive, plan=trial.pdo)
