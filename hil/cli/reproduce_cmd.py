@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from hil.cli.cluster_options import engine_option, scheduler_option
 from hil.cli.common import friendly_errors
 from hil.sweep.matrix import MATRICES, MatrixResult, check_table_7_1, matrix_table, run_matrix
 from hil.sweep.point import Engine
@@ -24,15 +25,8 @@ from hil.sweep.point import Engine
     help="trials at a time: local Dask workers [default: lockstep one per pair of cores (more "
     "share the cores, slower each), direct one per core]",
 )  # fmt: skip
-@click.option(
-    "--engine", type=click.Choice(["lockstep", "direct"]), default="lockstep", show_default=True,
-    help="lockstep: each trial over CAN with its emulated drive process; direct: stepped in "
-    "one process without a bus (the same results, faster)",
-)  # fmt: skip
-@click.option(
-    "--scheduler", default=None, metavar="ADDRESS",
-    help="run the trials on this Dask cluster instead of a local one (tcp://host:8786)",
-)  # fmt: skip
+@engine_option("lockstep")
+@scheduler_option
 @click.option("--force", is_flag=True, help="overwrite recordings already in the folder")
 @click.option("--markdown", is_flag=True, help="print the table as Markdown")
 @friendly_errors

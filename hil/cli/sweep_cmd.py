@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, cast
 
 import click
 
+from hil.cli.cluster_options import engine_option, scheduler_option
 from hil.cli.common import friendly_errors
 
 if TYPE_CHECKING:
@@ -75,15 +76,8 @@ def _recording(folder: Path, sweep_name: str, index: int) -> Path:
 
 @click.command("sweep")
 @click.argument("sweep_name", metavar="SWEEP")
-@click.option(
-    "--engine", type=click.Choice(["direct", "lockstep"]), default="direct", show_default=True,
-    help="direct: each trial stepped in its worker without a bus; lockstep: over CAN with "
-    "its own emulated drive process (the same results, slower)",
-)  # fmt: skip
-@click.option(
-    "--scheduler", default=None, metavar="ADDRESS",
-    help="an existing Dask cluster's scheduler (tcp://host:8786) instead of a local one",
-)  # fmt: skip
+@engine_option("direct")
+@scheduler_option
 @click.option(
     "--workers", type=click.IntRange(min=1), default=None,
     help="local worker processes [default: direct one per core, lockstep one per pair]",
