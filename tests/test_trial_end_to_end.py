@@ -286,7 +286,7 @@ def test_a_dob_table_in_a_trial_file_is_read_strictly() -> None:
         "controller": {"kind": "hapticmaster-pd", "k": 3.16e5},
     }  # fmt: skip
     spec = parse_trial({**base, "dob": {"bandwidth": 30.0, "mass": 20.0}}, "t.toml")
-    assert spec.dob == DobSpec(30.0, 20.0, 0.0, 200.0)
+    assert spec.dob == DobSpec(30.0, 20.0, 0.0, None)  # the bound: the plant's peak force
     with pytest.raises(Exception, match=r"t.toml: 'dob.gain': unknown key"):
         parse_trial({**base, "dob": {"bandwidth": 30.0, "gain": 2.0}}, "t.toml")
     with pytest.raises(Exception, match=r"'dob.bandwidth'"):

@@ -13,7 +13,14 @@ hapticmaster-pd    k [N/m]                                f_zero (8 Hz), f_pole 
 hapticmaster-pid   k [N/m]                                f_zero (8 Hz), f_pole (500 Hz),
                                                           f_int (5 Hz), integral_limit (inf),
                                                           prewarp_hz (none), derivative
+pid-bandwidth      bandwidth_hz [Hz], mass [kg]           viscous (0 N s/m), damping (0.7),
+                   (the nominal plant m x'' + b x' = u)   derivative_filter_hz (10 bandwidths,
+                                                          at most 0.4 / h), integral_limit (inf)
 =================  =====================================  =====================================
+
+``pid-bandwidth`` is a PID designed for the nominal plant by :func:`hil.control.design.
+pid_for_bandwidth` (poles m (s + w)(s^2 + 2 damping w s + w^2), w such that the discrete closed
+loop's -3 dB bandwidth is ``bandwidth_hz``): 000 states the bandwidth, not the gains.
 
 Keys with a value in the source documents (002's frequencies) are optional; gains are required
 (002's k is not in N/m: see :mod:`hil.control.hapticmaster`). Ranges: kp, k > 0; ki, kd >= 0;
@@ -28,12 +35,14 @@ import math
 from collections.abc import Mapping
 
 from hil.control.base import FeedbackController
+from hil.control.design import pid_for_bandwidth
 from hil.control.hapticmaster import HapticMasterController
 from hil.control.pid import PD, PID
+from hil.control.rigid_body import RigidBody
 from kernel.errors import ConfigError
 from kernel.params import check_keys, check_number, with_source
 
-KINDS = ("pd", "pid", "hapticmaster-pd", "hapticmaster-pid")
+KINDS = ("pd", "pid", "hapticmaster-pd", "hapticmaster-pid", "pid-bandwidth")
 
 _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "pd": (("kp", "kd", "derivative_filter_hz"), ("prewarp_hz",)),
@@ -43,8 +52,12 @@ _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("k",),
         ("f_zero", "f_pole", "f_int", "integral_limit", "prewarp_hz", "derivative"),
     ),
+    "pid-bandwidth": (
+        ("bandwidth_hz", "mass"),
+        ("viscous", "damping", "derivative_filter_hz", "integral_limit"),
+    ),
 }
-_OWNERS = ("PD", "PID", "HapticMasterController", "DiscreteLTI")
+_OWNERS = ("PD", "PID", "HapticMasterController", "DiscreteLTI", "RigidBody", "pid_for_bandwidth")
 
 
 def build_controller(
@@ -71,6 +84,13 @@ def build_controller(
     try:
         if kind == "pd":
             return PD(v["kp"], v["kd"], v["derivative_filter_hz"], h=h, prewarp_hz=prewarp)
+        if kind == "pid-bandwidth":
+            plant = RigidBody(v["mass"], v.get("viscous", 0.0))
+            gains = pid_for_bandwidth(
+                plant, v["bandwidth_hz"], h, zeta=v.get("damping", 0.7),
+                derivative_filter_hz=v.get("derivative_filter_hz"),
+            )  # fmt: skip
+            return gains.controller(h, v.get("integral_limit", math.inf))
         if kind == "pid":
             return PID(
                 v["kp"],

@@ -3,7 +3,9 @@
     u = m a_r + F_c(v_r) + C(x_r - x_m) [+ extra terms]    [N]
 
 - inertia feedforward m a_r: ``mass`` m [kg] times the reference acceleration [m/s^2]
-  (002's k_a = 0.0035 is in its software units; m = 22 kg is the SI value, 002 eq. 4.5);
+  (002's k_a = 0.0035 is in its software units; m = 22 kg is the SI value, 002 eq. 4.5); or
+  000's perfect tracking feedforward (``ptc``), the feedback then acting on the nominal
+  model's trajectory x_n - x_m instead of x_r - x_m;
 - friction feedforward F_c: a :class:`~hil.compensation.Compensator`, stepped every cycle with
   the reference, the effort (inertia + feedback of this cycle, the sign 002 eq. 6.3 switches
   on at rest) and the previous total command; a plain :class:`~friction.FrictionModel` is
@@ -32,6 +34,7 @@ from friction.base import FrictionModel
 from hil.compensation.base import Compensator, ModelFeedforward
 from hil.control.base import FeedbackController
 from hil.control.lti import check_sample_time
+from hil.control.ptc import PerfectTracking
 from hil.reference.base import ReferenceSample
 from kernel.errors import ConfigError
 from kernel.params import check_number
@@ -89,6 +92,9 @@ class ControlLaw:
     :param extra_terms: additional :class:`ExtraTerm` objects (the DOB hook), in order.
     :param use_velocity_error: pass v_r - v_m to the feedback controller instead of letting it
         differentiate the position error (only for controllers with ``uses_velocity_error``).
+    :param ptc: 000's perfect tracking feedforward (:mod:`hil.control.ptc`) instead of m a_r:
+        it is the ``inertia`` term, and the feedback acts on the nominal model's trajectory
+        less the measurement; the errors returned stay the tracking errors x_r - x_m.
     """
 
     __slots__ = (
@@ -99,6 +105,7 @@ class ControlLaw:
         "feedback",
         "h",
         "mass",
+        "ptc",
         "use_velocity_error",
     )
 
@@ -110,6 +117,7 @@ class ControlLaw:
         compensator: Compensator | FrictionModel | None = None,
         extra_terms: Sequence[ExtraTerm] = (),
         use_velocity_error: bool = False,
+        ptc: PerfectTracking | None = None,
     ) -> None:
         self.h = check_sample_time(_OWNER, h)
         if not math.isclose(feedback.h, self.h, rel_tol=1e-12):
@@ -129,19 +137,28 @@ class ControlLaw:
         self.compensator: Compensator | None = compensator
         self.extra_terms: tuple[ExtraTerm, ...] = tuple(extra_terms)
         self.use_velocity_error = bool(use_velocity_error)
+        if ptc is not None and not math.isclose(ptc.h, self.h, rel_tol=1e-12):
+            raise ConfigError(_OWNER, "ptc", f"PTC at the control period {self.h!r} s")
+        self.ptc = ptc
         self._previous = 0.0
         self._previous_friction = 0.0
 
     def step(self, ref: ReferenceSample, position: float, velocity: float) -> ControlTerms:
         """One control cycle with the reference ``ref`` and the measured ``position`` [m] and
-        ``velocity`` [m/s]; returns every term [N] and the errors."""
+        ``velocity`` [m/s]; returns every term [N] and the (tracking) errors."""
         error = ref.position - position
         velocity_error = ref.velocity - velocity
-        inertia = self.mass * ref.acceleration
+        ptc = self.ptc
+        if ptc is None:
+            inertia = self.mass * ref.acceleration
+            loop_error, loop_velocity_error = error, velocity_error
+        else:  # the feedback follows the nominal model the feedforward drives (000 Fig. 5)
+            inertia, model_position, model_velocity = ptc.step()
+            loop_error, loop_velocity_error = model_position - position, model_velocity - velocity
         if self.use_velocity_error:
-            feedback = self.feedback.step(error, velocity_error)
+            feedback = self.feedback.step(loop_error, loop_velocity_error)
         else:
-            feedback = self.feedback.step(error)
+            feedback = self.feedback.step(loop_error)
         previous = self._previous
         compensator = self.compensator
         friction = (
@@ -157,6 +174,8 @@ class ControlLaw:
     def reset(self) -> None:
         """Reset the feedback controller, the compensator and every extra term."""
         self.feedback.reset()
+        if self.ptc is not None:
+            self.ptc.reset()
         if self.compensator is not None:
             self.compensator.reset()
         for term in self.extra_terms:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -237,7 +238,7 @@ def check_trial(spec: TrialSpec) -> None:
     mass = dob.mass if dob is not None and dob.mass is not None else spec.feedforward_mass
     if dob is not None and mass > 0.0:
         with _keyed("dob"):
-            DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit)
+            DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit or math.inf)
 
 
 @contextmanager

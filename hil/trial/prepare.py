@@ -11,6 +11,7 @@ them."""
 from __future__ import annotations
 
 import json
+import math
 import platform
 import socket
 import sys
@@ -27,6 +28,8 @@ from hil.compensation.presets import identified_parameters, preset_source
 from hil.control.dob import DisturbanceObserver
 from hil.control.factory import build_controller
 from hil.control.law import ControlLaw
+from hil.control.ptc import PerfectTracking
+from hil.control.rigid_body import RigidBody
 from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
 from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
@@ -180,14 +183,37 @@ def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSp
     return compensator, replace(spec, compensator=params)
 
 
+def _ptc(spec: TrialSpec, reference: Reference, h: float) -> PerfectTracking | None:
+    """000's perfect tracking feedforward of the trial's nominal plant, if it asks for it."""
+    if spec.feedforward_kind != "ptc":
+        return None
+    try:
+        plant = RigidBody(spec.feedforward_mass, spec.feedforward_viscous)
+        return PerfectTracking(reference, plant, h)
+    except ConfigError as err:
+        raise ConfigError(spec.source, f"feedforward.{err.key}", err.expected) from err
+
+
+def _peak_force(spec: TrialSpec) -> float:
+    """The emulated plant's peak force at the nut [N] (its amplifier's torque through the
+    lead: what the drive's 0x6072 lets through); inf for a real drive (its link bounds it)."""
+    if spec.bus is not None:
+        return math.inf
+    from drive_emulator.presets import load_preset
+
+    axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis)
+    return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
+
+
 def _observer(spec: TrialSpec, dob: DobSpec, h: float) -> DisturbanceObserver:
     mass = dob.mass if dob.mass is not None else spec.feedforward_mass
     if not mass > 0.0:
         raise ConfigError(
             spec.source, "dob.mass", "the nominal mass in kg (no [feedforward] mass to take)"
         )
+    limit = dob.limit if dob.limit is not None else _peak_force(spec)
     try:
-        return DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit)
+        return DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, limit)
     except ConfigError as err:
         raise ConfigError(spec.source, f"dob.{err.key}", err.expected) from err
 
@@ -218,9 +244,10 @@ def prepare_trial(
         controller,
         h,
         use_velocity_error=controller.uses_velocity_error,
-        mass=spec.feedforward_mass,
+        mass=spec.feedforward_mass if spec.feedforward_kind == "inertia" else 0.0,
         compensator=compensator,
         extra_terms=[] if spec.dob is None else [_observer(spec, spec.dob, h)],
+        ptc=_ptc(spec, reference, h),
     )
     pdo = PLANS[spec.pdo]
     emulated = spec.bus is None

@@ -41,12 +41,13 @@ class BusSpec:
 @dataclass(frozen=True)
 class DobSpec:
     """000's inverse-model disturbance observer: low-pass ``bandwidth`` [Hz], nominal ``mass``
-    [kg] (None: the feedforward mass), ``viscous`` [N s/m], bound ``limit`` [N]."""
+    [kg] (None: the feedforward mass), ``viscous`` [N s/m], bound ``limit`` [N] (None: the
+    emulated plant's peak force at the nut, as the drive's 0x6072 bounds the command)."""
 
     bandwidth: float
     mass: float | None = None
     viscous: float = 0.0
-    limit: float = 200.0
+    limit: float | None = None  # None: the emulated plant's peak force (inf on a real drive)
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,8 @@ class TrialSpec:
     output: Path | None = None
     position_limits: tuple[float, float] | None = None  # m: the drive faults beyond them
     dob: DobSpec | None = None  # disturbance observer, None: off
+    feedforward_kind: str = "inertia"  # or "ptc" (000's perfect tracking)
+    feedforward_viscous: float = 0.0  # N s/m: the nominal plant's b (ptc)
     plant_overrides: PlantOverrides | None = None  # the emulated plant's, unseen by the controller
 
     def with_overrides(self, **changes: Any) -> TrialSpec:
@@ -143,13 +146,24 @@ def _position_limits(root: Table) -> tuple[float, float] | None:
     return low, high
 
 
-def _feedforward_mass(root: Table) -> float:
+FEEDFORWARDS = ("inertia", "ptc")
+
+
+def _feedforward(root: Table) -> tuple[str, float, float]:
+    """The ``[feedforward]`` table: kind (``inertia``: m a_r; ``ptc``: 000's perfect tracking
+    of the nominal plant m x'' + b x' = u), mass m [kg], viscous b [N s/m] (ptc only)."""
     table = root.table("feedforward", required=False)
     if table is None:
-        return 0.0
-    mass = table.number("mass", 0.0, at_least=0.0, at_most=1e6, unit="kg")
+        return "inertia", 0.0, 0.0
+    kind = table.string("kind", "inertia", choices=FEEDFORWARDS)
+    if kind == "ptc":
+        mass = table.number("mass", above=0.0, at_most=1e6, unit="kg")
+        viscous = table.number("viscous", 0.0, at_least=0.0, unit="N s/m")
+    else:
+        mass = table.number("mass", 0.0, at_least=0.0, at_most=1e6, unit="kg")
+        viscous = 0.0
     table.finish()
-    return mass
+    return kind, mass, viscous
 
 
 def _dob(root: Table) -> DobSpec | None:
@@ -160,7 +174,7 @@ def _dob(root: Table) -> DobSpec | None:
         bandwidth=table.number("bandwidth", above=0.0, unit="Hz"),
         mass=table.number("mass", above=0.0, unit="kg") if table.has("mass") else None,
         viscous=table.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
-        limit=table.number("limit", 200.0, above=0.0, unit="N"),
+        limit=table.number("limit", above=0.0, unit="N") if table.has("limit") else None,
     )
     table.finish()
     return dob
@@ -210,7 +224,7 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     limits = _position_limits(root)
     controller_kind, controller = _kind_and_params(root.table("controller"))
     reference_kind, reference = _kind_and_params(root.table("reference"))
-    mass = _feedforward_mass(root)
+    feedforward, mass, viscous = _feedforward(root)
     compensator_kind, compensator = _kind_and_params(root.table("compensator", required=False))
     dob, bus = _dob(root), _bus(root)
     spec = TrialSpec(
@@ -218,6 +232,7 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
         rate=rate, duration=duration, mode=mode, seed=seed, pdo=pdo, node_id=node_id,
         controller_kind=controller_kind, controller=controller,
         reference_kind=reference_kind, reference=reference, feedforward_mass=mass,
+        feedforward_kind=feedforward, feedforward_viscous=viscous,
         compensator_kind=compensator_kind, compensator=compensator,
         dob=dob, bus=bus, output=Path(output) if output else None, position_limits=limits,
         plant_overrides=_plant_overrides(root, source, bus),
