@@ -21,8 +21,8 @@ the peak is the tacho ripple at full speed, the same for every compensator.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.analysis.compare import ComparisonRow
@@ -38,10 +38,11 @@ class DocumentRow:
     """A row of a document's result table: the trial that reproduces it and its values."""
 
     trial: str
-    feedback: str  # "PD" or "PID"
+    feedback: str  # "PD" or "PID", or the document's control structure
     strategy: str  # the document's name for the compensation
-    position_um: float  # peak position error [um]
-    velocity_mm_s: float  # peak velocity error [mm/s]
+    position_um: float  # peak position error [um] (or the figure ``figure`` names)
+    velocity_mm_s: float = math.nan  # peak velocity error [mm/s]; NaN: the document gives none
+    experiment: str = ""  # the document's experiment (reference), when it has several
 
 
 HAPTICMASTER_TABLE_7_1: tuple[DocumentRow, ...] = (
@@ -55,15 +56,14 @@ HAPTICMASTER_TABLE_7_1: tuple[DocumentRow, ...] = (
 )
 """002 Table 7.1, peak tracking errors on the HapticMaster z axis."""
 
-MATRICES: dict[str, tuple[DocumentRow, ...]] = {"hapticmaster": HAPTICMASTER_TABLE_7_1}
-
 FACTOR = 2.0
 """How far a PD row may be from the document (either way) and still agree."""
 
 
 @dataclass(frozen=True)
 class MatrixResult:
-    """A document row and what the bench measured for it (None if its trial failed)."""
+    """A document row and what the bench measured for it (None if its trial failed), with the
+    trial's whole analysis (``hil analyze --json``'s flat dict)."""
 
     row: DocumentRow
     measured: ComparisonRow | None
@@ -71,6 +71,7 @@ class MatrixResult:
     error: str = ""
     real_time_factor: float = math.nan
     """Simulated over wall time of the trial's cycle loop, as its recording says."""
+    metrics: Mapping[str, object] = field(default_factory=dict)
 
     @property
     def position_um(self) -> float:
@@ -141,8 +142,9 @@ def run_matrix(
         row = by_trial[outcome.key]
         measured = outcome.comparison if outcome.status == "ok" else None
         results[row.trial] = result = MatrixResult(
-            row, measured, outcome.wall_time_s, outcome.error, outcome.real_time_factor
-        )
+            row, measured, outcome.wall_time_s, outcome.error, outcome.real_time_factor,
+            outcome.metrics,
+        )  # fmt: skip
         if progress is not None:
             progress(result)
 
@@ -264,3 +266,20 @@ def matrix_table(results: Sequence[MatrixResult], *, markdown: bool = False) -> 
         "  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)).rstrip()
         for line in lines
     )
+
+
+def table_7_1_json(result: MatrixResult) -> tuple[dict[str, float | None], dict[str, float]]:
+    """A Table 7.1 row's figures in SI (ours, the document's), under the same keys."""
+    ours = {
+        "peak_position_error_m": None
+        if math.isnan(result.position_um)
+        else result.position_um * 1e-6,
+        "reversal_velocity_error_m_per_s": (
+            None if math.isnan(result.velocity_mm_s) else result.velocity_mm_s * 1e-3
+        ),
+    }
+    document = {
+        "peak_position_error_m": result.row.position_um * 1e-6,
+        "reversal_velocity_error_m_per_s": result.row.velocity_mm_s * 1e-3,
+    }
+    return ours, document
