@@ -9,6 +9,11 @@ reversal   (none)                                      peak_velocity (0.1 m/s), 
 sine       amplitude [m], peak_velocity [m/s], and     offset (0 m)
            exactly one of cycles, duration [s]
 csv        path (str; relative to ``base_dir``)        ends ("clamped" or "natural")
+stops      peak_velocity [m/s], acceleration [m/s^2]   direction ("positive": P2P stops, or
+                                                       "negative": N2N), cruise [s] (a 10 mm
+                                                       run), dwell (0 s), stops (1), offset (0 m)
+irregular  duration [s], peak_velocity [m/s],          seed (0), min_hold (0.05 s), max_hold
+           acceleration [m/s^2]                        (0.5 s), offset (0 m)
 =========  ==========================================  ==========================================
 
 Keys that have a value in the source documents are optional; the others are required. Unknown
@@ -25,12 +30,23 @@ from pathlib import Path
 
 from hil.reference.base import Reference
 from hil.reference.csv_reference import ENDS, CsvReference
+from hil.reference.irregular import IrregularReference
 from hil.reference.reversal import ReversalTrajectory
 from hil.reference.sine import SineReference
+from hil.reference.stops import DIRECTIONS, StopsReference
 from kernel.errors import ConfigError
 from kernel.params import check_integer, check_keys, check_number, with_source
 
-KINDS = ("reversal", "sine", "csv")
+KINDS = ("reversal", "sine", "csv", "stops", "irregular")
+
+_OWNERS = (
+    "ReversalTrajectory",
+    "SineReference",
+    "CsvReference",
+    "StopsReference",
+    "IrregularReference",
+)
+"""The constructors whose errors are re-raised with the trial file as the source."""
 
 
 def _number(source: str, params: Mapping[str, object], key: str) -> float:
@@ -44,7 +60,7 @@ def build_reference(
     source: str,
     base_dir: str | os.PathLike[str] | None = None,
 ) -> Reference:
-    """The reference of ``kind`` ("reversal", "sine", "csv") with ``params``.
+    """The reference of ``kind`` (one of :data:`KINDS`) with ``params``.
 
     :param source: where ``params`` came from (a file name), used in error messages.
     :param base_dir: directory against which a relative CSV ``path`` is resolved (usually the
@@ -95,8 +111,46 @@ def build_reference(
                     path = Path(base_dir) / path
                 return CsvReference(path, ends=ends)
             raise ConfigError(source, "ends", f"one of {', '.join(ENDS)}, got {ends!r}")
+        if kind == "stops":
+            return _stops(params, source)
+        if kind == "irregular":
+            return _irregular(params, source)
     except ConfigError as err:
-        if err.source in ("ReversalTrajectory", "SineReference", "CsvReference"):
+        if err.source in _OWNERS:
             raise with_source(err, source) from err
         raise
     raise ConfigError(source, "kind", f"one of {', '.join(KINDS)}, got {kind!r}")
+
+
+def _stops(params: Mapping[str, object], source: str) -> StopsReference:
+    numbers = ("peak_velocity", "acceleration", "cruise", "dwell", "offset")
+    optional = ("cruise", "dwell", "offset", "direction", "stops")
+    check_keys(source, "stops", params, numbers[:2], optional)
+    values = {k: _number(source, params, k) for k in numbers if k in params}
+    direction = params.get("direction", "positive")
+    if direction != "positive" and direction != "negative":
+        raise ConfigError(source, "direction", f"one of {', '.join(DIRECTIONS)}, got {direction!r}")
+    return StopsReference(
+        peak_velocity=values["peak_velocity"],
+        acceleration=values["acceleration"],
+        direction=direction,
+        cruise=values.get("cruise"),
+        dwell=values.get("dwell", 0.0),
+        stops=check_integer(source, "stops", params.get("stops", 1), at_least=1),
+        offset=values.get("offset", 0.0),
+    )
+
+
+def _irregular(params: Mapping[str, object], source: str) -> IrregularReference:
+    numbers = ("duration", "peak_velocity", "acceleration", "min_hold", "max_hold", "offset")
+    check_keys(source, "irregular", params, numbers[:3], (*numbers[3:], "seed"))
+    values = {k: _number(source, params, k) for k in numbers if k in params}
+    return IrregularReference(
+        duration=values["duration"],
+        peak_velocity=values["peak_velocity"],
+        acceleration=values["acceleration"],
+        seed=check_integer(source, "seed", params.get("seed", 0), at_least=0),
+        min_hold=values.get("min_hold", 0.05),
+        max_hold=values.get("max_hold", 0.5),
+        offset=values.get("offset", 0.0),
+    )
