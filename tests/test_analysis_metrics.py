@@ -18,6 +18,8 @@ from hil.analysis.metrics import (
     rms,
     slack_jitter,
     worst_reversal,
+    worst_zero_velocity,
+    zero_velocity_regions,
 )
 from kernel.errors import ConfigError
 
@@ -114,6 +116,44 @@ def test_reversal_arguments_are_checked() -> None:
         reversal_errors([0.0, 1.0], [1.0, -1.0], [0.0], window_s=0.1)
     with pytest.raises(ConfigError):
         reversal_errors([0.0], [1.0], [0.0], window_s=-1.0)
+
+
+def test_zero_velocity_regions_are_runs_of_labels_named_by_their_last() -> None:
+    """Runs of labelled samples (1 ms apart): a stop relabelled P2N -> P2P, a one-sample
+    reversal, a region at the very end; the error is searched in each widened by 5 ms."""
+    t = np.arange(40) * 1e-3
+    labels = [""] * 40
+    labels[5:12] = ["P2N"] * 4 + ["P2P"] * 3
+    labels[20] = "N2P"
+    labels[37:] = ["N2N"] * 3
+    error = np.zeros(40)
+    error[[2, 16, 25, 33]] = [-4e-6, 3e-6, -5e-6, 9e-6]  # 2 and 16: inside 5 ms of the stop
+    error[36] = math.nan
+    regions = zero_velocity_regions(t, labels, error, window_s=0.005)
+    assert [(r.start, r.end, r.pattern) for r in regions] == [
+        (5, 11, "P2P"), (20, 20, "N2P"), (37, 39, "N2N")
+    ]  # fmt: skip
+    stop, reversal, end = regions
+    assert (stop.start_s, stop.end_s) == pytest.approx((0.005, 0.011))
+    assert (stop.window_start_s, stop.window_end_s) == pytest.approx((0.0, 0.016))
+    assert stop.peak_error_m == 4e-6 and stop.t_peak_s == pytest.approx(0.002)
+    assert reversal.peak_error_m == 5e-6 and reversal.t_peak_s == pytest.approx(0.025)
+    assert end.peak_error_m == 9e-6 and end.t_peak_s == pytest.approx(0.033)  # NaN left out
+    assert worst_zero_velocity(regions) is end
+    assert zero_velocity_regions(t, labels, error, window_s=0.0)[0].peak_error_m == 0.0
+
+
+def test_no_labels_no_regions_and_the_arguments_are_checked() -> None:
+    assert zero_velocity_regions([0.0, 1e-3], ["", ""], [1e-6, 2e-6]) == []
+    assert zero_velocity_regions([], [], []) == []
+    assert worst_zero_velocity([]) is None
+    [region] = zero_velocity_regions([0.0, 1e-3], ["P2N", "P2N"], [math.nan, math.nan])
+    assert math.isnan(region.peak_error_m) and math.isnan(region.t_peak_s)
+    assert worst_zero_velocity([region]) is None
+    with pytest.raises(ConfigError, match="one length"):
+        zero_velocity_regions([0.0, 1.0], ["P2N"], [0.0, 0.0])
+    with pytest.raises(ConfigError, match="window_s"):
+        zero_velocity_regions([0.0], ["P2N"], [0.0], window_s=-1.0)
 
 
 def test_missed_deadlines_count_negative_slack_only() -> None:

@@ -27,6 +27,7 @@ from hil.recording import (
     Recorder,
     read_recording,
 )
+from hil.reference.patterns import PatternClassifier
 from kernel.errors import ConfigError
 
 N = 2000
@@ -36,12 +37,17 @@ START_NS = 1_750_000_000_000_000_000
 
 @pytest.fixture(scope="module")
 def trial(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    """A 2 s trial at 1 kHz: 2 Hz cosine reference velocity (8 reversals), a known error,
-    jittered cycle and SYNC times, some late cycles and lost feedback; and the raw inputs."""
+    """A 2 s trial at 1 kHz: 2 Hz cosine reference velocity (8 reversals, each a zero-velocity
+    region labelled by the classifier), a known error, jittered cycle and SYNC times, some late
+    cycles and lost feedback; and the raw inputs."""
     rng = np.random.default_rng(7)
     path = tmp_path_factory.mktemp("analysis") / "trial.mcap"
     t = np.arange(N) * 1e-3
     ref_velocity = 0.05 * np.cos(2 * np.pi * 2.0 * t)
+    ref_acceleration = -0.05 * 2 * np.pi * 2.0 * np.sin(2 * np.pi * 2.0 * t)
+    classifier = PatternClassifier(2e-3)  # 0.63 mm/s a cycle at the crossings
+    labels = [classifier.update(v, a) for v, a in zip(ref_velocity, ref_acceleration, strict=True)]
+    pattern = ["" if p is None else p.name for p in labels]
     error = 2e-6 * np.sin(2 * np.pi * 5.0 * t)
     error[130] = 9e-6  # 5 ms after the reversal at 0.125 s
     error[1360] = -12e-6  # 15 ms before the reversal at 1.375 s
@@ -87,7 +93,8 @@ def trial(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any
                     t=float(t[k]),
                     ref_position=0.0,
                     ref_velocity=float(ref_velocity[k]),
-                    ref_acceleration=0.0,
+                    ref_acceleration=float(ref_acceleration[k]),
+                    pattern=pattern[k],
                     position=0.0,
                     velocity=0.0,
                     error=float(error[k]),
@@ -121,6 +128,7 @@ def trial(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any
     inputs = {
         "t": t,
         "ref_velocity": ref_velocity,
+        "pattern": pattern,
         "error": error,
         "velocity_error": velocity_error,
         "slack": slack,
@@ -196,6 +204,92 @@ def test_analyze_equals_direct_computation(trial: tuple[Path, dict[str, Any]]) -
     json.dumps(report.as_dict(), allow_nan=False)  # plain JSON values only
 
 
+def _regions_by_hand(raw: dict[str, Any], window_s: float) -> list[dict[str, Any]]:
+    """The zero-velocity regions of the recorded labels, one sample at a time."""
+    t, labels, error = raw["t"], raw["pattern"], raw["error"]
+    regions: list[dict[str, Any]] = []
+    k = 0
+    while k < len(labels):
+        if not labels[k]:
+            k += 1
+            continue
+        first = k
+        while k + 1 < len(labels) and labels[k + 1]:
+            k += 1
+        inside = [
+            (abs(error[i]), t[i])
+            for i in range(len(t))
+            if t[first] - window_s <= t[i] <= t[k] + window_s and not math.isnan(error[i])
+        ]
+        peak, t_peak = max(inside, key=lambda pair: pair[0])  # the first of equal peaks
+        regions.append({"start_s": t[first], "end_s": t[k], "pattern": labels[k],
+                        "peak_error_m": peak, "t_peak_s": t_peak})  # fmt: skip
+        k += 1
+    return regions
+
+
+def test_zero_velocity_regions_equal_a_direct_computation(
+    trial: tuple[Path, dict[str, Any]],
+) -> None:
+    """Each run of labelled cycles, its last label and the largest |error| within 0.1 s of
+    it, as the recorded columns give them; and the report's line."""
+    path, raw = trial
+    report = analyze(read_recording(path))
+    zero = report.zero_velocity
+    expected = _regions_by_hand(raw, 0.1)
+    assert zero.window_s == 0.1 and zero.count == len(expected) == 8
+    for region, by_hand in zip(zero.each, expected, strict=True):
+        assert region.pattern == by_hand["pattern"]
+        assert region.start_s == pytest.approx(by_hand["start_s"])
+        assert region.end_s == pytest.approx(by_hand["end_s"])
+        assert region.peak_error_m == pytest.approx(by_hand["peak_error_m"])
+        assert region.t_peak_s == pytest.approx(by_hand["t_peak_s"])
+    # the regions straddle the reversals: 0.125 s (P2N), 0.375 s (N2P), ...
+    assert [r.pattern for r in zero.each] == ["P2N", "N2P"] * 4
+    middles = [0.5 * (by_hand["start_s"] + by_hand["end_s"]) for by_hand in expected]
+    assert middles == pytest.approx([0.125 + 0.25 * i for i in range(8)], abs=1e-3)
+    assert zero.each[0].peak_error_m == pytest.approx(9e-6)  # at 0.130 s
+    assert zero.each[5].peak_error_m == pytest.approx(12e-6)  # at 1.360 s
+    assert (zero.worst_error_m, zero.worst_pattern) == (pytest.approx(12e-6), "N2P")
+    narrow = analyze(read_recording(path), zero_velocity_window_s=0.0).zero_velocity
+    assert narrow.window_s == 0.0 and narrow.count == 8
+    assert [r.peak_error_m for r in narrow.each] == pytest.approx(
+        [r["peak_error_m"] for r in _regions_by_hand(raw, 0.0)]
+    )
+    line = next(x for x in format_report(report).splitlines() if x.startswith("zero velocity"))
+    assert line.startswith("zero velocity       8 regions ±0.1 s: P2N 9 µm at 0.122 s, N2P ")
+    assert "N2P 12 µm at 1.372 s" in line
+
+
+def test_a_recording_without_patterns_has_no_zero_velocity_regions(tmp_path: Path) -> None:
+    """Cycles recorded before they had a ``pattern`` analyse, with no region."""
+    from mcap.writer import Writer
+
+    from hil.recording import TOPICS
+
+    path = tmp_path / "old.mcap"
+    names = [f.name for f in TOPICS[CYCLE_TOPIC].fields if f.name not in ("pattern", "u_sent")]
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema("hil.ControllerCycle", "jsonschema", b"{}")
+        channel = writer.register_channel(CYCLE_TOPIC, "json", schema)
+        for k in range(400):
+            old: dict[str, Any] = {name: 0.0 for name in names}
+            t = k * 1e-3
+            old.update(cycle=k, t=t, fresh=True, torque=0.0, error=1e-6,
+                       ref_velocity=0.01 * math.cos(20 * t))  # fmt: skip
+            writer.add_message(channel, k, json.dumps(old).encode(), k)
+        writer.finish()
+    report = analyze(read_recording(path))
+    assert report.reversals.count == 3  # what the velocity gives is still there
+    zero = report.zero_velocity
+    assert (zero.count, zero.each, zero.worst_error_m, zero.worst_pattern) == (0, (), None, None)
+    assert "zero velocity       0 regions ±0.1 s" in format_report(report).splitlines()
+    again = AnalysisResult.from_dict(json.loads(json.dumps(report.as_dict(), allow_nan=False)))
+    assert again == report
+
+
 #: The keys of ``hil analyze --json``, in the order of ``as_dict()`` (the flat dict of before
 #: the typed result).
 JSON_KEYS = [
@@ -203,6 +297,8 @@ JSON_KEYS = [
     "peak_position_error_m", "rms_position_error_m", "peak_velocity_error_m_per_s",
     "reversal_window_s", "reversal_count", "worst_reversal_error_m", "worst_reversal_t_s",
     "reversal_velocity_error_m_per_s", "reversals",
+    "zero_velocity_window_s", "zero_velocity_count", "worst_zero_velocity_error_m",
+    "worst_zero_velocity_pattern", "zero_velocity_regions",
     "missed_deadlines", "min_slack_s", "stale_feedback_cycles", "longest_stale_run",
     "cycle_jitter_source", "cycle_period_s", "cycle_jitter_p50_s", "cycle_jitter_p99_s",
     "cycle_jitter_max_s", "sync_frames", "sync_period_s", "sync_jitter_p50_s",
@@ -214,6 +310,7 @@ JSON_KEYS = [
     "recorder_written", "recorder_dropped", "recorder_rejected",
 ]  # fmt: skip
 REVERSAL_KEYS = ["t_s", "direction", "peak_error_m", "t_peak_s", "peak_velocity_error_m_per_s"]
+REGION_KEYS = ["start_s", "end_s", "pattern", "peak_error_m", "t_peak_s"]
 
 
 def test_the_json_has_exactly_the_keys_of_the_flat_dict(
@@ -226,6 +323,11 @@ def test_the_json_has_exactly_the_keys_of_the_flat_dict(
     entries = flat["reversals"]
     assert isinstance(entries, list) and len(entries) == 8
     assert all(list(r) == REVERSAL_KEYS for r in entries)
+    regions = flat["zero_velocity_regions"]
+    assert isinstance(regions, list) and len(regions) == 8
+    assert all(list(r) == REGION_KEYS for r in regions)
+    assert [r["pattern"] for r in regions] == ["P2N", "N2P"] * 4
+    assert flat["zero_velocity_count"] == 8 and flat["worst_zero_velocity_pattern"] == "N2P"
     # the flat values are the attributes'
     assert flat["peak_position_error_m"] == report.tracking.peak_position_error_m
     assert flat["reversal_count"] == report.reversals.count

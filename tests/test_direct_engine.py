@@ -50,6 +50,7 @@ def _physics(recording: Recording) -> dict[str, object]:
     return {
         "tracking": result.tracking,
         "reversals": result.reversals,
+        "zero_velocity": result.zero_velocity,
         "cycles": result.integrity.cycles,
     }
 

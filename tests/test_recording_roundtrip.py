@@ -48,6 +48,7 @@ def cycle_record(k: int, **changes: Any) -> ControllerCycle:
         "ref_position": 0.01 * math.sin(t),
         "ref_velocity": 0.01 * math.cos(t),
         "ref_acceleration": -0.01 * math.sin(t),
+        "pattern": ("", "P2N", "N2P", "P2P", "N2N")[k % 5],
         "position": 0.01 * math.sin(t) - 1e-6,
         "velocity": 0.0,
         "error": 1e-6 * math.sin(7 * t),
@@ -160,14 +161,15 @@ def test_round_trip_gives_every_record_back(tmp_path: Path) -> None:
 
 
 def test_a_recording_from_before_u_sent_is_read_with_it_null(tmp_path: Path) -> None:
-    """Cycles recorded before the link took force (``torque`` [N m], no ``u_sent``) read back
-    with ``u_sent`` NaN and everything else as recorded."""
+    """Cycles recorded before the link took force (``torque`` [N m], no ``u_sent``) and before
+    the cycles had a ``pattern`` read back with ``u_sent`` NaN, ``pattern`` empty and
+    everything else as recorded."""
     import json
 
     from mcap.writer import Writer
 
     old = {name: float(i) for i, name in enumerate(f.name for f in TOPICS[CYCLE_TOPIC].fields)}
-    del old["u_sent"]
+    del old["u_sent"], old["pattern"]
     old.update(cycle=0, fresh=True, torque=0.25)
     path = tmp_path / "old.mcap"
     with path.open("wb") as stream:
@@ -182,6 +184,7 @@ def test_a_recording_from_before_u_sent_is_read_with_it_null(tmp_path: Path) -> 
         writer.finish()
     cycles = read_recording(path).cycles
     assert list(cycles["cycle"]) == [0, 1, 2] and np.all(np.isnan(cycles["u_sent"]))
+    assert list(cycles["pattern"]) == ["", "", ""]
     assert np.all(cycles["u_total"] == old["u_total"])
     assert "torque" not in cycles
 

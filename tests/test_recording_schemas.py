@@ -14,6 +14,7 @@ from hil.recording.schemas import (
     CYCLE_TOPIC,
     FRAMES_TOPIC,
     MESSAGE_ENCODING,
+    PATTERNS,
     SCHEMA_ENCODING,
     TOPICS,
     TRUTH_TOPIC,
@@ -33,7 +34,7 @@ def _cycle(**changes: object) -> ControllerCycle:
     values: dict[str, object] = {
         name: float(i) for i, name in enumerate(f.name for f in TOPICS[CYCLE_TOPIC].fields)
     }
-    values.update(cycle=3, fresh=True)
+    values.update(cycle=3, fresh=True, pattern="P2P")
     values.update(changes)
     return ControllerCycle(**values)  # type: ignore[arg-type]
 
@@ -55,10 +56,11 @@ def test_the_exact_field_names_per_topic() -> None:
         "cycle", "id", "extended", "remote", "dlc", "data", "direction",
     ]  # fmt: skip
     assert [f.name for f in TOPICS[CYCLE_TOPIC].fields] == [
-        "cycle", "t", "ref_position", "ref_velocity", "ref_acceleration", "position",
-        "velocity", "error", "velocity_error", "u_inertia", "u_friction", "u_feedback",
-        "u_extra", "u_total", "u_sent", "fresh", "slack",
+        "cycle", "t", "ref_position", "ref_velocity", "ref_acceleration", "pattern",
+        "position", "velocity", "error", "velocity_error", "u_inertia", "u_friction",
+        "u_feedback", "u_extra", "u_total", "u_sent", "fresh", "slack",
     ]  # fmt: skip
+    assert TOPICS[CYCLE_TOPIC].added == ("u_sent", "pattern")
     assert [f.name for f in TOPICS[TRUTH_TOPIC].fields] == [
         "cycle", "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
         "friction_force", "applied_force", "commanded_torque", "node_id",
@@ -105,6 +107,31 @@ def test_each_kind_of_field_has_the_json_schema_foxglove_reads() -> None:
         "type": "integer", "minimum": 1, "maximum": 127,
         "description": "CANopen node id of the drive",
     }  # fmt: skip
+
+
+def test_the_pattern_is_a_choice_of_the_classifier_names_or_empty() -> None:
+    from hil.reference.patterns import VelocityPattern
+
+    assert ("", *(p.name for p in VelocityPattern)) == PATTERNS
+    cycles = TOPICS[CYCLE_TOPIC].json_schema()["properties"]
+    assert cycles["pattern"]["type"] == "string"  # type: ignore[index]
+    assert cycles["pattern"]["enum"] == ["", "P2N", "N2P", "P2P", "N2N"]  # type: ignore[index]
+    assert ControllerCycle(**{**dataclasses.asdict(_cycle()), "pattern": ""}).pattern == ""
+    del_pattern = {k: v for k, v in dataclasses.asdict(_cycle()).items() if k != "pattern"}
+    assert ControllerCycle(**del_pattern).pattern == ""  # the default: no region
+    assert to_json(_cycle(pattern="N2N"))["pattern"] == "N2N"
+    assert b'"pattern":"N2N"' in encode_record(_cycle(pattern="N2N"))
+    with pytest.raises(ValueError, match="pattern: one of"):
+        encode_record(_cycle(pattern="P2X"))
+
+
+def test_an_added_field_must_exist_and_a_choice_must_allow_empty() -> None:
+    from hil.recording.schemas import TopicSpec
+
+    with pytest.raises(ValueError, match="'nosuch'"):
+        TopicSpec("/x", "hil.X", ControllerCycle, "x", added=("nosuch",))
+    with pytest.raises(ValueError, match="'direction'"):
+        TopicSpec("/y", "hil.Y", CanFrame, "y", added=("direction",))
 
 
 def test_schemas_are_json_schema_that_foxglove_parses() -> None:
@@ -182,7 +209,7 @@ def test_fast_encoders_write_exactly_what_json_writes() -> None:
                 ref_acceleration=value(), position=value(), velocity=value(), error=value(),
                 velocity_error=value(), u_inertia=value(), u_friction=value(),
                 u_feedback=value(), u_extra=value(), u_total=value(), u_sent=value(),
-                fresh=rng.random() < 0.5, slack=value(),
+                fresh=rng.random() < 0.5, slack=value(), pattern=rng.choice(PATTERNS),
             ),
             DriveTruth(
                 cycle=rng.randrange(10**6), t=value(), motor_position=value(),

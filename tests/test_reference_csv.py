@@ -65,6 +65,10 @@ def test_fast_evaluation_equals_scipys_spline(tmp_path: Path) -> None:
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
     assert ref.sample(-1.0).position == positions[0]
     assert ref.sample(ref.duration + 1.0).position == positions[-1]
+    # linear on each interval: the largest |a| is at a knot, and the spline's knots are these
+    knots = np.abs(spline(times - times[0], 2))
+    assert ref.largest_acceleration(1e-3) == pytest.approx(knots.max(), rel=1e-9)
+    assert ref.largest_acceleration(1e-3) >= np.abs(want[:, 2]).max()
 
 
 def test_header_spacing_blank_lines_and_bom(tmp_path: Path) -> None:

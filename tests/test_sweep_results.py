@@ -20,6 +20,8 @@ from hil.analysis.result import (
     ReversalErrors,
     Timing,
     TrackingErrors,
+    ZeroVelocityError,
+    ZeroVelocityErrors,
 )
 from hil.sweep import results as results_module
 from hil.sweep.points import sweep_points
@@ -56,6 +58,11 @@ def _result(peak: float) -> AnalysisResult:
         reversals=ReversalErrors(
             window_s=0.1, count=1, worst_error_m=peak / 2, worst_t_s=3.0,
             peak_velocity_error_m_per_s=2e-3, each=(reversal,),
+        ),
+        zero_velocity=ZeroVelocityErrors(
+            window_s=0.1, count=1, worst_error_m=peak / 2, worst_pattern="P2N",
+            each=(ZeroVelocityError(start_s=2.999, end_s=3.001, pattern="P2N",
+                                    peak_error_m=peak / 2, t_peak_s=3.01),),
         ),
         timing=Timing(
             missed_deadlines=0, min_slack_s=None, stale_feedback_cycles=0, longest_stale_run=0,
@@ -118,12 +125,15 @@ def test_a_row_has_the_swept_values_and_every_metric_in_si(tmp_path: Path) -> No
     assert ok["recording.mode"] == "lockstep" and ok["recording.rate_hz"] == 2500.0
     assert ok["bus.time_base"] == "simulated" and ok["integrity.truncated"] is False
     assert "reversals.each" not in ok
+    assert ok["zero_velocity.count"] == 1 and ok["zero_velocity.worst_pattern"] == "P2N"
+    assert ok["zero_velocity.worst_error_m"] == 5e-6 and "zero_velocity.each" not in ok
     assert failed["status"] == "error"
     assert failed["error"] == "RuntimeError: the drive faulted: following error"
     assert all(failed[c] is None for c in metric_columns())
     columns = metric_columns()
     assert columns["tracking.peak_position_error_m"] == pa.float64()
     assert columns["integrity.cycles"] == pa.int64() and columns["bus.time_base"] == pa.string()
+    assert columns["zero_velocity.worst_pattern"] == pa.string()
     assert error_line(ConfigError("f.toml", "k", "x")) == "f.toml: 'k': x"
     with pytest.raises(ValueError, match="a result or an error"):
         result_row(sweep, sweep_points(sweep)[0], engine="direct", wall_time_s=0.0)

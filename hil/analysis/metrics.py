@@ -23,6 +23,7 @@ __all__ = [
     "FeedbackLoss",
     "JitterStats",
     "Reversal",
+    "ZeroVelocityRegion",
     "bus_load",
     "feedback_losses",
     "missed_deadlines",
@@ -33,6 +34,8 @@ __all__ = [
     "rms",
     "slack_jitter",
     "worst_reversal",
+    "worst_zero_velocity",
+    "zero_velocity_regions",
 ]
 
 #: Half-width of the window around a velocity reversal, s.
@@ -189,6 +192,94 @@ def reversal_errors(
 def worst_reversal(reversals: list[Reversal]) -> Reversal | None:
     """The reversal with the largest peak error (None if there is none with a finite peak)."""
     finite = [r for r in reversals if np.isfinite(r.peak_error_m)]
+    return max(finite, key=lambda r: r.peak_error_m) if finite else None
+
+
+@dataclass(frozen=True)
+class ZeroVelocityRegion:
+    """A run of cycles the controller labelled with a zero-velocity pattern (000 Fig. 7), and
+    the position error around it.
+
+    :param start: first cycle of the run (an index of the samples).
+    :param end: last cycle of the run.
+    :param start_s: its time, s.
+    :param end_s: the last cycle's time, s.
+    :param pattern: the label of the last cycle (P2N, N2P, P2P, N2N): where the motion goes
+        (a stop braked from positive velocity is P2N until the acceleration turns positive).
+    :param window_start_s: start of the window searched, s (start_s - w).
+    :param window_end_s: end of the window searched, s (end_s + w).
+    :param peak_error_m: largest |position error| in the window, m (NaN if none finite).
+    :param t_peak_s: time of that peak, s (NaN if none).
+    """
+
+    start: int
+    end: int
+    start_s: float
+    end_s: float
+    pattern: str
+    window_start_s: float
+    window_end_s: float
+    peak_error_m: float
+    t_peak_s: float
+
+
+def zero_velocity_regions(
+    t: ArrayLike,
+    pattern: ArrayLike,
+    error: ArrayLike,
+    window_s: float = DEFAULT_REVERSAL_WINDOW_S,
+) -> list[ZeroVelocityRegion]:
+    """The zero-velocity regions of a trial, from each cycle's recorded pattern, and the peak
+    position error of each widened by ``window_s`` either side.
+
+    A region is a run of successive samples with a non-empty pattern. The window is that of
+    :func:`reversal_errors` (a reversal's stop widened by w): the error a reversal or a restart
+    leaves peaks after the few cycles of the region (the presliding travel that follows), so
+    the region alone would miss it.
+
+    :param t: sample times, s, non-decreasing.
+    :param pattern: each sample's label, "" outside a region.
+    :param error: position error, m.
+    :param window_s: widening either side, s, >= 0.
+    """
+    check_number("zero_velocity_regions", "window_s", window_s, "s", at_least=0.0)
+    times, e = _floats(t), _floats(error)
+    labels = np.asarray(pattern, dtype=np.str_).reshape(-1)
+    if not times.size == labels.size == e.size:
+        raise ConfigError(
+            "zero_velocity_regions",
+            "t",
+            f"arrays of one length, got {times.size}, {labels.size}, {e.size}",
+        )
+    inside = np.concatenate(([0], (labels != "").astype(np.int8), [0]))
+    edges = np.diff(inside)
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    magnitude = np.abs(e)
+    regions: list[ZeroVelocityRegion] = []
+    for first, last in zip(starts.tolist(), ends.tolist(), strict=True):
+        start_s, end_s = float(times[first]), float(times[last])
+        lo = int(np.searchsorted(times, start_s - window_s, side="left"))
+        hi = int(np.searchsorted(times, end_s + window_s, side="right"))
+        at, peak = _window_peak(magnitude, lo, hi)
+        regions.append(
+            ZeroVelocityRegion(
+                start=first,
+                end=last,
+                start_s=start_s,
+                end_s=end_s,
+                pattern=str(labels[last]),
+                window_start_s=start_s - window_s,
+                window_end_s=end_s + window_s,
+                peak_error_m=peak,
+                t_peak_s=float(times[at]) if at >= 0 else float("nan"),
+            )
+        )
+    return regions
+
+
+def worst_zero_velocity(regions: list[ZeroVelocityRegion]) -> ZeroVelocityRegion | None:
+    """The region with the largest peak error (None if there is none with a finite peak)."""
+    finite = [r for r in regions if np.isfinite(r.peak_error_m)]
     return max(finite, key=lambda r: r.peak_error_m) if finite else None
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any, Final
+from typing import Any, Final, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,8 @@ from hil.analysis.metrics import (
     rms,
     slack_jitter,
     worst_reversal,
+    worst_zero_velocity,
+    zero_velocity_regions,
 )
 from hil.analysis.result import (
     AnalysisResult,
@@ -33,11 +35,14 @@ from hil.analysis.result import (
     Integrity,
     Jitter,
     JitterSource,
+    PatternLabel,
     RecorderCounts,
     ReversalError,
     ReversalErrors,
     Timing,
     TrackingErrors,
+    ZeroVelocityError,
+    ZeroVelocityErrors,
 )
 from hil.analysis.text import format_report  # here too: callers import both from report
 from hil.recording.reader import LOG_TIME, NO_CYCLE, Recording, Table
@@ -47,6 +52,8 @@ __all__ = ["SYNC_ID", "AnalysisResult", "analyze", "format_report"]
 
 #: CANopen SYNC identifier (COB-ID 0x080), whose frames give the SYNC jitter.
 SYNC_ID: Final = 0x080
+#: The recorded pattern labels, as the result's type.
+_LABELS: Final[dict[str, PatternLabel]] = {label: label for label in get_args(PatternLabel)}
 
 
 def _num(value: float | np.floating[Any]) -> float | None:
@@ -115,6 +122,29 @@ def _reversals(cycles: Table, window_s: float, deadband: float) -> ReversalError
         worst_error_m=None if worst is None else _num(worst.peak_error_m),
         worst_t_s=None if worst is None else _num(worst.t_s),
         peak_velocity_error_m_per_s=_num(max(velocity)) if velocity else None,
+        each=each,
+    )
+
+
+def _zero_velocity(cycles: Table, window_s: float) -> ZeroVelocityErrors:
+    """The regions of the recorded ``pattern`` (an older recording's is all "": none)."""
+    regions = zero_velocity_regions(cycles["t"], cycles["pattern"], cycles["error"], window_s)
+    worst = worst_zero_velocity(regions)
+    each = tuple(
+        ZeroVelocityError(
+            start_s=_num(r.start_s),
+            end_s=_num(r.end_s),
+            pattern=_LABELS[r.pattern],
+            peak_error_m=_num(r.peak_error_m),
+            t_peak_s=_num(r.t_peak_s),
+        )
+        for r in regions
+    )
+    return ZeroVelocityErrors(
+        window_s=float(window_s),
+        count=len(each),
+        worst_error_m=None if worst is None else _num(worst.peak_error_m),
+        worst_pattern=None if worst is None else _LABELS[worst.pattern],
         each=each,
     )
 
@@ -219,6 +249,7 @@ def analyze(
     reversal_window_s: float = DEFAULT_REVERSAL_WINDOW_S,
     velocity_deadband: float = DEFAULT_VELOCITY_DEADBAND,
     nominal_period_s: float | None = None,
+    zero_velocity_window_s: float = DEFAULT_REVERSAL_WINDOW_S,
 ) -> AnalysisResult:
     """The metrics of a recording.
 
@@ -228,14 +259,17 @@ def analyze(
     :param velocity_deadband: reference speeds up to this count as zero, m/s.
     :param nominal_period_s: cycle (SYNC) period for the jitter, s; by default one over the
         trial's ``rate_hz``, else the median interval of the recorded times.
+    :param zero_velocity_window_s: widening of each zero-velocity region either side, s (by
+        default the reversals' half-width).
 
     Position errors come from the controller's ``error`` column, reversals from its
-    ``ref_velocity`` over its ``t``. Cycle jitter is taken from the controller cycles' log
-    times (|dt - period|), or from the slack (|slack - median|) when there are fewer than two
-    cycles; SYNC jitter from the log times of the SYNC frames (id 0x080; the tx ones when
-    there are any). Bus load counts every recorded frame over the span of the frames' log
-    times (first to last frame); for a lockstep trial, the frames of the cycles over the
-    simulated time (cycles times the period).
+    ``ref_velocity`` over its ``t``, zero-velocity regions from its ``pattern`` (runs of
+    labelled cycles; the label of a run's last cycle is its pattern). Cycle jitter is taken
+    from the controller cycles' log times (|dt - period|), or from the slack (|slack -
+    median|) when there are fewer than two cycles; SYNC jitter from the log times of the SYNC
+    frames (id 0x080; the tx ones when there are any). Bus load counts every recorded frame
+    over the span of the frames' log times (first to last frame); for a lockstep trial, the
+    frames of the cycles over the simulated time (cycles times the period).
     """
     trial = recording.metadata.get("trial", {})
     rate = _rate(trial)
@@ -249,6 +283,7 @@ def analyze(
         integrity=_integrity(recording),
         tracking=_tracking(recording.cycles),
         reversals=_reversals(recording.cycles, reversal_window_s, velocity_deadband),
+        zero_velocity=_zero_velocity(recording.cycles, zero_velocity_window_s),
         timing=_timing(recording, nominal_period_s),
         bus=_bus(recording, bitrate, nominal_period_s),
         recorder=_recorder(recording),

@@ -24,17 +24,22 @@ __all__ = [
     "Jitter",
     "JitterSource",
     "JsonValue",
+    "PatternLabel",
     "RecorderCounts",
     "ReversalError",
     "ReversalErrors",
     "Timing",
     "TrackingErrors",
+    "ZeroVelocityError",
+    "ZeroVelocityErrors",
 ]
 
 #: Where the cycle jitter was measured: the cycles' log times, or their slack.
 JitterSource = Literal["cycle_log_time", "slack"]
 #: The time the bus load is spread over: the wall clock, or the simulated time (lockstep).
 BusTimeBase = Literal["wall", "simulated"]
+#: 000's zero-velocity patterns (:class:`hil.reference.patterns.VelocityPattern`'s names).
+PatternLabel = Literal["P2N", "N2P", "P2P", "N2N"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,6 +116,47 @@ class ReversalErrors:
     def __post_init__(self) -> None:
         if self.count != len(self.each):
             raise ValueError(f"{self.count} reversals counted, {len(self.each)} given")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ZeroVelocityError:
+    """One zero-velocity region (see :class:`hil.analysis.metrics.ZeroVelocityRegion`).
+
+    :param start_s: time of its first cycle, s.
+    :param end_s: time of its last cycle, s.
+    :param pattern: the label of its last cycle: where the motion goes.
+    :param peak_error_m: largest |position error| in the region widened by the window, m.
+    :param t_peak_s: time of that peak, s.
+    """
+
+    start_s: float | None
+    end_s: float | None
+    pattern: PatternLabel
+    peak_error_m: float | None
+    t_peak_s: float | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class ZeroVelocityErrors:
+    """Errors in the zero-velocity regions of the reference, from each cycle's recorded
+    pattern (none for a recording made before cycles had one).
+
+    :param window_s: widening of each region either side, s.
+    :param count: number of regions (of ``each``).
+    :param worst_error_m: largest peak |position error| over the regions, m.
+    :param worst_pattern: the pattern of the region with that peak.
+    :param each: the regions, in time order.
+    """
+
+    window_s: float = key("zero_velocity_window_s")
+    count: int = key("zero_velocity_count")
+    worst_error_m: float | None = key("worst_zero_velocity_error_m")
+    worst_pattern: PatternLabel | None = key("worst_zero_velocity_pattern")
+    each: tuple[ZeroVelocityError, ...] = key("zero_velocity_regions")
+
+    def __post_init__(self) -> None:
+        if self.count != len(self.each):
+            raise ValueError(f"{self.count} zero-velocity regions counted, {len(self.each)} given")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -207,6 +253,7 @@ class AnalysisResult:
     :param integrity: what was read and whether the file is whole.
     :param tracking: position and velocity errors over the whole trial.
     :param reversals: errors around the reversals of the reference velocity.
+    :param zero_velocity: errors in the zero-velocity regions, with their patterns.
     :param timing: deadlines, feedback and jitter.
     :param bus: bus load.
     :param recorder: the recorder's counts.
@@ -216,6 +263,7 @@ class AnalysisResult:
     integrity: Integrity = nested()
     tracking: TrackingErrors = nested()
     reversals: ReversalErrors = nested()
+    zero_velocity: ZeroVelocityErrors = nested()
     timing: Timing = nested()
     mode: str | None
     engine: str | None

@@ -14,11 +14,14 @@ from hil.analysis.result import (
     ReversalErrors,
     Timing,
     TrackingErrors,
+    ZeroVelocityErrors,
 )
 
 __all__ = ["format_report"]
 
 _LABEL: Final = 20
+#: Zero-velocity regions listed one by one; the rest are counted.
+_REGIONS_LISTED: Final = 8
 
 
 def _um(value: float | None) -> str:
@@ -31,6 +34,10 @@ def _us(value: float | None) -> str:
 
 def _g(value: float | None, unit: str = "", fmt: str = ".4g") -> str:
     return "n/a" if value is None else f"{value:{fmt}}{' ' + unit if unit else ''}"
+
+
+def _scaled(value: float | None, factor: float) -> float | None:
+    return None if value is None else value * factor
 
 
 def _pct(value: float | None) -> str:
@@ -73,6 +80,20 @@ def _reversals(reversals: ReversalErrors) -> str:
     )
 
 
+def _zero_velocity(zero: ZeroVelocityErrors) -> str:
+    """``3 regions ±0.1 s: P2N 4.1 µm at 1.885 s, ...`` (each region's pattern, peak error and
+    start)."""
+    each = [
+        f"{r.pattern} {_g(_scaled(r.peak_error_m, 1e6), 'µm', '.3g')} at {_g(r.start_s, 's')}"
+        for r in zero.each[:_REGIONS_LISTED]
+    ]
+    if zero.count > _REGIONS_LISTED:
+        each.append(f"... ({zero.count - _REGIONS_LISTED} more)")
+    plural = "" if zero.count == 1 else "s"
+    regions = f"{zero.count} region{plural} ±{_g(zero.window_s, 's', '.3g')}"
+    return f"{regions}: {', '.join(each)}" if each else regions
+
+
 def _feedback(timing: Timing) -> str:
     return f"{timing.stale_feedback_cycles} stale cycles (longest run {timing.longest_stale_run})"
 
@@ -110,6 +131,7 @@ def _lines(report: AnalysisResult) -> list[tuple[str, str]]:
         ("position error", _position(tracking)),
         ("velocity error", f"peak {_g(tracking.peak_velocity_error_m_per_s, 'm/s')}"),
         (f"reversals ±{_g(report.reversals.window_s, 's', '.3g')}", _reversals(report.reversals)),
+        ("zero velocity", _zero_velocity(report.zero_velocity)),
         ("deadlines", f"{timing.missed_deadlines} missed, min slack {_us(timing.min_slack_s)}"),
         ("feedback", _feedback(timing)),
         ("cycle jitter", _cycle_jitter(timing)),

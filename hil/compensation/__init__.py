@@ -4,8 +4,8 @@
 from hil.compensation.base import Compensator, CompensatorSum, ModelFeedforward
 from hil.compensation.classic import ClassicCompensator
 from hil.compensation.factory import COMPENSATORS, build_compensator
-from hil.compensation.patterns import PatternClassifier, VelocityPattern
 from hil.compensation.sinc import SincCompensator
+from hil.reference.patterns import PatternClassifier, VelocityPattern  # the sinc's classifier
 
 __all__ = [
     "COMPENSATORS",

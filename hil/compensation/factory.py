@@ -36,6 +36,7 @@ from friction.config import read_gms, read_gms_elements, read_lugre, read_stribe
 from hil.compensation.base import Compensator, CompensatorSum, ModelFeedforward
 from hil.compensation.classic import ClassicCompensator
 from hil.compensation.sinc import SincCompensator
+from hil.reference.patterns import DEFAULT_EPSILON
 from kernel.errors import ConfigError, ModelError
 from kernel.tables import Table
 
@@ -70,7 +71,7 @@ def _build(kind: str, t: Table, h: float) -> Compensator | None:
         return SincCompensator(
             amplitude=t.number("amplitude", above=0.0, unit="N"),
             presliding_displacement=t.number("presliding_displacement", above=0.0, unit="m"),
-            epsilon=t.number("epsilon", 1e-4, above=0.0, unit="m/s"),
+            epsilon=t.number("epsilon", DEFAULT_EPSILON, above=0.0, unit="m/s"),
             decay_displacement=t.number("decay_displacement", 1e-3, above=0.0, unit="m"),
             viscous=t.number("viscous", 0.0, at_least=0.0, unit="N s/m"),
         )

@@ -1,7 +1,7 @@
 """000's sinc-function compensator for a ball-screw stage (section 3.2, eq. 5-8).
 
 Feedforward on the reference (position r, velocity v, acceleration a). The
-:class:`~hil.compensation.patterns.PatternClassifier` labels each zero-velocity region; the
+:class:`~hil.reference.patterns.PatternClassifier` labels each zero-velocity region; the
 zero-velocity point r0 is the region's sample of least speed. Moving in direction d (the
 pattern's heading) with x = d (r - r0) and s = :func:`~friction.sinc.sinc_shape`:
 
@@ -28,8 +28,8 @@ from enum import Enum, auto
 
 from friction.sinc import released_displacement, sinc, sinc_shape
 from hil.compensation.base import Compensator
-from hil.compensation.patterns import PatternClassifier, VelocityPattern
 from hil.reference.base import ReferenceSample
+from hil.reference.patterns import PatternClassifier, VelocityPattern
 from kernel.errors import ModelError
 
 _PI = math.pi

@@ -14,7 +14,9 @@ Columns (see :mod:`hil.recording.schemas` for the fields of each topic): every f
 topic's records plus ``log_time_ns`` (int64, ns). ``integer`` fields are int64 (the frames'
 ``cycle`` holds :data:`NO_CYCLE` where the record had null); ``number`` fields are float64 with
 NaN where the record had null; ``boolean`` fields are bool; ``data`` is an object array of
-``bytes``; ``direction`` holds ``"tx"``/``"rx"`` (a choice field, its strings).
+``bytes``; ``direction`` holds ``"tx"``/``"rx"`` and ``pattern`` its labels (choice fields, their
+strings). A field that recordings made before it lack (:attr:`TopicSpec.added`) reads as null
+(NaN), a choice field as ``""``.
 """
 
 from __future__ import annotations
@@ -419,7 +421,9 @@ class TopicBuilder:
         self._get_fields: Callable[[dict[str, Any]], tuple[Any, ...]] = (
             getter if len(names) > 1 else lambda obj: (getter(obj),)
         )
-        self._added = spec.added  # older recordings lack them: null
+        # older recordings lack them: null, and "" for a choice
+        added = [f for f in spec.fields if f.name in spec.added]
+        self._added = {f.name: "" if f.kind is Kind.CHOICE else None for f in added}
 
     def add(self, log_time: int, data: bytes) -> None:
         try:
@@ -439,8 +443,8 @@ class TopicBuilder:
 
     def add_object(self, log_time: int, obj: dict[str, Any]) -> None:
         """One message as its JSON object."""
-        for name in self._added:
-            obj.setdefault(name, None)
+        for name, null in self._added.items():
+            obj.setdefault(name, null)
         try:
             row = self._get_fields(obj)
         except KeyError as err:

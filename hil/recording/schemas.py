@@ -52,6 +52,7 @@ __all__ = [
     "FRAMES_TOPIC",
     "JSON_SCHEMA_DIALECT",
     "MESSAGE_ENCODING",
+    "PATTERNS",
     "SCHEMA_ENCODING",
     "TOPICS",
     "TRUTH_TOPIC",
@@ -91,6 +92,10 @@ class Direction(StrEnum):
 
 _DIRECTIONS: Final = tuple(d.value for d in Direction)
 
+#: The zero-velocity patterns of 000 a cycle can record (the names of
+#: :class:`hil.reference.patterns.VelocityPattern`), and "" outside a zero-velocity region.
+PATTERNS: Final = ("", "P2N", "N2P", "P2P", "N2N")
+
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class CanFrame:
@@ -112,13 +117,20 @@ class CanFrame:
 @dataclass(frozen=True, kw_only=True, slots=True)
 class ControllerCycle:
     """One controller cycle, SI; ``fresh`` is False when this cycle's feedback did not arrive
-    (the values are the last ones known); ``slack`` is NaN in lockstep (no deadline)."""
+    (the values are the last ones known); ``slack`` is NaN in lockstep (no deadline);
+    ``pattern`` is the label of :class:`hil.reference.patterns.PatternClassifier` (a
+    :class:`~hil.reference.patterns.VelocityPattern` name, "" for none)."""
 
     cycle: int = integer("controller cycle index", minimum=0)
     t: float = quantity("s", "controller time since the start of the trial")
     ref_position: float = quantity("m", "reference position")
     ref_velocity: float = quantity("m/s", "reference velocity")
     ref_acceleration: float = quantity("m/s^2", "reference acceleration")
+    pattern: str = choice(
+        "000's velocity pattern of the reference in a zero-velocity region (P2N, N2P, P2P, "
+        "N2N: from the sign of the velocity before to that of the acceleration); empty outside",
+        PATTERNS, default="",
+    )  # fmt: skip
     position: float = quantity("m", "measured position")
     velocity: float = quantity("m/s", "measured velocity")
     error: float = quantity("m", "position error, reference minus measured")
@@ -306,7 +318,8 @@ class TopicSpec:
     :param schema_name: MCAP schema name (the JSON schema's title).
     :param record_type: the dataclass of its records.
     :param description: what one message is.
-    :param added: fields that recordings made before them lack; the reader gives them null.
+    :param added: fields that recordings made before them lack; the reader gives them null
+        (a choice field: "", which must be one of its choices).
     """
 
     topic: str
@@ -314,6 +327,13 @@ class TopicSpec:
     record_type: type[Record]
     description: str
     added: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        by_name = {f.name: f for f in self.fields}
+        for name in self.added:
+            spec = by_name.get(name)
+            if spec is None or (spec.kind is Kind.CHOICE and "" not in spec.choices):
+                raise ValueError(f"{self.topic}: added field {name!r} is no field with a null")
 
     @property
     def fields(self) -> tuple[FieldSpec, ...]:
@@ -351,7 +371,7 @@ TOPICS: Final[Mapping[str, TopicSpec]] = {
             "hil.ControllerCycle",
             ControllerCycle,
             "One controller cycle: reference, feedback, force terms and the force sent (SI).",
-            added=("u_sent",),  # before: torque [N m], now at the nut
+            added=("u_sent", "pattern"),  # before u_sent: torque [N m], now at the nut
         ),
         TopicSpec(
             TRUTH_TOPIC,

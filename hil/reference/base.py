@@ -6,6 +6,7 @@ as often as wanted. Units are SI: s, m, m/s, m/s^2.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -36,3 +37,13 @@ class Reference(ABC):
     @abstractmethod
     def sample(self, t: float) -> ReferenceSample:
         """Position [m], velocity [m/s] and acceleration [m/s^2] at time ``t`` [s]."""
+
+    def largest_acceleration(self, step: float) -> float:
+        """The largest |acceleration| [m/s^2] on ``0 <= t <= duration``, from the samples every
+        ``step`` [s] > 0 (a controller's cycle) and at ``duration``; the references that know it
+        exactly return that instead."""
+        count = math.ceil(self.duration / step)
+        peak = abs(self.sample(self.duration).acceleration)
+        for k in range(count):
+            peak = max(peak, abs(self.sample(k * step).acceleration))
+        return peak

@@ -165,6 +165,16 @@ class CsvReference(Reference):
         """t_last - t_first [s]."""
         return self._duration
 
+    def largest_acceleration(self, step: float) -> float:
+        """The spline's largest |acceleration| [m/s^2], whatever ``step``: linear on each
+        interval, so at a knot."""
+        peak = 0.0
+        for (c3, c2, _, _), start, end in zip(
+            self._c, self._knots, [*self._knots[1:], self._duration], strict=True
+        ):
+            peak = max(peak, abs(2.0 * c2), abs(6.0 * c3 * (end - start) + 2.0 * c2))
+        return peak
+
     def sample(self, t: float) -> ReferenceSample:
         """The spline's position [m], velocity [m/s] and acceleration [m/s^2] at ``t`` [s]."""
         if t < 0.0:

@@ -138,6 +138,10 @@ class ReversalTrajectory(Reference):
         """cycles (2 T_c + 4 v/a) [s]: 12 s with 002's numbers."""
         return self._duration
 
+    def largest_acceleration(self, step: float) -> float:
+        """a [m/s^2]: every ramp and reversal's, whatever ``step``."""
+        return self.acceleration
+
     @property
     def phases(self) -> tuple[Phase, ...]:
         """The constant-acceleration pieces in time order."""

@@ -80,6 +80,10 @@ class SineReference(Reference):
     def duration(self) -> float:
         return self._duration
 
+    def largest_acceleration(self, step: float) -> float:
+        """A w^2 [m/s^2] (at t = 0), whatever ``step``."""
+        return self.peak_acceleration
+
     def sample(self, t: float) -> ReferenceSample:
         """The reference at ``t`` [s]; at rest at ``offset`` before 0, held after ``duration``."""
         if t < 0.0:

@@ -8,9 +8,9 @@ Columns, in order: ``point`` (the index), the sweep keys
 (:class:`hil.analysis.result.AnalysisResult`) in SI, named by its place in the result:
 ``tracking.peak_position_error_m``, ``reversals.worst_error_m``, ``timing.cycle_jitter.p99_s``,
 ``bus.load_worst``; the result's own scalars are ``recording.file``, ``recording.mode``,
-``recording.rate_hz``. The per-reversal list is left out (``reversals.count`` and the worst are
-kept). A metric with no value, and every metric of a point that failed before it had a result,
-is null.
+``recording.rate_hz``. The per-reversal and per-region lists are left out (``reversals.count``,
+``zero_velocity.count`` and the worsts are kept). A metric with no value, and every metric of
+a point that failed before it had a result, is null.
 
 Types are fixed by the sweep, whatever the rows hold: integers int64, other numbers float64,
 flags bool, text string; a grid axis of integers is int64, of numbers float64, of strings
@@ -88,7 +88,7 @@ def _metric_fields(cls: type, prefix: str = "") -> Iterator[tuple[str, tuple[str
         if dataclasses.is_dataclass(hint):
             for column, path, kind in _metric_fields(hint, name):  # type: ignore[arg-type]
                 yield column, (f.name, *path), kind
-        elif typing.get_origin(hint) is not tuple:  # the per-reversal list: left out
+        elif typing.get_origin(hint) is not tuple:  # the per-reversal and per-region lists
             kind = pa.string() if typing.get_origin(hint) is Literal else _SCALARS[hint]
             yield (name if prefix else f"recording.{name}"), (f.name,), kind
 

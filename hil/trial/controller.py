@@ -2,22 +2,44 @@
 
 :class:`TrialController` is what every engine runs per cycle (the bus engines through
 :class:`~hil.link.cyclic.CyclicMaster`, the direct engine in its own loop): cycle ``k``'s
-reference at ``k h``, the law's force from the feedback, and the recorded
-:class:`~hil.recording.schemas.ControllerCycle` of what was sent.
+reference at ``k h``, its zero-velocity pattern, the law's force from the feedback, and the
+recorded :class:`~hil.recording.schemas.ControllerCycle` of what was sent.
+
+The pattern (000's P2N, N2P, P2P, N2N) comes from a
+:class:`~hil.reference.patterns.PatternClassifier` of the controller's own, stepped on the
+reference every cycle whatever the compensator, with the sinc compensator's epsilon when the
+trial's compensator is sinc (so the recording labels the cycles as the compensator did), else
+:func:`~hil.reference.patterns.default_epsilon` of the reference and the cycle.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Final
 
+from hil.compensation.sinc import SincCompensator
 from hil.control.law import ControlTerms
 from hil.link.base import Feedback
 from hil.link.cyclic import CycleRecord
 from hil.recording import ControllerCycle
 from hil.reference.base import ReferenceSample
+from hil.reference.patterns import PatternClassifier, VelocityPattern, default_epsilon
 from hil.trial.prepare import PreparedTrial
 
-__all__ = ["TrialController"]
+__all__ = ["TrialController", "pattern_epsilon"]
+
+#: A pattern's recorded label.
+_LABELS: Final[dict[VelocityPattern | None, str]] = {p: p.name for p in VelocityPattern}
+_LABELS[None] = ""
+
+
+def pattern_epsilon(trial: PreparedTrial) -> float:
+    """The half-width [m/s] of the zero-velocity region the trial's cycles are labelled with:
+    the sinc compensator's epsilon, else :func:`~hil.reference.patterns.default_epsilon`."""
+    compensator = trial.law.compensator
+    if isinstance(compensator, SincCompensator):
+        return compensator.classifier.epsilon
+    return default_epsilon(trial.reference, 1.0 / trial.plan.rate)
 
 
 class TrialController:
@@ -28,17 +50,21 @@ class TrialController:
         self.h = 1.0 / trial.plan.rate
         self.terms: ControlTerms | None = None  # of the last cycle
         self.ref: ReferenceSample = trial.reference.sample(0.0)
+        self.patterns = PatternClassifier(pattern_epsilon(trial))
+        self.pattern = ""  # of the last cycle: a VelocityPattern name, "" for none
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
-        """Cycle ``k``'s force command [N at the nut] from its feedback."""
+        """Cycle ``k``'s force command [N at the nut] from its feedback (and the reference's
+        pattern: call once a cycle, in order)."""
         fb = feedback[0]
         self.ref = ref = self.trial.reference.sample(k * self.h)
+        self.pattern = _LABELS[self.patterns.update(ref.velocity, ref.acceleration)]
         self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
         return [out.total]
 
     def record(self, record: CycleRecord) -> ControllerCycle:
-        """The recorded cycle (the last one :meth:`control` computed): reference, feedback,
-        the law's terms, what was sent."""
+        """The recorded cycle (the last one :meth:`control` computed): reference and its
+        pattern, feedback, the law's terms, what was sent."""
         out, ref, fb = self.terms, self.ref, record.feedback[0]
         assert out is not None
         return ControllerCycle(
@@ -47,6 +73,7 @@ class TrialController:
             ref_position=ref.position,
             ref_velocity=ref.velocity,
             ref_acceleration=ref.acceleration,
+            pattern=self.pattern,
             position=fb.position,
             velocity=fb.velocity,
             error=out.error,

@@ -16,14 +16,25 @@ A stop keeps the label it had while braking (a = 0 holds p), so a stage that bra
 positive velocity, dwells and accelerates positive again is P2N until the acceleration turns
 positive, then P2P. Outside the region, and in a region reached from rest, there is no
 pattern (None).
+
+The classifier works on the reference alone, so it lives with the references: the sinc
+compensator (:mod:`hil.compensation.sinc`) steps one, and the trial's controller
+(:mod:`hil.trial.controller`) steps another to record each cycle's pattern, which the analysis
+reads. :func:`default_epsilon` is the threshold when no compensator gives one.
 """
 
 from __future__ import annotations
 
 import math
 from enum import Enum
+from typing import Final
 
+from hil.reference.base import Reference
 from kernel.errors import ModelError
+
+#: The smallest default half-width of the zero-velocity region [m/s] (000 gives no value; the
+#: sinc compensator's default too).
+DEFAULT_EPSILON: Final = 1e-4
 
 
 class VelocityPattern(Enum):
@@ -81,3 +92,17 @@ class PatternClassifier:
     def reset(self) -> None:
         self._p = 0
         self._moving = 0
+
+
+def default_epsilon(reference: Reference, h: float) -> float:
+    """The zero-velocity half-width [m/s] for ``reference`` stepped every ``h`` [s]:
+    max(:data:`DEFAULT_EPSILON`, 2 h max|a_ref|).
+
+    Twice the largest velocity change of one cycle, so that a velocity passing through zero
+    leaves at least two samples in the region (a threshold below one cycle's change could be
+    stepped over, losing the pattern); and no less than 1e-4 m/s, which the shipped references
+    (0.1 m/s^2 at 2500 Hz, 0.028 m/s^2 at 2000 Hz: 4e-5 and 1.4e-5 m/s a cycle) all get.
+    """
+    if not (h > 0.0 and math.isfinite(h)):
+        raise ModelError(f"default_epsilon: the cycle h must be finite and > 0 s, got {h!r}")
+    return max(DEFAULT_EPSILON, 2.0 * h * reference.largest_acceleration(h))
