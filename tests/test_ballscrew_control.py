@@ -132,3 +132,40 @@ def test_on_the_emulated_stage_the_error_is_at_the_reversals_and_grows_with_the_
         cruising = (t > 0.15) & (t < reversal - 0.1)
         assert np.abs(error[cruising]).max() < 0.2 * peaks[feed]
     assert peaks["5mpm"] > peaks["1mpm"]
+
+
+def test_hil_reproduce_ballscrew_prints_the_document_beside_ours_as_json(tmp_path: Path) -> None:
+    """The six trials of 000 section 4 on the direct engine: one JSON object with our and 000's
+    figures in SI under the same keys, equal to the recordings' own, and the checks; the
+    statements that hold here (the figures' and the factors' agreement is in the README)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from hil.cli.main import cli
+    from hil.recording import read_recording
+
+    args = ["reproduce", "ballscrew", "--engine", "direct", "--jobs", "2", "--json"]
+    result = CliRunner().invoke(cli, [*args, "--out", str(tmp_path)])
+    assert result.exit_code == 1  # statements fail (see the README): the status says so
+    report = json.loads(result.stdout)
+    assert report["matrix"] == "ballscrew" and len(report["rows"]) == 6
+    for row in report["rows"]:
+        key = (
+            "p2p_position_error_m"
+            if row["experiment"].startswith("P2P")
+            else "peak_position_error_m"
+        )
+        assert set(row["document"]) == {key} and row[key] is not None
+        cycles = read_recording(tmp_path / f"{row['trial']}.mcap").cycles
+        if key == "peak_position_error_m":
+            assert row[key] == float(np.abs(cycles["error"]).max())
+    document = {r["trial"]: r["document"] for r in report["rows"]}
+    assert document["ballscrew-x-1mpm-none"]["peak_position_error_m"] == pytest.approx(4.2e-6)
+    assert document["ballscrew-x-p2p-sinc"]["p2p_position_error_m"] == pytest.approx(1.55e-6)
+    checks = report["checks"]
+    assert len(checks) == 10
+    grows = [s for s in checks if s.startswith("without compensation the error grows")]
+    assert len(grows) == 1 and checks[grows[0]]
+    fast = [s for s in checks if s.startswith("sine 5 m/min: sinc improves")]
+    assert len(fast) == 1 and checks[fast[0]]

@@ -7,9 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
-from hil.compensation.patterns import PatternClassifier, VelocityPattern
 from hil.reference import IrregularReference
 from hil.reference.irregular import minimum_duration
+from hil.reference.patterns import PatternClassifier, VelocityPattern
 from kernel.errors import ConfigError
 
 RATE = 2000.0  # Hz

@@ -7,9 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
-from hil.compensation.patterns import PatternClassifier, VelocityPattern
 from hil.reference import StopsReference
 from hil.reference.base import Reference
+from hil.reference.patterns import PatternClassifier, VelocityPattern
 from kernel.errors import ConfigError
 
 RATE = 2000.0  # Hz, 000's 0.5 ms cycle

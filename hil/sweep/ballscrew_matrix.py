@@ -4,9 +4,12 @@ the sinc compensator (H. Zhu, H. Fujimoto, section 4).
 Each experiment is a pair of shipped trials on the emulated ``ballscrew-x`` stage with 000's
 control structure (PTC feedforward, a PID for 20 Hz, an 80 Hz DOB on the motor velocity),
 without (``-none``) and with (``-sinc``) compensation: the 10 mm sine at 1 m/min (000: 4.2 ->
-0.92 um) and at 5 m/min (8.2 -> 1.98 um). The figure is the max tracking error over the trial
-(``peak_position_error_m``). The checks: the error grows from 1 to 5 m/min without
-compensation; each improvement factor is within x1.5 of 000's; every figure within x2 of 000's.
+0.92 um) and at 5 m/min (8.2 -> 1.98 um), and a P2P stop (3.86 -> 1.55 um "at the P2P
+region"). The figure is the max tracking error over the trial (``peak_position_error_m``), for
+P2P the max error of the P2P zero-velocity region (``p2p_position_error_m``: the cycles the
+recorded pattern labels P2P, widened by the analysis's 0.1 s). The checks: the error grows
+from 1 to 5 m/min without compensation; each improvement factor is within x1.5 of 000's;
+every figure within x2 of 000's.
 """
 
 from __future__ import annotations
@@ -19,15 +22,18 @@ from hil.sweep.matrix import Check, DocumentRow, MatrixResult
 STRUCTURE = "PTC+PID+DOB"
 
 NONE, SINC = "no compensation", "sinc"
-SLOW, FAST = "sine 1 m/min", "sine 5 m/min"
+SLOW, FAST, P2P = "sine 1 m/min", "sine 5 m/min", "P2P at 1 m/min"
 
 BALLSCREW_EXPERIMENTS: tuple[DocumentRow, ...] = (
     DocumentRow("ballscrew-x-1mpm-none", STRUCTURE, NONE, 4.2, experiment=SLOW),
     DocumentRow("ballscrew-x-1mpm-sinc", STRUCTURE, SINC, 0.92, experiment=SLOW),
     DocumentRow("ballscrew-x-5mpm-none", STRUCTURE, NONE, 8.2, experiment=FAST),
     DocumentRow("ballscrew-x-5mpm-sinc", STRUCTURE, SINC, 1.98, experiment=FAST),
+    DocumentRow("ballscrew-x-p2p-none", STRUCTURE, NONE, 3.86, experiment=P2P, region="P2P"),
+    DocumentRow("ballscrew-x-p2p-sinc", STRUCTURE, SINC, 1.55, experiment=P2P, region="P2P"),
 )
-"""000 section 4, max tracking errors [um] without and with compensation."""
+"""000 section 4, max tracking errors [um] without and with compensation (for P2P: in the
+P2P region, the zero-velocity region of the stop widened by the analysis's 0.1 s)."""
 
 FACTOR_RATIO = 1.5
 """How far an improvement factor may be from 000's (either way)."""
@@ -120,5 +126,6 @@ def ballscrew_table(results: Sequence[MatrixResult], *, markdown: bool = False) 
 
 def ballscrew_json(result: MatrixResult) -> tuple[dict[str, float | None], dict[str, float]]:
     """A row's figure in SI (ours, 000's), under the same key."""
+    key = "p2p_position_error_m" if result.row.region == "P2P" else "peak_position_error_m"
     ours = None if math.isnan(result.position_um) else result.position_um * 1e-6
-    return {"peak_position_error_m": ours}, {"peak_position_error_m": result.row.position_um * 1e-6}
+    return {key: ours}, {key: result.row.position_um * 1e-6}

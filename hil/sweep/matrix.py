@@ -43,6 +43,8 @@ class DocumentRow:
     position_um: float  # peak position error [um] (or the figure ``figure`` names)
     velocity_mm_s: float = math.nan  # peak velocity error [mm/s]; NaN: the document gives none
     experiment: str = ""  # the document's experiment (reference), when it has several
+    region: str = ""  # the figure is the max error in the zero-velocity regions of this
+    # pattern ("P2P", ...) instead of over the whole trial
 
 
 HAPTICMASTER_TABLE_7_1: tuple[DocumentRow, ...] = (
@@ -75,8 +77,21 @@ class MatrixResult:
 
     @property
     def position_um(self) -> float:
+        """The row's position figure [um]: the peak error over the trial, or over the
+        zero-velocity regions of the row's pattern (NaN if there is none)."""
         m = self.measured
-        return math.nan if m is None else m.peak_position_error_m * 1e6
+        if m is None:
+            return math.nan
+        if not self.row.region:
+            return m.peak_position_error_m * 1e6
+        regions = self.metrics.get("zero_velocity_regions")
+        errors = [
+            float(r["peak_error_m"])
+            for r in (regions if isinstance(regions, list) else [])
+            if isinstance(r, dict) and r.get("pattern") == self.row.region
+            and isinstance(r.get("peak_error_m"), int | float)
+        ]  # fmt: skip
+        return max(errors) * 1e6 if errors else math.nan
 
     @property
     def velocity_mm_s(self) -> float:
