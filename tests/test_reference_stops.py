@@ -188,3 +188,25 @@ def test_bad_arguments(kwargs: dict[str, object], key: str) -> None:
     with pytest.raises(ConfigError) as info:
         StopsReference(**args)  # type: ignore[arg-type]
     assert (info.value.source, info.value.key) == ("StopsReference", key)
+
+
+def test_the_constant_shape_is_a_trapezoidal_velocity() -> None:
+    """shape = "constant": ramps at +-a (T = v / a), so the acceleration steps from -a to +a
+    at a stop without dwell; x is the exact integral of v."""
+    v, a = 0.0166667, 0.694444
+    ref = StopsReference(v, a, shape="constant")
+    assert ref.ramp_time == pytest.approx(v / a)
+    (stop,) = ref.zero_velocity
+    before, after = ref.sample(stop.start - 1e-4), ref.sample(stop.end + 1e-4)
+    assert before.acceleration == pytest.approx(-a) and after.acceleration == pytest.approx(a)
+    assert before.velocity == pytest.approx(a * 1e-4) and after.velocity == pytest.approx(a * 1e-4)
+    assert ref.sample(stop.start).velocity == 0.0
+    t = np.linspace(0.0, ref.duration, 20001)
+    x = np.array([ref.sample(float(s)).position for s in t])
+    vel = np.array([ref.sample(float(s)).velocity for s in t])
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * np.diff(t))])
+    assert np.abs(x - integral).max() < 1e-8  # the trapezoid rule is exact but at the kinks
+    assert ref.run_distance == pytest.approx(v * v / a + v * ref.cruise)
+    assert abs(ref.end_position - 2 * ref.run_distance) < 1e-12
+    with pytest.raises(ConfigError, match="shape"):
+        StopsReference(v, a, shape="square")

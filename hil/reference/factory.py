@@ -11,7 +11,8 @@ sine       amplitude [m], peak_velocity [m/s], and     offset (0 m)
 csv        path (str; relative to ``base_dir``)        ends ("clamped" or "natural")
 stops      peak_velocity [m/s], acceleration [m/s^2]   direction ("positive": P2P stops, or
                                                        "negative": N2N), cruise [s] (a 10 mm
-                                                       run), dwell (0 s), stops (1), offset (0 m)
+                                                       run), dwell (0 s), stops (1), offset (0 m),
+                                                       shape ("raised-cosine" or "constant")
 irregular  duration [s], peak_velocity [m/s],          seed (0), min_hold (0.05 s), max_hold
            acceleration [m/s^2]                        (0.5 s), offset (0 m)
 =========  ==========================================  ==========================================
@@ -124,7 +125,7 @@ def build_reference(
 
 def _stops(params: Mapping[str, object], source: str) -> StopsReference:
     numbers = ("peak_velocity", "acceleration", "cruise", "dwell", "offset")
-    optional = ("cruise", "dwell", "offset", "direction", "stops")
+    optional = ("cruise", "dwell", "offset", "direction", "stops", "shape")
     check_keys(source, "stops", params, numbers[:2], optional)
     values = {k: _number(source, params, k) for k in numbers if k in params}
     direction = params.get("direction", "positive")
@@ -138,6 +139,7 @@ def _stops(params: Mapping[str, object], source: str) -> StopsReference:
         dwell=values.get("dwell", 0.0),
         stops=check_integer(source, "stops", params.get("stops", 1), at_least=1),
         offset=values.get("offset", 0.0),
+        shape=str(params.get("shape", "raised-cosine")),
     )
 
 

@@ -12,6 +12,10 @@ so position, velocity and acceleration are exact closed forms; the acceleration 
 is continuous in x, v, a and the jerk. The velocity of a bump is monotonic, so |v| never exceeds
 the larger of |v0| and |v1|. A bump at peak acceleration A_max takes T = 2 |dv| / A_max and
 travels T (v0 + v1) / 2.
+
+A ``constant`` segment is instead a ramp at constant acceleration A = dv / T (a trapezoidal
+velocity profile: the acceleration steps at its ends), T = |dv| / A_max, x = x0 + v0 tau +
+A tau^2 / 2: what a stop "with the velocity going straight to zero and out again" is.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ class Segment:
     velocity: float
     end_velocity: float
     peak_acceleration: float
+    constant: bool = False
+    """A ramp at constant acceleration instead of a raised-cosine bump."""
 
     @property
     def end(self) -> float:
@@ -55,6 +61,11 @@ class Segment:
         if self.peak_acceleration == 0.0:
             return self.position + v0 * tau, v0, 0.0
         u = min(max(tau / self.duration, 0.0), 1.0)
+        if self.constant:
+            tau = u * self.duration
+            v = (1.0 - u) * v0 + u * self.end_velocity
+            x = self.position + v0 * tau + 0.5 * self.peak_acceleration * tau * tau
+            return x, v, self.peak_acceleration
         s = math.sin(math.pi * u)
         g = min(max(u - math.sin(_TWO_PI * u) / _TWO_PI, 0.0), 1.0)
         h = 0.5 * u * u - s * s / (2.0 * math.pi * math.pi)
@@ -70,6 +81,8 @@ class Segment:
         if not v0 * v1 < 0.0:
             raise ValueError("no zero crossing inside this segment")
         target = -v0 / (v1 - v0)  # g(u) = target; g is increasing on [0, 1]
+        if self.constant:  # g(u) = u
+            return self.start + target * self.duration
         lo, hi = 0.0, 1.0
         for _ in range(64):
             mid = 0.5 * (lo + hi)
@@ -98,13 +111,14 @@ class ZeroVelocity:
 
 
 def build_segments(
-    steps: Iterable[tuple[float, float, float]], offset: float
+    steps: Iterable[tuple[float, float, float]], offset: float, *, constant: bool = False
 ) -> tuple[Segment, ...]:
     """Segments from rest at ``offset`` [m] at t = 0, one per step (duration [s], end velocity
     [m/s], peak acceleration magnitude [m/s^2]): a step whose end velocity equals the current
     one is a hold of that duration (the acceleration is ignored); otherwise a bump whose duration
     follows from the acceleration (the given duration is ignored, pass 0). Zero-length holds are
-    left out. End velocities are taken as given, so no rounding accumulates in them."""
+    left out. End velocities are taken as given, so no rounding accumulates in them. With
+    ``constant`` the changes are ramps at constant acceleration instead of bumps."""
     segments: list[Segment] = []
     t, x, v = 0.0, offset, 0.0
     for duration, v_end, acc in steps:
@@ -114,7 +128,8 @@ def build_segments(
             seg = Segment(t, duration, x, v, v, 0.0)
         else:
             dv = v_end - v
-            seg = Segment(t, 2.0 * abs(dv) / acc, x, v, v_end, math.copysign(acc, dv))
+            duration = (1.0 if constant else 2.0) * abs(dv) / acc
+            seg = Segment(t, duration, x, v, v_end, math.copysign(acc, dv), constant)
         segments.append(seg)
         t, x, v = seg.end, seg.end_position, v_end
     return tuple(segments)

@@ -18,7 +18,10 @@ cruise     ``cruise``   s v
 brake      T            s v -> 0, the end at rest
 =========  ===========  ==============================================
 
-Each run (start, cruise, brake) covers 2 v^2 / a + v cruise; by default the cruise makes it 10 mm
+With ``shape = "constant"`` the starts and brakes are ramps at the constant acceleration a
+(T = v / a, a trapezoidal velocity: the acceleration steps from -a to +a at a stop without
+dwell), and a run covers v^2 / a + v cruise. Each raised-cosine run covers 2 v^2 / a + v
+cruise; by default the cruise makes it 10 mm
 (000's sine amplitude; with one stop the two runs cover the sine's 20 mm stroke), or is 0 when
 the start and the brake alone cover more. The velocity never changes sign and reaches 0 exactly
 at each stop; the acceleration and the jerk are continuous (see :mod:`hil.reference.smooth`).
@@ -33,6 +36,7 @@ from kernel.params import check_integer, check_number
 _OWNER = "StopsReference"
 
 DIRECTIONS = ("positive", "negative")
+SHAPES = ("raised-cosine", "constant")
 DEFAULT_RUN = 0.01
 """The distance [m] of one run (start, cruise, brake) when ``cruise`` is not given."""
 
@@ -47,9 +51,13 @@ class StopsReference(SmoothProfile):
     :param dwell: time at rest at each stop [s] (>= 0); 0 is 000's pure P2P.
     :param stops: number of stops (integer >= 1).
     :param offset: the start position [m].
+    :param shape: "raised-cosine" (smooth: the acceleration a bump of peak a) or "constant"
+        (ramps at the constant acceleration a).
     """
 
-    __slots__ = ("acceleration", "cruise", "direction", "dwell", "peak_velocity", "ramp_time")
+    __slots__ = (
+        "acceleration", "cruise", "direction", "dwell", "peak_velocity", "ramp_time", "shape",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -60,6 +68,7 @@ class StopsReference(SmoothProfile):
         dwell: float = 0.0,
         stops: int = 1,
         offset: float = 0.0,
+        shape: str = "raised-cosine",
     ) -> None:
         v = check_number(_OWNER, "peak_velocity", peak_velocity, "m/s", above=0.0)
         a = check_number(_OWNER, "acceleration", acceleration, "m/s^2", above=0.0)
@@ -67,8 +76,12 @@ class StopsReference(SmoothProfile):
             raise ConfigError(
                 _OWNER, "direction", f"one of {', '.join(DIRECTIONS)}, got {direction!r}"
             )
+        if shape not in SHAPES:
+            raise ConfigError(_OWNER, "shape", f"one of {', '.join(SHAPES)}, got {shape!r}")
+        self.shape = shape
+        ramp = v / a if shape == "constant" else 2.0 * v / a
         if cruise is None:
-            cruise = max(0.0, (DEFAULT_RUN - 2.0 * v * v / a) / v)
+            cruise = max(0.0, (DEFAULT_RUN - ramp * v) / v)
         self.cruise = check_number(_OWNER, "cruise", cruise, "s", at_least=0.0)
         self.dwell = check_number(_OWNER, "dwell", dwell, "s", at_least=0.0)
         n = check_integer(_OWNER, "stops", stops, at_least=1)
@@ -76,14 +89,14 @@ class StopsReference(SmoothProfile):
         self.peak_velocity = v
         self.acceleration = a
         self.direction = direction
-        self.ramp_time = 2.0 * v / a
+        self.ramp_time = ramp
         sv = v if direction == "positive" else -v
         steps: list[tuple[float, float, float]] = []
         for k in range(n + 1):
             steps += [(0.0, sv, a), (self.cruise, sv, a), (0.0, 0.0, a)]
             if k < n:
                 steps.append((self.dwell, 0.0, a))
-        super().__init__(build_segments(steps, x0), x0)
+        super().__init__(build_segments(steps, x0, constant=shape == "constant"), x0)
 
     @property
     def stops(self) -> int:
@@ -92,6 +105,6 @@ class StopsReference(SmoothProfile):
 
     @property
     def run_distance(self) -> float:
-        """The distance of one run [m]: 2 v^2 / a + v cruise."""
+        """The distance of one run [m]: v ramp_time + v cruise."""
         v = self.peak_velocity
-        return 2.0 * v * v / self.acceleration + v * self.cruise
+        return v * self.ramp_time + v * self.cruise
