@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from hil.sweep.matrix import Check, DocumentRow, MatrixResult
+from hil.sweep.matrix import Check, DocumentRow, MatrixResult, cell, layout
 
 STRUCTURE = "PTC+PID+DOB"
 
@@ -95,33 +95,22 @@ def check_ballscrew(results: Sequence[MatrixResult]) -> list[Check]:
     return checks
 
 
-def _cell(value: float, fmt: str) -> str:
-    return "n/a" if math.isnan(value) else format(value, fmt)
-
-
 def ballscrew_table(results: Sequence[MatrixResult], *, markdown: bool = False) -> str:
     """The measured rows beside 000's (µm)."""
-    header = ("experiment", "compensation", "max error [um]", "000 [um]", "run [s]")
-    lines = [header]
+    lines: list[tuple[str, ...]] = [
+        ("experiment", "compensation", "max error [um]", "000 [um]", "run [s]")
+    ]
     for r in results:
         lines.append(
             (
                 r.row.experiment,
                 r.row.strategy + (f" (failed: {r.error})" if r.measured is None else ""),
-                _cell(r.position_um, ".2f"),
+                cell(r.position_um, ".2f"),
                 f"{r.row.position_um:g}",
                 f"{r.wall_time_s:.1f}",
             )
         )
-    if markdown:
-        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        out += ["| " + " | ".join(line) + " |" for line in lines[1:]]
-        return "\n".join(out)
-    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    return "\n".join(
-        "  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)).rstrip()
-        for line in lines
-    )
+    return layout(lines, markdown=markdown)
 
 
 def ballscrew_json(result: MatrixResult) -> tuple[dict[str, float | None], dict[str, float]]:

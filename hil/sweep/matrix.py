@@ -251,7 +251,8 @@ def check_table_7_1(results: Sequence[MatrixResult]) -> list[Check]:
     return checks
 
 
-def _cell(value: float, fmt: str) -> str:
+def cell(value: float, fmt: str) -> str:
+    """``value`` formatted, or n/a for NaN."""
     return "n/a" if math.isnan(value) else format(value, fmt)
 
 
@@ -259,19 +260,25 @@ def matrix_table(results: Sequence[MatrixResult], *, markdown: bool = False) -> 
     """The measured rows beside the document's (µm, mm/s at the reversals)."""
     header = ("control", "compensation", "position [um]", "Table 7.1", "velocity [mm/s]",
               "Table 7.1", "run [s]")  # fmt: skip
-    lines = [header]
+    lines: list[tuple[str, ...]] = [header]
     for r in results:
         lines.append(
             (
                 r.row.feedback,
                 r.row.strategy + (f" (failed: {r.error})" if r.measured is None else ""),
-                _cell(r.position_um, ".1f"),
+                cell(r.position_um, ".1f"),
                 f"{r.row.position_um:g}",
-                _cell(r.velocity_mm_s, ".2f"),
+                cell(r.velocity_mm_s, ".2f"),
                 f"{r.row.velocity_mm_s:g}",
                 f"{r.wall_time_s:.1f}",
             )
         )
+    return layout(lines, markdown=markdown)
+
+
+def layout(lines: Sequence[Sequence[str]], *, markdown: bool = False) -> str:
+    """Rows of cells (the first the header) as aligned text or a Markdown table."""
+    header = lines[0]
     if markdown:
         out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         out += ["| " + " | ".join(line) + " |" for line in lines[1:]]
