@@ -169,3 +169,56 @@ def test_hil_reproduce_ballscrew_prints_the_document_beside_ours_as_json(tmp_pat
     assert len(grows) == 1 and checks[grows[0]]
     fast = [s for s in checks if s.startswith("sine 5 m/min: sinc improves")]
     assert len(fast) == 1 and checks[fast[0]]
+
+
+def test_a_derivative_filter_that_leaves_the_loop_unstable_is_refused() -> None:
+    """|T| alone can show 20 Hz on an unstable loop: the design checks the closed-loop poles."""
+    from hil.control.design import closed_loop_poles, is_stable
+
+    plant = RigidBody(MASS, VISCOUS)
+    gains = pid_for_bandwidth(plant, 20.0, H)
+    assert np.abs(closed_loop_poles(gains.controller(H), plant)).max() < 1.0
+    with pytest.raises(ConfigError, match="stable"):
+        pid_for_bandwidth(plant, 20.0, H, derivative_filter_hz=2.0)
+    # the same gains behind a 2 Hz derivative filter: a pole outside the unit circle
+    low_filter = type(gains)(gains.kp, gains.ki, gains.kd, 2.0, gains.pole_rad_per_s)
+    assert not is_stable(low_filter.controller(H), plant)
+
+
+def test_the_sinc_compensator_switches_whatever_the_reversals_phase_to_the_samples(
+    tmp_path: Path,
+) -> None:
+    """At 5 m/min the reference's velocity changes by 3.5e-4 m/s a cycle, more than the sinc
+    preset's 1e-4 m/s region: the classifier takes at least the reference's own half-width
+    (two cycles' change), so a reversal that falls between samples is still seen. The sine's
+    amplitude changed by 0.07 % moves the reversal off the sample it happens to hit."""
+    from dataclasses import replace
+
+    peaks = {}
+    for kind in ("none", "sinc"):
+        spec = load_trial(f"ballscrew-x-5mpm-{kind}")
+        spec = replace(spec, reference={**spec.reference, "amplitude": 0.0100069})
+        run = run_direct(prepare_trial(spec, output=tmp_path / f"{kind}.mcap"))
+        peaks[kind] = float(np.abs(run.recording.cycles["error"]).max())
+        patterns = set(run.recording.cycles["pattern"].tolist())
+        assert {"P2N", "N2P"} <= patterns
+    assert peaks["sinc"] < peaks["none"] / 3.0
+
+
+def test_the_dob_is_given_the_force_that_acted() -> None:
+    """A command beyond the drive's limit: the observer sees the limited force, not the rest."""
+    from hil.control.dob import DisturbanceObserver
+    from hil.control.law import ControlLaw
+    from hil.control.pid import PD
+    from hil.reference.base import ReferenceSample
+
+    def dob_inputs(limit: float) -> float:
+        dob = DisturbanceObserver(80.0, H, MASS)
+        law = ControlLaw(PD(1e9, 0.0, 100.0, h=H), H, extra_terms=[dob], force_limit=limit)
+        at_rest = ReferenceSample(0.0, 1.0, 0.0, 0.0)  # 1 m away: a huge command
+        for _ in range(200):
+            law.step(at_rest, 0.0, 0.0)
+        return dob.estimate
+
+    assert dob_inputs(5000.0) == pytest.approx(5000.0, rel=1e-6)
+    assert dob_inputs(math.inf) > 1e8

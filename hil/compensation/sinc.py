@@ -79,6 +79,14 @@ class SincCompensator(Compensator):
         self.classifier = PatternClassifier(epsilon)
         self.reset()
 
+    def widen_epsilon(self, minimum: float) -> None:
+        """Make the classifier's zero-velocity half-width at least ``minimum`` [m/s] (the
+        reference's: a region narrower than one cycle's velocity change can be stepped over,
+        and the compensator would never switch)."""
+        if minimum > self.classifier.epsilon:
+            self.classifier = PatternClassifier(minimum)
+        self.reset()
+
     def reset(self) -> None:
         self.classifier.reset()
         self._branch = _Branch.REST

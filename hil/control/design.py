@@ -16,6 +16,7 @@ controller's zeros lift T above the poles' w, so w ends below the bandwidth.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -87,12 +88,29 @@ def closed_loop_bandwidth(pid: PID, plant: RigidBody, points: int = 800) -> floa
     return 0.5 * (low + high)
 
 
+def closed_loop_poles(pid: PID, plant: RigidBody) -> NDArray[np.complex128]:
+    """The poles (z) of the discrete closed loop: the roots of den_C den_P + num_C num_P."""
+    num, den = pid.discrete_tf()
+    (a11, a12), (_, a22) = plant.zoh(pid.h)[0]
+    b1, b2 = plant.zoh(pid.h)[1]
+    plant_num = np.array([b1, a12 * b2 - b1 * a22])
+    plant_den = np.poly([a11, a22])
+    characteristic = np.polyadd(np.polymul(den, plant_den), np.polymul(num, plant_num))
+    return np.asarray(np.roots(characteristic), dtype=np.complex128)
+
+
+def is_stable(pid: PID, plant: RigidBody) -> bool:
+    """Every closed-loop pole strictly inside the unit circle."""
+    return bool(np.all(np.abs(closed_loop_poles(pid, plant)) < 1.0))
+
+
 def _gains(plant: RigidBody, w: float, zeta: float, filter_hz: float) -> PidGains:
     m, b = plant.mass, plant.viscous
     kd = (2.0 * zeta + 1.0) * m * w - b
     return PidGains((2.0 * zeta + 1.0) * m * w * w, m * w**3, max(kd, 0.0), filter_hz, w)
 
 
+@functools.lru_cache(maxsize=64)
 def pid_for_bandwidth(
     plant: RigidBody,
     bandwidth_hz: float,
@@ -105,7 +123,11 @@ def pid_for_bandwidth(
     bandwidth at ``bandwidth_hz`` [Hz] with the control period ``h`` [s]; the derivative
     filter at ``derivative_filter_hz`` (default 10 bandwidths, at most 0.4 / h).
 
-    :raises ConfigError: a bandwidth no w reaches (too close to Nyquist for the filter)."""
+    Designs are cached (the same plant, bandwidth and period give the same gains: a sweep
+    designs once per distinct point, not per check and run).
+
+    :raises ConfigError: a bandwidth no w reaches (too close to Nyquist for the filter), or a
+        design whose discrete closed loop is unstable (a derivative filter too low)."""
     check_number(_OWNER, "bandwidth_hz", bandwidth_hz, "Hz", above=0.0, below=0.25 / h)
     check_number(_OWNER, "zeta", zeta, "", above=0.0)
     filter_hz = derivative_filter_hz
@@ -126,4 +148,13 @@ def pid_for_bandwidth(
             low = mid
         else:
             high = mid
-    return _gains(plant, math.sqrt(low * high), zeta, filter_hz)
+    gains = _gains(plant, math.sqrt(low * high), zeta, filter_hz)
+    if not is_stable(gains.controller(h), plant):
+        raise ConfigError(
+            _OWNER,
+            "derivative_filter_hz",
+            f"a design whose closed loop is stable: {filter_hz:g} Hz with damping {zeta:g} "
+            f"leaves a pole outside the unit circle at {bandwidth_hz:g} Hz (a filter well "
+            f"above the bandwidth, e.g. the default {min(10 * bandwidth_hz, 0.4 / h):g} Hz)",
+        )
+    return gains

@@ -95,6 +95,9 @@ class ControlLaw:
     :param ptc: 000's perfect tracking feedforward (:mod:`hil.control.ptc`) instead of m a_r:
         it is the ``inertia`` term, and the feedback acts on the nominal model's trajectory
         less the measurement; the errors returned stay the tracking errors x_r - x_m.
+    :param force_limit: the largest force the drive applies [N]: the extra terms (the DOB) are
+        given the previous command within it, what acted, so that they do not wind up while
+        the amplifier saturates.
     """
 
     __slots__ = (
@@ -103,6 +106,7 @@ class ControlLaw:
         "compensator",
         "extra_terms",
         "feedback",
+        "force_limit",
         "h",
         "mass",
         "ptc",
@@ -118,6 +122,7 @@ class ControlLaw:
         extra_terms: Sequence[ExtraTerm] = (),
         use_velocity_error: bool = False,
         ptc: PerfectTracking | None = None,
+        force_limit: float = math.inf,
     ) -> None:
         self.h = check_sample_time(_OWNER, h)
         if not math.isclose(feedback.h, self.h, rel_tol=1e-12):
@@ -140,6 +145,9 @@ class ControlLaw:
         if ptc is not None and not math.isclose(ptc.h, self.h, rel_tol=1e-12):
             raise ConfigError(_OWNER, "ptc", f"PTC at the control period {self.h!r} s")
         self.ptc = ptc
+        self.force_limit = check_number(
+            _OWNER, "force_limit", force_limit, "N", above=0.0, allow_inf=True
+        )
         self._previous = 0.0
         self._previous_friction = 0.0
 
@@ -164,7 +172,9 @@ class ControlLaw:
         friction = (
             0.0 if compensator is None else compensator.step(ref, inertia + feedback, previous)
         )
-        unmodelled = previous - self._previous_friction  # what the extra terms must explain
+        limit = self.force_limit
+        acted = min(max(previous, -limit), limit)  # what the drive applied (within its limit)
+        unmodelled = acted - self._previous_friction  # what the extra terms must explain
         extra = tuple(term.step(ref, position, velocity, unmodelled) for term in self.extra_terms)
         total = inertia + friction + feedback + math.fsum(extra)
         self._previous = total

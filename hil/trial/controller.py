@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Final
 
-from hil.compensation.sinc import SincCompensator
 from hil.control.law import ControlTerms
 from hil.link.base import Feedback
 from hil.link.cyclic import CycleRecord
@@ -35,10 +34,8 @@ _LABELS[None] = ""
 
 def pattern_epsilon(trial: PreparedTrial) -> float:
     """The half-width [m/s] of the zero-velocity region the trial's cycles are labelled with:
-    the sinc compensator's epsilon, else :func:`~hil.reference.patterns.default_epsilon`."""
-    compensator = trial.law.compensator
-    if isinstance(compensator, SincCompensator):
-        return compensator.classifier.epsilon
+    :func:`~hil.reference.patterns.default_epsilon` of its reference, whatever the compensator
+    (so that runs with and without one are measured over the same regions)."""
     return default_epsilon(trial.reference, 1.0 / trial.plan.rate)
 
 

@@ -25,6 +25,7 @@ import hil
 from hil.bus import BusConfig
 from hil.compensation import Compensator, build_compensator
 from hil.compensation.presets import identified_parameters, preset_source
+from hil.compensation.sinc import SincCompensator
 from hil.control.dob import DisturbanceObserver
 from hil.control.factory import build_controller
 from hil.control.law import ControlLaw
@@ -34,6 +35,7 @@ from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
 from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
 from hil.reference.factory import build_reference
+from hil.reference.patterns import default_epsilon
 from hil.trial.spec import DobSpec, TrialSpec
 from kernel.errors import ConfigError
 
@@ -240,6 +242,8 @@ def prepare_trial(
     h = 1.0 / plan.rate
     controller = build_controller(spec.controller_kind, spec.controller, h, spec.source)
     compensator, spec = _compensator(spec, h)
+    if isinstance(compensator, SincCompensator):
+        compensator.widen_epsilon(default_epsilon(reference, h))
     law = ControlLaw(
         controller,
         h,
@@ -248,6 +252,7 @@ def prepare_trial(
         compensator=compensator,
         extra_terms=[] if spec.dob is None else [_observer(spec, spec.dob, h)],
         ptc=_ptc(spec, reference, h),
+        force_limit=_peak_force(spec),
     )
     pdo = PLANS[spec.pdo]
     emulated = spec.bus is None
