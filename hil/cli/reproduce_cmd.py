@@ -53,7 +53,7 @@ def reproduce_command(
     the document's values and the statements it must keep (exit status 1 if a trial failed or
     a statement does not hold). hapticmaster: 002 Table 7.1 (PD with none, classic, one-sided
     arctan, LuGre and GMS, PID with none and GMS); ballscrew: 000 section 4 (the sine at 1 and
-    5 m/min without and with the sinc compensator)."""
+    5 m/min and a P2P stop, without and with the sinc compensator)."""
     definition = MATRICES[matrix]
     rows = definition.rows
     folder = folder or Path("recordings") / f"reproduce-{matrix}-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -135,7 +135,7 @@ class ControllerCycle:
     velocity: float = quantity("m/s", "measured velocity")
     error: float = quantity("m", "position error, reference minus measured")
     velocity_error: float = quantity("m/s", "velocity error, reference minus measured")
-    u_inertia: float = quantity("N", "inertia feedforward force")
+    u_inertia: float = quantity("N", "inertia feedforward force (with PTC: its feedforward)")
     u_friction: float = quantity("N", "friction compensation force")
     u_feedback: float = quantity("N", "feedback force")
     u_extra: float = quantity("N", "any further force term")

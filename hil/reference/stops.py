@@ -24,7 +24,8 @@ dwell), and a run covers v^2 / a + v cruise. Each raised-cosine run covers 2 v^2
 cruise; by default the cruise makes it 10 mm
 (000's sine amplitude; with one stop the two runs cover the sine's 20 mm stroke), or is 0 when
 the start and the brake alone cover more. The velocity never changes sign and reaches 0 exactly
-at each stop; the acceleration and the jerk are continuous (see :mod:`hil.reference.smooth`).
+at each stop; with the raised-cosine shape the acceleration and the jerk are continuous (see
+:mod:`hil.reference.smooth`), with the constant shape the acceleration steps.
 """
 
 from __future__ import annotations

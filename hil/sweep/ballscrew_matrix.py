@@ -117,4 +117,4 @@ def ballscrew_json(result: MatrixResult) -> tuple[dict[str, float | None], dict[
     """A row's figure in SI (ours, 000's), under the same key."""
     key = "p2p_position_error_m" if result.row.region == "P2P" else "peak_position_error_m"
     ours = None if math.isnan(result.position_um) else result.position_um * 1e-6
-    return {key: ours}, {key: result.row.position_um * 1e-6}
+    return {key: ours}, {key: round(result.row.position_um * 1e-6, 12)}  # um, printed to 0.01

@@ -301,7 +301,7 @@ def table_7_1_json(result: MatrixResult) -> tuple[dict[str, float | None], dict[
         ),
     }
     document = {
-        "peak_position_error_m": result.row.position_um * 1e-6,
-        "reversal_velocity_error_m_per_s": result.row.velocity_mm_s * 1e-3,
+        "peak_position_error_m": round(result.row.position_um * 1e-6, 12),
+        "reversal_velocity_error_m_per_s": round(result.row.velocity_mm_s * 1e-3, 9),
     }
     return ours, document
