@@ -139,7 +139,7 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
 ) -> None:
     sweep_file = tmp_path / "long.toml"
     sweep_file.write_text(
-        'name = "long"\nbase = "hapticmaster-pd-gms"\nseed = {range = [1, 6]}\n'
+        'name = "long"\nbase = "hapticmaster-pd-gms"\nseed = {range = [1, 20]}\n'
         "[grid]\nduration = [1.5]\n",
         encoding="utf-8",
     )
@@ -153,17 +153,19 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
     deadline = time.monotonic() + 60.0
     while "dashboard" not in proc.stdout.readline():
         assert time.monotonic() < deadline and proc.poll() is None
-    time.sleep(2.5)  # the first point or two are done, one is running
+    while not out.exists():  # the first rewrite of the results: points are done, one runs
+        assert time.monotonic() < deadline + 60.0 and proc.poll() is None
+        time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)  # to the whole group, the workers included
     output, _ = proc.communicate(timeout=60.0)
     assert proc.returncode == 130, output
     assert "stopped: run the same command again" in output
     rows = read_results(out, load_sweep(str(sweep_file)))
     done = [r for r in rows if r["status"] == "ok"]
-    assert 1 <= len(done) < 6, output
+    assert 1 <= len(done) < 20, output
     stopped = [r for r in rows if r["status"] == "error"]
     assert all("stopped after" in r["error"] for r in stopped), stopped
     again = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"{len(done)} already in" in again.stdout
-    assert [r["status"] for r in read_results(out, load_sweep(str(sweep_file)))] == ["ok"] * 6
+    assert [r["status"] for r in read_results(out, load_sweep(str(sweep_file)))] == ["ok"] * 20
