@@ -40,13 +40,14 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
         "hil.recording", "hil.analysis",
     },
+    "hil.plots": set(),
     "hil.sweep": {
-        "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
+        "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
         "hil.recording", "hil.analysis", "hil.trial",
     },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
-        "hil.sweep",
+        "hil.sweep", "hil.plots",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from hil.plots import style
 from hil.sweep.spec import Sweep
 from kernel.errors import ConfigError
 
@@ -28,8 +28,6 @@ DEFAULT_METRIC = "tracking.peak_position_error_m"
 _UNITS = (("_m_per_s", "mm/s", 1e3), ("_m", "µm", 1e6), ("_s", "s", 1.0), ("_hz", "Hz", 1.0))
 Shown = Sequence[tuple[Mapping[str, Any], float]]
 """Rows with the metric's value in the unit shown."""
-_SIZE = (7.0, 4.5)  # inches, at 100 dpi
-_DPI = 100
 
 
 def metric_label(metric: str) -> tuple[str, float]:
@@ -102,15 +100,11 @@ def _text(value: Any) -> str:
 
 
 def _figure() -> tuple[Figure, Axes]:
-    figure = Figure(figsize=_SIZE, dpi=_DPI)
-    FigureCanvasAgg(figure)
-    return figure, figure.add_subplot()
+    return style.figure()
 
 
 def _save(figure: Figure, stem: Path, kind: str, fmt: str) -> Path:
-    path = stem.with_name(f"{stem.name}.{kind}.{fmt}")
-    figure.savefig(path, format=fmt, dpi=_DPI)
-    return path
+    return style.save(figure, stem.with_name(f"{stem.name}.{kind}.{fmt}"), fmt)
 
 
 def _spread(samples: Sequence[float]) -> tuple[float, float, float]:
@@ -124,14 +118,13 @@ def _histogram(shown: Shown, label: str, name: str) -> Figure:
     median, p5, p95 = _spread(samples)
     figure, ax = _figure()
     ax.hist(samples, bins=min(30, max(5, len(samples) // 3)), color="tab:blue", alpha=0.8)
-    for x, style in ((median, "-"), (p5, "--"), (p95, "--")):
-        ax.axvline(x, color="black", linestyle=style, linewidth=1.0)
+    for x, line_style in ((median, "-"), (p5, "--"), (p95, "--")):
+        ax.axvline(x, color="black", linestyle=line_style, linewidth=1.0)
     ax.set_xlabel(label)
     ax.set_ylabel("points")
     ax.set_title(
         f"{name}: {len(samples)} points, median {median:.3g}, 5-95 % [{p5:.3g}, {p95:.3g}]"
     )
-    figure.tight_layout()
     return figure
 
 
@@ -170,7 +163,6 @@ def _lines(shown: Shown, axes: Sequence[str], label: str, name: str) -> Figure:
     rest = f", median over {', '.join(axes[2:])}" if len(axes) > 2 else ""
     ax.set_title(f"{name}: {over}{rest}", fontsize="medium")
     ax.grid(True, alpha=0.3)
-    figure.tight_layout()
     return figure
 
 
@@ -198,5 +190,4 @@ def _heatmap(shown: Shown, axes: Sequence[str], label: str, name: str) -> Figure
     ax.set_ylabel(y_key)
     rest = f" and {', '.join(axes[2:])}" if len(axes) > 2 else ""
     ax.set_title(f"{name}: median over seeds{rest}", fontsize="medium")
-    figure.tight_layout()
     return figure

@@ -1,0 +1,1 @@
+"""Pictures of recordings, identifications and sweeps, to files (matplotlib's Agg canvas)."""
