@@ -41,13 +41,17 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.recording", "hil.analysis",
     },
     "hil.plots": set(),
+    "hil.identify": {
+        "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
+        "hil.recording", "hil.analysis", "hil.trial",
+    },
     "hil.sweep": {
         "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
         "hil.recording", "hil.analysis", "hil.trial",
     },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
-        "hil.sweep", "hil.plots",
+        "hil.sweep", "hil.plots", "hil.identify",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all
