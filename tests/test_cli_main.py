@@ -33,18 +33,22 @@ def test_the_drive_command_does_not_load_the_controller_side() -> None:
 
 
 @pytest.mark.parametrize(
-    ("args", "message"),
+    ("args", "message", "code"),
     [
-        (["--plant", "nosuch"], "Error: plant presets: 'nosuch': unknown plant preset; available:"),
-        (["TRIAL"], "Error: TRIAL: 'speling': unknown key"),
+        (["--plant", "nosuch"], "Error: Invalid value for '--plant': 'nosuch' is not a plant", 2),
+        (["--compensator", "gsm"], "Error: Invalid value for '--compensator': 'gsm' is not", 2),
+        (["--controller", "p"], "Error: Invalid value for '--controller': 'p' is not one of", 2),
+        (["--reference", "sin"], "Error: Invalid value for '--reference': 'sin' is not one", 2),
+        (["TRIAL"], "Error: TRIAL: 'speling': unknown key", 1),
     ],
 )
-def test_hil_run_reports_a_bad_plant_or_key_before_loading_the_heavy_parts(
-    tmp_path: Path, args: list[str], message: str
+def test_hil_run_reports_a_bad_plant_kind_or_key_before_loading_the_heavy_parts(
+    tmp_path: Path, args: list[str], message: str, code: int
 ) -> None:
-    """The trial and the plant are checked with the TOML reader and the preset names alone
-    (no controllers, recorder, analysis, scipy, mcap or python-can loaded), so the answer
-    comes at once."""
+    """The trial, the plant and the kinds are checked with the TOML reader, the preset names
+    and the kinds' catalogue alone (no controllers, recorder, analysis, scipy, mcap or
+    python-can loaded), so the answer comes at once; a bad option value is named by its
+    option (a usage error, status 2), not blamed on the shipped trial file."""
     trial = tmp_path / "t.toml"
     trial.write_text(
         'name = "t"\nplant = "hapticmaster-z"\nspeling = 1\n'
@@ -62,8 +66,25 @@ def test_hil_run_reports_a_bad_plant_or_key_before_loading_the_heavy_parts(
         "print(code, heavy)"
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == f"{code} []", out.stdout + out.stderr
+    assert message in out.stderr.replace(str(trial), "TRIAL"), out.stderr
+    assert "presets/" not in out.stderr  # not blamed on a shipped file
+
+
+def test_an_option_that_makes_the_trial_invalid_is_named_in_the_error() -> None:
+    """--rate 3 puts 002's 8 Hz lead zero above Nyquist: the shipped file is fine, the option
+    is not, and the error says so; found by the trial's check, before any process, bus or
+    recording starts (no trial runner, no scipy.signal loaded)."""
+    probe = (
+        "import sys; from hil.cli.main import cli\n"
+        "try: cli.main(['run', 'hapticmaster-pd-gms', '--rate', '3'], standalone_mode=True)\n"
+        "except SystemExit as e: code = e.code\n"
+        "print(code, sorted(m for m in ('scipy.signal', 'hil.trial.runner', 'hil.trial.direct')"
+        " if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "1 []", out.stdout + out.stderr
-    assert out.stderr.strip().replace(str(trial), "TRIAL").startswith(message), out.stderr
+    assert "hapticmaster-pd-gms.toml with --rate 3.0: 'controller.f_zero':" in out.stderr
 
 
 def test_an_unknown_subcommand_is_a_usage_error() -> None:

@@ -27,6 +27,24 @@ def test_coefficients_are_scipy_bilinear() -> None:
     assert lti.order == 2
 
 
+@pytest.mark.parametrize(
+    ("num", "den", "prewarp_hz"),
+    [
+        ([5.0], [1.0, 3.0], None),  # a first-order low-pass, no zero
+        ([2.0, 0.0, 7.0], [0.01, 1.0, 40.0, 900.0], 120.0),  # third order, prewarped
+        ([1.0, 2.0, 3.0, 4.0], [4.0, 3.0, 2.0, 1.0], None),  # biproper
+    ],
+)
+def test_the_bilinear_substitution_is_scipys(
+    num: list[float], den: list[float], prewarp_hz: float | None
+) -> None:
+    lti = DiscreteLTI(num, den, H, prewarp_hz=prewarp_hz)
+    bz, az, _ = cont2discrete((num, den), tustin_sample_time(H, prewarp_hz), method="bilinear")
+    b = np.concatenate([np.zeros(len(az) - np.ravel(bz).size), np.ravel(bz)])
+    np.testing.assert_allclose(lti.b, b / az[0], rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(lti.a, np.ravel(az) / az[0], rtol=1e-10, atol=1e-14)
+
+
 def test_step_matches_dlsim_for_a_random_input() -> None:
     lti = DiscreteLTI(NUM, DEN, H)
     u = np.random.default_rng(1).normal(size=2000)

@@ -30,9 +30,10 @@ ALLOWED: dict[str, set[str]] = {
 
 HIL_LAYERS: dict[str, set[str]] = {
     "hil.bus": set(),
-    "hil.reference": set(),
-    "hil.compensation": {"hil.reference"},
-    "hil.control": {"hil.reference", "hil.compensation"},
+    "hil.kinds": set(),
+    "hil.reference": {"hil.kinds"},
+    "hil.compensation": {"hil.kinds", "hil.reference"},
+    "hil.control": {"hil.kinds", "hil.reference", "hil.compensation"},
     "hil.link": {"hil.bus.load"},
     "hil.recording": set(),
     "hil.analysis": {"hil.recording", "hil.bus.load"},
@@ -51,7 +52,7 @@ HIL_LAYERS: dict[str, set[str]] = {
     },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
-        "hil.sweep", "hil.plots", "hil.identify",
+        "hil.sweep", "hil.plots", "hil.identify", "hil.kinds",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all
@@ -64,6 +65,7 @@ DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
         "drive_emulator.truth_stream",
     },
     "hil.cli.presets_cmd": {"drive_emulator.presets"},
+    "hil.cli.trial_options": {"drive_emulator.preset_files"},
     "hil.trial.prepare": {"drive_emulator.presets", "drive_emulator.plant"},
     "hil.trial.direct": {
         "drive_emulator.direct_drive",
@@ -71,7 +73,7 @@ DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
         "drive_emulator.presets",
     },
     "hil.trial.spec": {"drive_emulator.preset_files", "drive_emulator.overrides"},
-    "hil.sweep.trials": {"drive_emulator.presets"},
+    "hil.trial.check": {"drive_emulator.presets"},
 }
 """The only modules of ``hil`` that import the emulated drive, and what they import of it."""
 

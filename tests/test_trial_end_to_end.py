@@ -197,13 +197,12 @@ def test_bad_input_gives_one_line_errors_and_never_overwrites(tmp_path: Path) ->
     assert code != 0 and "unknown trial" in output and len(output.strip().splitlines()) == 1
 
     code, output = _run(["run", "--plant", "no-such-plant", "--out", str(tmp_path / "a.mcap")])
-    assert code != 0 and "unknown plant preset" in output
+    assert code == 2 and "'--plant': 'no-such-plant' is not a plant preset" in output
     assert len(output.strip().splitlines()) == 1
 
     code, output = _run(["run", "--compensator", "magic", "--out", str(tmp_path / "b.mcap")])
-    assert (
-        code != 0 and "'compensator.kind'" in output and "none, static, classic, arctan" in output
-    )
+    assert code == 2 and "'--compensator': 'magic' is not one of 'none', 'static'" in output
+    assert len(output.strip().splitlines()) == 1
 
     code, output = _run(["run", "--dob", "2000", "--out", str(tmp_path / "c.mcap")])
     assert code != 0 and "'dob.bandwidth'" in output and "Nyquist" in output

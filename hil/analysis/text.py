@@ -1,5 +1,6 @@
 """An :class:`~hil.analysis.result.AnalysisResult` as a few aligned lines for humans
-(position errors in µm, times in µs; ``n/a`` where a metric has no value)."""
+(position errors in µm, velocity errors in mm/s, times in µs; ``n/a`` where a metric has no
+value)."""
 
 from __future__ import annotations
 
@@ -26,6 +27,10 @@ _REGIONS_LISTED: Final = 8
 
 def _um(value: float | None) -> str:
     return "n/a" if value is None else f"{value * 1e6:.3f} µm"
+
+
+def _mm_per_s(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1e3:.4g} mm/s"
 
 
 def _us(value: float | None) -> str:
@@ -76,7 +81,7 @@ def _reversals(reversals: ReversalErrors) -> str:
     )
     return (
         f"{reversals.count}{worst};"
-        f" velocity error peak {_g(reversals.peak_velocity_error_m_per_s, 'm/s')}"
+        f" velocity error peak {_mm_per_s(reversals.peak_velocity_error_m_per_s)}"
     )
 
 
@@ -129,7 +134,7 @@ def _lines(report: AnalysisResult) -> list[tuple[str, str]]:
         ("status", _status(report.integrity)),
         ("records", _records(report.integrity)),
         ("position error", _position(tracking)),
-        ("velocity error", f"peak {_g(tracking.peak_velocity_error_m_per_s, 'm/s')}"),
+        ("velocity error", f"peak {_mm_per_s(tracking.peak_velocity_error_m_per_s)}"),
         (f"reversals ±{_g(report.reversals.window_s, 's', '.3g')}", _reversals(report.reversals)),
         ("zero velocity", _zero_velocity(report.zero_velocity)),
         ("deadlines", f"{timing.missed_deadlines} missed, min slack {_us(timing.min_slack_s)}"),

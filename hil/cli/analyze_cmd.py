@@ -9,7 +9,7 @@ import click
 
 from hil.analysis.report import analyze, format_report
 from hil.cli.common import friendly_errors
-from hil.recording.reader import read_recording
+from hil.cli.progress import read_with_progress
 
 
 @click.command("analyze")
@@ -20,7 +20,7 @@ from hil.recording.reader import read_recording
 def analyze_command(recording: Path, as_json: bool, bitrate: int) -> None:
     """Peak and RMS position error, peak velocity error, errors around velocity reversals,
     cycles, missed deadlines and jitter, bus load."""
-    report = analyze(read_recording(recording), bitrate=bitrate)
+    report = analyze(read_with_progress(recording), bitrate=bitrate)
     if as_json:
         click.echo(json.dumps(report.as_dict(), indent=2, sort_keys=True))
     else:

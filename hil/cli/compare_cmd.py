@@ -8,7 +8,7 @@ import click
 
 from hil.analysis.compare import comparison_row, to_csv, to_json, to_markdown, to_text
 from hil.cli.common import friendly_errors
-from hil.recording.reader import read_recording
+from hil.cli.progress import read_with_progress
 
 FORMATS = {"text": to_text, "markdown": to_markdown, "json": to_json, "csv": to_csv}
 
@@ -22,5 +22,5 @@ FORMATS = {"text": to_text, "markdown": to_markdown, "json": to_json, "csv": to_
 def compare_command(recordings: tuple[Path, ...], fmt: str | None) -> None:
     """Compare RECORDINGS (.mcap): trial, controller, compensation, peak and RMS position
     error, peak velocity error, and the errors at the velocity reversals."""
-    rows = [comparison_row(read_recording(path)) for path in recordings]
+    rows = [comparison_row(read_with_progress(path)) for path in recordings]
     click.echo(FORMATS[fmt or "text"](rows))

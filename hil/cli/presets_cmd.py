@@ -1,18 +1,24 @@
-"""``hil presets``: the plants, trials and sweeps shipped with the bench."""
+"""``hil presets``: the plants, trials and sweeps shipped with the bench, and the kinds of
+controller, reference and compensator a trial can name, with their parameters."""
 
 from __future__ import annotations
+
+import textwrap
 
 import click
 
 from drive_emulator.presets import load_preset, preset_names
 from hil.cli.common import friendly_errors
+from hil.kinds import COMPENSATORS, CONTROLLERS, REFERENCES, KindInfo
 from hil.trial.spec import load_trial, trial_names
 
 
 @click.command("presets")
 @friendly_errors
 def presets_command() -> None:
-    """List the plant presets, the trials and the sweeps shipped with the bench."""
+    """List the plant presets, the trials and the sweeps shipped with the bench, and the
+    controller, reference and compensator kinds with their parameters (required; optional
+    with their defaults)."""
     click.echo("plants:")
     for name in preset_names():
         preset = load_preset(name)
@@ -30,3 +36,18 @@ def presets_command() -> None:
     for name in sweep_names():
         sweep = load_sweep(name)
         click.echo(f"  {name:22s} {sweep.size():5d} points  {sweep.description}")
+    for title, kinds in (
+        ("controller kinds", CONTROLLERS),
+        ("reference kinds", REFERENCES),
+        ("compensator kinds", COMPENSATORS),
+    ):
+        click.echo(f"{title}:")
+        for kind in kinds:
+            _kind(kind)
+
+
+def _kind(kind: KindInfo) -> None:
+    """``  name  summary`` and the keys wrapped below it."""
+    click.echo(f"  {kind.name:22s} {kind.summary}")
+    for line in textwrap.wrap(kind.keys, width=70):
+        click.echo(f"  {'':22s}   {line}")

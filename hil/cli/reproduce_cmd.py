@@ -12,6 +12,7 @@ import click
 
 from hil.cli.cluster_options import engine_option, scheduler_option
 from hil.cli.common import friendly_errors
+from hil.cli.progress import time_to_go
 from hil.sweep.documents import MATRICES, Matrix
 from hil.sweep.matrix import Check, MatrixResult, run_matrix
 from hil.sweep.point import Engine
@@ -60,12 +61,19 @@ def reproduce_command(
     say = functools.partial(click.echo, err=as_json)
     say(f"{len(rows)} trials into {folder}/")
 
+    start = time.monotonic()
+    finished: list[MatrixResult] = []
+
     def done(result: MatrixResult) -> None:
+        finished.append(result)
         status = f"failed: {result.error}" if result.measured is None else "done"
         speed = "" if math.isnan(result.real_time_factor) else f", {result.real_time_factor:.2f}x"
-        say(f"  {result.row.trial}: {status} ({result.wall_time_s:.1f} s{speed})")
+        to_go = time_to_go(len(finished), len(rows), time.monotonic() - start)
+        say(
+            f"  {result.row.trial}: {status} ({result.wall_time_s:.1f} s{speed}); "
+            f"{len(finished)}/{len(rows)} trials{to_go}"
+        )
 
-    start = time.monotonic()
     results = run_matrix(
         rows, folder, jobs=jobs, force=force, progress=done, engine=engine, scheduler=scheduler
     )

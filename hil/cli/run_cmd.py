@@ -16,9 +16,12 @@ import click
 
 from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
+from hil.cli.progress import ProgressLine
+from hil.cli.trial_options import kind_options, options_used, with_options
 from hil.link.mode import Mode
 from hil.stop import StopFlag
-from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, TrialSpec, check_plant, load_trial
+from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, TrialSpec, load_trial
+from kernel.errors import ConfigError
 
 if TYPE_CHECKING:
     from hil.bus import BusConfig
@@ -28,14 +31,11 @@ if TYPE_CHECKING:
 
 @click.command("run")
 @click.argument("trial", required=False, default=DEFAULT_TRIAL)
-@click.option("--plant", default=None, help="plant preset (emulated drive)")
-@click.option("--controller", "controller_kind", default=None, help="controller kind")
-@click.option("--compensator", "compensator_kind", default=None, help="compensator kind")
+@kind_options
 @click.option(
     "--dob", "dob_bandwidth", type=click.FloatRange(min=0.0), default=None, metavar="HZ",
     help="disturbance observer (000) with this low-pass bandwidth in Hz, 0 for none",
 )  # fmt: skip
-@click.option("--reference", "reference_kind", default=None, help="reference kind")
 @click.option("--mode", type=click.Choice([m.value for m in Mode]), default=None)
 @click.option(
     "--engine", type=click.Choice(["bus", "direct"]), default="bus", show_default=True,
@@ -63,9 +63,9 @@ def run_command(
     trial: str,
     plant: str | None,
     controller_kind: str | None,
+    reference_kind: str | None,
     compensator_kind: str | None,
     dob_bandwidth: float | None,
-    reference_kind: str | None,
     mode: str | None,
     engine: str,
     rate: float | None,
@@ -94,24 +94,45 @@ def run_command(
     if dob_bandwidth is not None:
         dob = replace(spec.dob or DobSpec(dob_bandwidth), bandwidth=dob_bandwidth)
         spec = replace(spec, dob=dob if dob_bandwidth > 0.0 else None)
-    if not real_drive:
-        check_plant(spec)
     if engine == "direct" and (real_drive or spec.mode is not Mode.LOCKSTEP):
         raise click.BadParameter(
             f"direct steps an emulated drive in lockstep (not with --real-drive or mode "
             f"{spec.mode.value!r})",
             param_hint="--engine",
         )
-    config = _bus(bus, real_drive, spin_window)
     if real_drive:
+        config = _bus(bus, real_drive, spin_window)
         spec = spec.with_overrides(
             bus=BusSpec(config.interface, config.channel, config.bitrate, config.port)
         )
+    _check(spec)
+    if not real_drive:
+        config = _bus(bus, real_drive, spin_window)
     from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
 
     prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
     result = _execute(prepared, spec, direct=engine == "direct")
     _summary(prepared, result)
+
+
+_OVERRIDES = {
+    "plant": "--plant", "controller_kind": "--controller", "reference_kind": "--reference",
+    "compensator_kind": "--compensator", "dob_bandwidth": "--dob", "mode": "--mode",
+    "rate": "--rate", "duration": "--duration", "seed": "--seed",
+}  # fmt: skip
+"""Parameters of ``hil run`` that change the trial -> their option."""
+
+
+def _check(spec: TrialSpec) -> None:
+    """Build the trial's parts and drop them before anything starts (:func:`hil.trial.check.
+    check_trial`); an error the options made says so (``trial.toml with --rate 3: ...``)."""
+    from hil.trial.check import check_trial
+
+    try:
+        check_trial(spec)
+    except ConfigError as err:
+        used = options_used(click.get_current_context(), _OVERRIDES)
+        raise with_options(err, spec.source, used) from err
 
 
 def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> BusConfig:
@@ -131,7 +152,7 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
 
 
 def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> TrialResult:
-    """Run the trial with a progress bar; Ctrl-C and SIGTERM stop it at a cycle boundary."""
+    """Run the trial with a progress line; Ctrl-C and SIGTERM stop it at a cycle boundary."""
     from hil.trial.direct import run_direct
     from hil.trial.runner import execute_trial
 
@@ -142,15 +163,13 @@ def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> Trial
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with click.progressbar(length=1, label=f"{spec.name}", show_eta=True) as bar:
-
-            def progress(done: int, total: int) -> None:
-                bar.length = total
-                bar.update(done - bar.pos)
-
-            if direct:
-                return run_direct(prepared, record=True, stop=stop, progress=progress).result
-            return execute_trial(prepared, stop=stop, progress=progress)
+        line = ProgressLine(spec.name, prepared.plan.cycles, "cycles")
+        if direct:
+            result = run_direct(prepared, record=True, stop=stop, progress=line.update).result
+        else:
+            result = execute_trial(prepared, stop=stop, progress=line.update)
+        line.finish(always=True)
+        return result
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -10,7 +10,6 @@ flight at a cycle boundary and keeps what finished.
 from __future__ import annotations
 
 import logging
-import math
 import signal
 import time
 from dataclasses import replace
@@ -22,6 +21,7 @@ import click
 
 from hil.cli.cluster_options import engine_option, scheduler_option
 from hil.cli.common import friendly_errors
+from hil.cli.progress import ProgressLine
 
 if TYPE_CHECKING:
     from hil.sweep.point import Engine
@@ -32,35 +32,6 @@ if TYPE_CHECKING:
 
 WRITE_EVERY_S = 5.0
 """[s] how often the results file is rewritten while points finish."""
-PROGRESS_EVERY_S = 5.0
-"""[s] how often a progress line is printed (also when the output is piped)."""
-
-
-class _Progress:
-    """Points done, their rate and the time still to go, a line every few seconds."""
-
-    def __init__(self, total: int) -> None:
-        self.total = total
-        self.done = 0
-        self.failed = 0
-        self.started = time.monotonic()
-        self._next = self.started + PROGRESS_EVERY_S
-
-    def point(self, ok: bool) -> None:
-        self.done += 1
-        self.failed += 0 if ok else 1
-        now = time.monotonic()
-        if now >= self._next or self.done == self.total:
-            self._next = now + PROGRESS_EVERY_S
-            click.echo(self.line(now))
-
-    def line(self, now: float) -> str:
-        elapsed = now - self.started
-        rate = self.done / elapsed if elapsed > 0 else math.nan
-        left = (self.total - self.done) / rate if rate > 0 else math.nan
-        eta = "" if math.isnan(left) or self.done == self.total else f", ETA {left:.0f} s"
-        failed = f" ({self.failed} failed)" if self.failed else ""
-        return f"  {self.done}/{self.total} points{failed}, {rate:.2f} points/s{eta}"
 
 
 def _recording(folder: Path, sweep_name: str, index: int) -> Path:
@@ -196,7 +167,14 @@ def _run(
     from hil.sweep.point import PointOutcome, PointTask
     from hil.sweep.results import result_row
 
-    progress = _Progress(len(pending))
+    progress = ProgressLine(sweep.name, len(pending), "points")
+    counts = {"done": 0, "failed": 0}
+
+    def count(ok: bool) -> None:
+        counts["done"] += 1
+        counts["failed"] += 0 if ok else 1
+        progress.update(counts["done"], failed=counts["failed"])
+
     points: dict[int, Point] = {}
     tasks: list[PointTask] = []
     mark = table.fingerprint
@@ -207,7 +185,7 @@ def _run(
                 sweep, point, engine=engine, wall_time_s=0.0, error=trial.error, fingerprint=mark
             )
             table.add(row)
-            progress.point(ok=False)
+            count(ok=False)
             continue
         output = None if record_dir is None else _recording(record_dir, sweep.name, point.index)
         points[point.index] = point
@@ -234,7 +212,7 @@ def _run(
             error=error, fingerprint=mark,
         )  # fmt: skip
         table.add(row)
-        progress.point(row["status"] == "ok")
+        count(row["status"] == "ok")
         writes.maybe()
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
@@ -243,7 +221,9 @@ def _run(
         with dask_client(scheduler, workers, engine) as client:
             workers_now = len(client.scheduler_info()["workers"])
             click.echo(f"dashboard: {client.dashboard_link}; {workers_now} workers")
-            return run_tasks(client, tasks, done)
+            finished = run_tasks(client, tasks, done)
+            progress.finish(always=True)
+            return finished
     except KeyboardInterrupt:  # before the tasks were submitted
         return False
     finally:

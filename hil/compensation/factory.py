@@ -6,23 +6,7 @@ curve of 002 Table 5.1: coulomb, static, viscous, stribeck_velocity, shape; ``ne
 defaults to ``positive``), ``gms`` (002 Table 6.1: stiffnesses and fractions or
 saturation_forces, attraction, presliding_damping), ``lugre`` (sigma0, sigma1).
 
-======================  ==================================================================
-kind                    parameters
-======================  ==================================================================
-none                    -
-static                  positive, negative: memoryless Stribeck model, 0 at rest
-classic                 positive, negative: 002 eq. 6.3, +-Fs at rest by the effort's sign
-arctan                  positive, negative, alpha [s/m]: 002 eq. 6.5
-one-sided-arctan        positive, negative, alpha [s/m], release_fraction: 002 section 6.2
-lugre                   positive, negative, lugre: 002 section 6.3 (exact discrete update)
-gms                     positive, negative, gms: 002 section 6.4
-gms-directional         positive, negative, gms (the + direction's elements, attraction,
-                        damping), gms_negative (the - direction's elements): 002 section 8.2
-sinc                    amplitude [N], presliding_displacement [m], epsilon [m/s],
-                        decay_displacement [m], viscous: 000 section 3
-static+gms              positive, negative (the static part), gms with its own
-                        gms.positive / gms.negative curve (the GMS part): 001
-======================  ==================================================================
+The kinds and their keys are listed in :data:`hil.kinds.COMPENSATORS` (and by ``hil presets``).
 """
 
 from __future__ import annotations
@@ -36,22 +20,13 @@ from friction.config import read_gms, read_gms_elements, read_lugre, read_stribe
 from hil.compensation.base import Compensator, CompensatorSum, ModelFeedforward
 from hil.compensation.classic import ClassicCompensator
 from hil.compensation.sinc import SincCompensator
+from hil.kinds import COMPENSATORS as KINDS
+from hil.kinds import kind_names
 from hil.reference.patterns import DEFAULT_EPSILON
 from kernel.errors import ConfigError, ModelError
 from kernel.tables import Table
 
-COMPENSATORS: tuple[str, ...] = (
-    "none",
-    "static",
-    "classic",
-    "arctan",
-    "one-sided-arctan",
-    "lugre",
-    "gms",
-    "gms-directional",
-    "sinc",
-    "static+gms",
-)
+COMPENSATORS: tuple[str, ...] = kind_names(KINDS)
 
 
 def _required(t: Table, name: str) -> Table:

@@ -1,22 +1,6 @@
 """Build a feedback controller from a kind and a parameter table (a trial file's controller).
 
-=================  =====================================  =====================================
-kind               required keys                          optional keys (default)
-=================  =====================================  =====================================
-pd                 kp [N/m], kd [N s/m],                  prewarp_hz (none)
-                   derivative_filter_hz [Hz]
-pid                kp, ki [N/(m s)], kd,                  integral_limit [N] (inf),
-                   derivative_filter_hz                   prewarp_hz (none)
-hapticmaster-pd    k [N/m]                                f_zero (8 Hz), f_pole (500 Hz),
-                                                          prewarp_hz (none), derivative
-                                                          ("position" or "tacho")
-hapticmaster-pid   k [N/m]                                f_zero (8 Hz), f_pole (500 Hz),
-                                                          f_int (5 Hz), integral_limit (inf),
-                                                          prewarp_hz (none), derivative
-pid-bandwidth      bandwidth_hz [Hz], mass [kg]           viscous (0 N s/m), damping (0.7),
-                   (the nominal plant m x'' + b x' = u)   derivative_filter_hz (10 bandwidths,
-                                                          at most 0.4 / h), integral_limit (inf)
-=================  =====================================  =====================================
+The kinds and their keys are listed in :data:`hil.kinds.CONTROLLERS` (and by ``hil presets``).
 
 ``pid-bandwidth`` is a PID designed for the nominal plant by :func:`hil.control.design.
 pid_for_bandwidth` (poles m (s + w)(s^2 + 2 damping w s + w^2), w such that the discrete closed
@@ -39,10 +23,11 @@ from hil.control.design import pid_for_bandwidth
 from hil.control.hapticmaster import HapticMasterController
 from hil.control.pid import PD, PID
 from hil.control.rigid_body import RigidBody
+from hil.kinds import CONTROLLERS, kind_names
 from kernel.errors import ConfigError
 from kernel.params import check_keys, check_number, with_source
 
-KINDS = ("pd", "pid", "hapticmaster-pd", "hapticmaster-pid", "pid-bandwidth")
+KINDS = kind_names(CONTROLLERS)
 
 _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "pd": (("kp", "kd", "derivative_filter_hz"), ("prewarp_hz",)),
@@ -65,8 +50,8 @@ def build_controller(
 ) -> FeedbackController:
     """The feedback controller of ``kind`` with ``params`` at sample time ``h`` [s].
 
-    :param kind: "pd", "pid", "hapticmaster-pd" or "hapticmaster-pid".
-    :param params: the keys of the table in the module docstring (numbers).
+    :param kind: one of :data:`KINDS`.
+    :param params: the kind's keys (:data:`hil.kinds.CONTROLLERS`; numbers).
     :param h: control cycle [s] (> 0).
     :param source: where ``params`` came from (a file name), used in error messages.
     """

@@ -1,7 +1,8 @@
 """A SISO discrete-time transfer function stepped in plain Python floats.
 
 The continuous transfer function num(s)/den(s) is discretized with the bilinear (Tustin)
-transform by :func:`scipy.signal.cont2discrete`, optionally prewarped so that the discrete
+transform (the substitution below, in numpy polynomial arithmetic; the tests check it against
+:func:`scipy.signal.cont2discrete`), optionally prewarped so that the discrete
 frequency response equals the continuous one exactly at ``prewarp_hz``:
 
     s = (2 / h') (z - 1) / (z + 1),   h' = h                                (plain Tustin)
@@ -23,7 +24,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import cont2discrete
 
 from kernel.errors import ConfigError
 from kernel.params import check_number
@@ -79,11 +79,32 @@ def tustin(
         return (0.0,), (1.0,)  # the zero transfer function
     if len(d_) == 1:  # a static gain: nothing to discretize
         return (n_[0] / d_[0],), (1.0,)
-    bz, az, _ = cont2discrete((n_, d_), tustin_sample_time(h, prewarp_hz), method="bilinear")
-    b = [float(v) for v in np.ravel(bz)]
-    a = [float(v) for v in np.ravel(az)]
-    b = [0.0] * (len(a) - len(b)) + b
+    b, a = _bilinear(n_, d_, 2.0 / tustin_sample_time(h, prewarp_hz))
     return tuple(v / a[0] for v in b), tuple(v / a[0] for v in a)
+
+
+def _bilinear(num: list[float], den: list[float], c: float) -> tuple[list[float], list[float]]:
+    """num(s)/den(s) at s = c (z - 1)/(z + 1), both multiplied by (z + 1)^n (n = deg den):
+    polynomials in z of degree n, highest power first (coefficient k of a polynomial of degree
+    m becomes c^k (z - 1)^k (z + 1)^(n - k))."""
+    n = len(den) - 1
+    minus, plus = np.array([1.0, -1.0]), np.array([1.0, 1.0])
+
+    def substitute(coeffs: list[float]) -> list[float]:
+        out = np.zeros(n + 1)
+        for k, value in enumerate(reversed(coeffs)):  # value multiplies s^k
+            out += value * c**k * np.polymul(_power(minus, k), _power(plus, n - k))
+        return [float(v) for v in out]
+
+    return substitute(num), substitute(den)
+
+
+def _power(p: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    """The polynomial ``p`` to the power ``k``, highest power first."""
+    out = np.array([1.0])
+    for _ in range(k):
+        out = np.asarray(np.polymul(out, p), dtype=np.float64)
+    return out
 
 
 def frequency_response(

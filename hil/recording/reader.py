@@ -71,6 +71,10 @@ LOG_TIME: Final = "log_time_ns"
 NO_CYCLE: Final = -1
 
 _MAGIC: Final = b"\x89MCAP0\r\n"
+_PROGRESS_EVERY: Final = 1 << 16
+"""Messages between two calls of a read's progress callback."""
+ReadProgress = Callable[[float], None]
+"""Told the fraction of a recording read so far (0..1)."""
 _FOOTER_LENGTH: Final = 8 + 8 + 4  # summary start, summary offset start, summary CRC
 _FOOTER_RECORD: Final = 1 + 8 + _FOOTER_LENGTH
 
@@ -185,10 +189,11 @@ class Recording:
         return min(int(t.min()) for t in times), max(int(t.max()) for t in times)
 
 
-def read_recording(path: Path | str) -> Recording:
+def read_recording(path: Path | str, progress: ReadProgress | None = None) -> Recording:
     """Read a recording made by :class:`~hil.recording.writer.Recorder`.
 
     :param path: the ``.mcap`` file.
+    :param progress: called now and then with the fraction read so far (0..1).
     :returns: the recording; ``truncated`` is True for a file that was cut short.
     :raises RecordingNotFoundError: if there is no such file.
     :raises RecordingReadError: if it is a directory or cannot be read.
@@ -203,17 +208,17 @@ def read_recording(path: Path | str) -> Recording:
             footer = _footer_state(stream, size)
             if footer == "ok":
                 try:
-                    return _read_indexed(path, stream)
+                    return _read_indexed(path, stream, progress)
                 except RecordingFormatError:
                     raise
                 except _BROKEN as err:
                     # The end looks finished but the summary does not hold: read it through.
                     return _read_sequential(
-                        path, stream, size, f"summary unusable ({_describe(err)})"
+                        path, stream, size, f"summary unusable ({_describe(err)})", progress
                     )
             if footer == "bad summary":
-                return _read_sequential(path, stream, size, "summary fails its CRC")
-            return _read_sequential(path, stream, size, "")
+                return _read_sequential(path, stream, size, "summary fails its CRC", progress)
+            return _read_sequential(path, stream, size, "", progress)
     except FileNotFoundError as err:
         raise RecordingNotFoundError(path, "no such file; expected an MCAP recording") from err
     except IsADirectoryError as err:
@@ -265,10 +270,15 @@ def _footer_state(stream: IO[bytes], size: int) -> Literal["ok", "none", "bad su
 
 
 class _Collector:
-    """Gathers messages, metadata and attachments while the file is read."""
+    """Gathers messages, metadata and attachments while the file is read; tells ``progress``
+    the fraction ``done()`` returns every :data:`_PROGRESS_EVERY` messages."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(
+        self, path: Path, progress: ReadProgress | None = None, done: Callable[[], float] = float
+    ) -> None:
         self.path = path
+        self._progress = progress
+        self._done = done
         self.builders = {topic: TopicBuilder(path, spec) for topic, spec in TOPICS.items()}
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: list[RecordedAttachment] = []
@@ -278,6 +288,8 @@ class _Collector:
 
     def add_message(self, channel: Channel, message: Message) -> None:
         self.messages += 1
+        if self._progress is not None and self.messages % _PROGRESS_EVERY == 0:
+            self._progress(min(1.0, self._done()))
         builder = self.builders.get(channel.topic)
         if builder is None:
             self.other_topics[channel.topic] = self.other_topics.get(channel.topic, 0) + 1
@@ -314,14 +326,15 @@ class _Collector:
         )
 
 
-def _read_indexed(path: Path, stream: IO[bytes]) -> Recording:
+def _read_indexed(path: Path, stream: IO[bytes], progress: ReadProgress | None) -> Recording:
     """Read a finished file through its summary."""
     stream.seek(0)
     reader = make_reader(stream)
     summary = reader.get_summary()
     if summary is None:
         raise McapError("the footer points to no summary")
-    collector = _Collector(path)
+    total = summary.statistics.message_count if summary.statistics is not None else 0
+    collector = _Collector(path, progress, lambda: collector.messages / total if total else 0.0)
     collector.library = reader.get_header().library
     for _schema, channel, message in reader.iter_messages(log_time_order=False):
         collector.add_message(channel, message)
@@ -341,10 +354,12 @@ def _read_indexed(path: Path, stream: IO[bytes]) -> Recording:
     return collector.result(truncated=False, problem=problem)
 
 
-def _read_sequential(path: Path, stream: IO[bytes], size: int, why: str) -> Recording:
+def _read_sequential(
+    path: Path, stream: IO[bytes], size: int, why: str, progress: ReadProgress | None
+) -> Recording:
     """Read the file record by record from the start, up to the first broken record."""
     stream.seek(0)
-    collector = _Collector(path)
+    collector = _Collector(path, progress, lambda: stream.tell() / size)
     schemas: set[int] = set()
     channels: dict[int, Channel] = {}
     reader = StreamReader(stream, emit_chunks=True, record_size_limit=size)

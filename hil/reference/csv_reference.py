@@ -31,7 +31,6 @@ from collections.abc import Iterator
 from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from hil.reference.base import Reference, ReferenceSample
 from kernel.errors import ConfigError
@@ -146,6 +145,8 @@ class CsvReference(Reference):
             raise ConfigError("CsvReference", "ends", f"one of {', '.join(ENDS)}, got {ends!r}")
         times, positions = read_profile(source)
         t = np.asarray(times, dtype=float) - times[0]
+        from scipy.interpolate import CubicSpline  # here: it takes long to import
+
         spline = CubicSpline(t, np.asarray(positions, dtype=float), bc_type=ends)
         self.path = source
         self.ends: Ends = ends

@@ -1,21 +1,6 @@
 """Build a reference from a kind and a parameter table (e.g. a trial file's ``[reference]``).
 
-=========  ==========================================  ==========================================
-kind       required keys                               optional keys (default)
-=========  ==========================================  ==========================================
-reversal   (none)                                      peak_velocity (0.1 m/s), acceleration
-                                                       (0.1 m/s^2), stroke (0.2 m), cycles (2),
-                                                       top (0 m): 002's reference
-sine       amplitude [m], peak_velocity [m/s], and     offset (0 m)
-           exactly one of cycles, duration [s]
-csv        path (str; relative to ``base_dir``)        ends ("clamped" or "natural")
-stops      peak_velocity [m/s], acceleration [m/s^2]   direction ("positive": P2P stops, or
-                                                       "negative": N2N), cruise [s] (a 10 mm
-                                                       run), dwell (0 s), stops (1), offset (0 m),
-                                                       shape ("raised-cosine" or "constant")
-irregular  duration [s], peak_velocity [m/s],          seed (0), min_hold (0.05 s), max_hold
-           acceleration [m/s^2]                        (0.5 s), offset (0 m)
-=========  ==========================================  ==========================================
+The kinds and their keys are listed in :data:`hil.kinds.REFERENCES` (and by ``hil presets``).
 
 Keys that have a value in the source documents are optional; the others are required. Unknown
 keys, missing keys, wrong types and out-of-range values raise :class:`~kernel.errors.ConfigError`
@@ -29,6 +14,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+from hil.kinds import REFERENCES, kind_names
 from hil.reference.base import Reference
 from hil.reference.csv_reference import ENDS, CsvReference
 from hil.reference.irregular import IrregularReference
@@ -38,7 +24,7 @@ from hil.reference.stops import DIRECTIONS, StopsReference
 from kernel.errors import ConfigError
 from kernel.params import check_integer, check_keys, check_number, with_source
 
-KINDS = ("reversal", "sine", "csv", "stops", "irregular")
+KINDS = kind_names(REFERENCES)
 
 _OWNERS = (
     "ReversalTrajectory",

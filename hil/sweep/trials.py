@@ -16,25 +16,18 @@ from __future__ import annotations
 
 import copy
 import json
-import math
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
-from hil.compensation import build_compensator
-from hil.compensation.presets import identified_parameters, preset_source
-from hil.control.dob import DisturbanceObserver
-from hil.control.factory import build_controller
-from hil.reference.factory import build_reference
+from hil.compensation.presets import identified_parameters
 from hil.sweep.points import Point, sweep_points
 from hil.sweep.spec import Sweep, section_key, trial_key
-from hil.trial.prepare import plan_trial
-from hil.trial.spec import TrialSpec, check_plant, parse_trial
+from hil.trial.check import check_trial
+from hil.trial.spec import TrialSpec, parse_trial
 from kernel.errors import ConfigError
 
-__all__ = ["PointTrial", "check_sweep", "check_trial", "point_data", "point_text", "point_trial"]
+__all__ = ["PointTrial", "check_sweep", "point_data", "point_text", "point_trial"]
 
 
 @dataclass(frozen=True)
@@ -205,53 +198,3 @@ def _for_sweep(sweep: Sweep, point: Point, err: ConfigError) -> tuple[str | None
     return section, ConfigError(
         sweep.source, section_key(section, key), f"{detail} (point {point.index})"
     )
-
-
-def check_trial(spec: TrialSpec) -> None:
-    """Build what :func:`hil.trial.prepare.prepare_trial` builds from the trial's tables (plant
-    name, the keys of the plant overrides, reference, controller, compensator, disturbance
-    observer) and drop it: nothing started, no bus, no output file.
-
-    :raises ConfigError: keyed by the trial's dotted key (``reference.peak_velocity``, not the
-        factory's ``peak_velocity``).
-    """
-    with _keyed("plant"):
-        check_plant(spec)
-    if spec.plant_overrides and spec.bus is None:
-        from drive_emulator.presets import check_override_keys
-
-        check_override_keys(spec.plant, spec.plant_overrides)  # their values: in the row
-    base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
-    with _keyed("reference"):
-        reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)
-    with _keyed("plant"):
-        h = 1.0 / plan_trial(spec, reference, Path("unused.mcap")).rate
-    with _keyed("controller"):
-        build_controller(spec.controller_kind, spec.controller, h, spec.source)
-    with _keyed("compensator"):
-        params, source = dict(spec.compensator), spec.source
-        if not params:
-            params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
-            source = preset_source(spec.plant) if params else spec.source
-        build_compensator(spec.compensator_kind, params, source, h)
-    dob = spec.dob
-    mass = dob.mass if dob is not None and dob.mass is not None else spec.feedforward_mass
-    if dob is not None and mass > 0.0:
-        with _keyed("dob"):
-            DisturbanceObserver(dob.bandwidth, h, mass, dob.viscous, dob.limit or math.inf)
-
-
-@contextmanager
-def _keyed(table: str) -> Iterator[None]:
-    """Re-raise a factory's ConfigError keyed within ``table`` by the trial's dotted key."""
-    try:
-        yield
-    except ConfigError as err:
-        key = err.key
-        if table == "plant":
-            key = "rate" if key == "rate" else "plant"
-        elif key in ("", "-"):
-            key = table
-        elif key != table and not key.startswith(table + "."):
-            key = f"{table}.{key}"
-        raise ConfigError(err.source, key, err.expected) from err
