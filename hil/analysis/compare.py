@@ -48,7 +48,9 @@ def _or_nan(value: float | None) -> float:
     return math.nan if value is None else value
 
 
-def _resolved(recording: Recording) -> Mapping[str, Any]:
+def resolved_trial(recording: Recording) -> Mapping[str, Any]:
+    """The resolved trial of a recording (its ``trial`` metadata's ``resolved`` JSON object;
+    empty if it has none or it is no object)."""
     text = recording.metadata.get("trial", {}).get("resolved", "")
     try:
         value = json.loads(text) if text else {}
@@ -61,7 +63,7 @@ def comparison_row(recording: Recording, report: AnalysisResult | None = None) -
     """The row of one recording (read with :func:`hil.recording.reader.read_recording`), from
     its analysis (made here unless given)."""
     report = analyze(recording) if report is None else report
-    resolved = _resolved(recording)
+    resolved = resolved_trial(recording)
     dob = resolved.get("dob")
     return ComparisonRow(
         file=str(recording.path),
@@ -88,7 +90,9 @@ def _mm_s(value: float) -> str:
     return "n/a" if math.isnan(value) else f"{value * 1e3:.2f}"
 
 
-def _compensation(row: ComparisonRow) -> str:
+def compensation_label(row: ComparisonRow) -> str:
+    """The row's compensator and disturbance observer, e.g. ``gms + DOB 20 Hz`` (``?``: none
+    recorded)."""
     text = row.compensator or "?"
     if not math.isnan(row.dob_hz):
         text += f" + DOB {row.dob_hz:g} Hz"
@@ -108,8 +112,9 @@ def to_markdown(rows: Sequence[ComparisonRow]) -> str:
     for r in rows:
         name = r.trial + (" (truncated)" if r.truncated else "")
         lines.append(
-            f"| {name} | {r.controller} | {_compensation(r)} | {_um(r.peak_position_error_m)} "
-            f"| {_um(r.rms_position_error_m)} | {_mm_s(r.peak_velocity_error_m_per_s)} "
+            f"| {name} | {r.controller} | {compensation_label(r)} "
+            f"| {_um(r.peak_position_error_m)} | {_um(r.rms_position_error_m)} "
+            f"| {_mm_s(r.peak_velocity_error_m_per_s)} "
             f"| {_um(r.reversal_position_error_m)} | {_mm_s(r.reversal_velocity_error_m_per_s)} |"
         )
     return "\n".join(lines)
@@ -123,7 +128,7 @@ def to_text(rows: Sequence[ComparisonRow]) -> str:
         (
             r.trial + ("*" if r.truncated else ""),
             r.controller,
-            _compensation(r),
+            compensation_label(r),
             _um(r.peak_position_error_m),
             _um(r.rms_position_error_m),
             _mm_s(r.peak_velocity_error_m_per_s),

@@ -7,6 +7,7 @@ pictures show lengths in µm or mm and velocities in mm/s, the unit in every axi
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Final
 
@@ -24,6 +25,7 @@ __all__ = [
     "MM_PER_S",
     "SIZE",
     "colour",
+    "encode",
     "figure",
     "grid",
     "save",
@@ -53,11 +55,11 @@ def colour(index: int) -> str:
     return _PALETTE[index % len(_PALETTE)]
 
 
-def figure(size: tuple[float, float] = SIZE) -> tuple[Figure, Axes]:
-    """A figure with one axes on an Agg canvas."""
+def figure(size: tuple[float, float] = SIZE, *, polar: bool = False) -> tuple[Figure, Axes]:
+    """A figure with one axes on an Agg canvas (``polar``: polar axes, angle in radians)."""
     fig = Figure(figsize=size, dpi=DPI)
     FigureCanvasAgg(fig)
-    return fig, fig.add_subplot()
+    return fig, fig.add_subplot(projection="polar" if polar else None)
 
 
 def grid(
@@ -74,9 +76,18 @@ def grid(
 def save(fig: Figure, path: Path, fmt: str = "png") -> Path:
     """Write ``fig`` to ``path`` (folders made as needed) in ``fmt`` (one of
     :data:`FORMATS`), laid out tightly; returns ``path``."""
+    data = encode(fig, fmt)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data)
+    return path
+
+
+def encode(fig: Figure, fmt: str = "png") -> bytes:
+    """The bytes of ``fig`` as a file in ``fmt`` (one of :data:`FORMATS`), laid out tightly
+    (what :func:`save` writes; e.g. for a page that embeds the picture)."""
     if fmt not in FORMATS:
         raise ValueError(f"picture format {fmt!r}: expected one of {', '.join(FORMATS)}")
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, format=fmt, dpi=DPI)
-    return path
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=fmt, dpi=DPI)
+    return buffer.getvalue()
