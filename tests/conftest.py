@@ -6,6 +6,7 @@ import os
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -103,3 +104,25 @@ def no_leaks() -> Iterator[None]:
         time.sleep(0.01)
     assert not leaked, f"threads left running: {[t.name for t in leaked]}"
     assert not processes, f"child processes left running: {sorted(processes)}"
+
+
+P2P_TRIALS = ("ballscrew-x-p2p-none", "ballscrew-x-p2p-sinc")
+"""000's P2P stop (1.3 s at 2000 Hz, two zero-velocity regions), without and with the sinc
+compensator: short recordings with regions to zoom on, for the pictures and the report page."""
+
+
+@pytest.fixture(scope="session")
+def p2p_recordings(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    """:data:`P2P_TRIALS` recorded by the direct engine (drive truth kept) into one folder as
+    ``hil reproduce ballscrew`` names them (``TRIAL.mcap``); nothing else is in the folder."""
+    from hil.trial.direct import run_direct
+    from hil.trial.prepare import prepare_trial
+    from hil.trial.spec import load_trial
+
+    folder = tmp_path_factory.mktemp("reproduce-ballscrew")
+    paths = []
+    for name in P2P_TRIALS:
+        path = folder / f"{name}.mcap"
+        run_direct(prepare_trial(load_trial(name), output=path), record=True)
+        paths.append(path)
+    return paths

@@ -40,7 +40,8 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
         "hil.recording", "hil.analysis",
     },
-    "hil.plots": set(),
+    "hil.plots": {"hil.recording", "hil.analysis"},
+    "hil.report": {"hil.plots", "hil.recording", "hil.analysis", "hil.sweep"},
     "hil.identify": {
         "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
         "hil.recording", "hil.analysis", "hil.trial",
@@ -51,7 +52,7 @@ HIL_LAYERS: dict[str, set[str]] = {
     },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
-        "hil.sweep", "hil.plots", "hil.identify",
+        "hil.sweep", "hil.plots", "hil.identify", "hil.report",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all
