@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from hil.bus.load import BusLoad, FrameSpec, check_bus_load, cycle_load
 from kernel.errors import ConfigError
-from protocols import od
+from protocols import codec, od
 from protocols.codec import MappedObject, PdoMapping, mapping_length
 from protocols.od import Index, ObjectDictionary
 
@@ -101,6 +101,19 @@ class PdoPlan:
     def carries(self, obj: PdoObject) -> bool:
         """True if one of the plan's PDOs maps ``obj``."""
         return any(obj in p.objects for p in (*self.rpdos, *self.tpdos))
+
+    def mappings(
+        self, node_id: int, dictionary: ObjectDictionary | None = None
+    ) -> dict[int, PdoMapping]:
+        """COB-ID -> mapping of each of the plan's PDOs for drive ``node_id`` (the default
+        COB-IDs of the pre-defined connection set), typed by ``dictionary`` (default: the
+        shipped EDS for that node)."""
+        dictionary = od.load(node_id) if dictionary is None else dictionary
+        return {
+            codec.cob_id(codec.Function[f"{kind}{p.number}"], node_id): p.mapping(dictionary)
+            for kind, pdos in (("RPDO", self.rpdos), ("TPDO", self.tpdos))
+            for p in pdos
+        }
 
 
 STANDARD = PdoPlan(

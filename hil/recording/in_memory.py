@@ -10,11 +10,12 @@ equals the metric of the other (tested).
 from __future__ import annotations
 
 import operator
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
+from hil.recording.log_topic import LogEntry
 from hil.recording.reader import Recording, TopicBuilder
-from hil.recording.schemas import CYCLE_TOPIC, FRAMES_TOPIC, TOPICS, TRUTH_TOPIC, Record
+from hil.recording.schemas import CYCLE_TOPIC, FRAMES_TOPIC, PDO_TOPIC, TOPICS, TRUTH_TOPIC, Record
 
 __all__ = ["recording_of"]
 
@@ -23,9 +24,11 @@ def recording_of(
     path: Path,
     metadata: Mapping[str, Mapping[str, str]],
     topics: Mapping[str, Iterable[tuple[int, Record]]],
+    log: Sequence[LogEntry] = (),
 ) -> Recording:
     """A complete recording of ``topics`` (topic -> (log time [ns], record) in order; a topic
-    left out is empty), with ``path`` as its name and ``metadata`` as its records."""
+    left out is empty) and the events ``log``, with ``path`` as its name and ``metadata`` as
+    its records."""
     unknown = set(topics) - set(TOPICS)
     if unknown:
         raise ValueError(f"no such topic: {', '.join(sorted(unknown))}")
@@ -45,4 +48,6 @@ def recording_of(
         attachments=(),
         truncated=False,
         problem="",
+        pdo=tables[PDO_TOPIC],
+        log=tuple(log),
     )

@@ -1,5 +1,5 @@
-"""Read a trial recording back: the three topics as columns of numpy arrays, the metadata and
-the attachments, also from a file that was cut short.
+"""Read a trial recording back: the record topics as columns of numpy arrays, the log topic
+as its events, the metadata and the attachments, also from a file that was cut short.
 
 A finished file (footer and MCAP magic at its end) is read through its summary with the
 seeking reader (:func:`mcap.reader.make_reader`). A file without them (the recorder was killed,
@@ -16,7 +16,8 @@ topic's records plus ``log_time_ns`` (int64, ns). ``integer`` fields are int64 (
 NaN where the record had null; ``boolean`` fields are bool; ``data`` is an object array of
 ``bytes``; ``direction`` holds ``"tx"``/``"rx"`` and ``pattern`` its labels (choice fields, their
 strings). A field that recordings made before it lack (:attr:`TopicSpec.added`) reads as null
-(NaN), a choice field as ``""``.
+(NaN), a choice field as ``""``. A recording made before the ``/can/pdo`` and ``/log`` topics
+has an empty PDO table and no events.
 """
 
 from __future__ import annotations
@@ -44,10 +45,12 @@ from hil.recording.errors import (
     RecordingNotFoundError,
     RecordingReadError,
 )
+from hil.recording.log_topic import LOG_TOPIC, LogEntry, log_from_json
 from hil.recording.schemas import (
     CYCLE_TOPIC,
     FRAMES_TOPIC,
     MESSAGE_ENCODING,
+    PDO_TOPIC,
     TOPICS,
     TRUTH_TOPIC,
     FieldSpec,
@@ -160,6 +163,8 @@ class Recording:
     :param problem: what was wrong with the file, one line; empty if nothing.
     :param library: the writer named in the MCAP header.
     :param other_topics: messages of topics this bench does not know, counted by topic.
+    :param pdo: ``/can/pdo``, the decoded PDO signals (empty without frames).
+    :param log: the ``/log`` events, in file order.
     """
 
     path: Path
@@ -172,10 +177,13 @@ class Recording:
     problem: str
     library: str = ""
     other_topics: Mapping[str, int] = field(default_factory=dict)
+    pdo: Table = field(default_factory=lambda: TopicBuilder(Path(), TOPICS[PDO_TOPIC]).table())
+    log: tuple[LogEntry, ...] = ()
 
     def table(self, topic: str) -> Table:
         """The table of ``topic`` (one of :data:`hil.recording.schemas.TOPICS`)."""
-        return {FRAMES_TOPIC: self.frames, CYCLE_TOPIC: self.cycles, TRUTH_TOPIC: self.truth}[topic]
+        tables = {FRAMES_TOPIC: self.frames, CYCLE_TOPIC: self.cycles, TRUTH_TOPIC: self.truth}
+        return tables[topic] if topic in tables else {PDO_TOPIC: self.pdo}[topic]
 
     def time_span_ns(self) -> tuple[int, int] | None:
         """First and last log time over all three topics, ns; None without messages."""
@@ -273,12 +281,16 @@ class _Collector:
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: list[RecordedAttachment] = []
         self.other_topics: dict[str, int] = {}
+        self.log: list[LogEntry] = []
         self.library = ""
         self.messages = 0
 
     def add_message(self, channel: Channel, message: Message) -> None:
         self.messages += 1
         builder = self.builders.get(channel.topic)
+        if builder is None and channel.topic == LOG_TOPIC:
+            self._add_log(message)
+            return
         if builder is None:
             self.other_topics[channel.topic] = self.other_topics.get(channel.topic, 0) + 1
             return
@@ -289,6 +301,14 @@ class _Collector:
                 f" expected {MESSAGE_ENCODING!r}",
             )
         builder.add(message.log_time, message.data)
+
+    def _add_log(self, message: Message) -> None:
+        try:
+            self.log.append(log_from_json(json.loads(message.data)))
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            raise RecordingFormatError(
+                self.path, f"{LOG_TOPIC}: message {len(self.log)} is no foxglove.Log ({err})"
+            ) from err
 
     def add_metadata(self, record: Metadata) -> None:
         self.metadata[record.name] = dict(record.metadata)
@@ -311,6 +331,8 @@ class _Collector:
             problem=problem,
             library=self.library,
             other_topics=self.other_topics,
+            pdo=tables[PDO_TOPIC],
+            log=tuple(self.log),
         )
 
 

@@ -1,12 +1,17 @@
 """The records of a trial recording, their JSON and JSON schemas (one MCAP channel per topic).
 
-Three topics, each with a frozen dataclass for its records, declared once with
+Four topics, each with a frozen dataclass for its records, declared once with
 :mod:`protocols.records` (kind, unit and meaning per field):
 
 * ``/can/frames`` -- :class:`CanFrame`, one per CAN frame seen on the bus (tx or rx);
 * ``/controller/cycle`` -- :class:`ControllerCycle`, one per controller cycle;
 * ``/drive/truth`` -- :class:`~protocols.truth.DriveTruth`, one per drive (plant) cycle: the
-  emulator's ground truth, as the drive streams it.
+  emulator's ground truth, as the drive streams it;
+* ``/can/pdo`` -- :class:`PdoSignals`, the cyclic PDOs of one SYNC period decoded
+  (:mod:`hil.recording.pdo_decoder`), in recordings with frames.
+
+A fifth, ``/log`` (:mod:`hil.recording.log_topic`), holds the trial's events as Foxglove's
+``foxglove.Log``.
 
 Messages are JSON objects (MCAP message encoding ``"json"``) described by a JSON schema (schema
 encoding ``"jsonschema"``), so Foxglove opens and plots them; both are derived from the field
@@ -53,6 +58,7 @@ __all__ = [
     "JSON_SCHEMA_DIALECT",
     "MESSAGE_ENCODING",
     "PATTERNS",
+    "PDO_TOPIC",
     "SCHEMA_ENCODING",
     "TOPICS",
     "TRUTH_TOPIC",
@@ -62,6 +68,7 @@ __all__ = [
     "DriveTruth",
     "FieldSpec",
     "Kind",
+    "PdoSignals",
     "Record",
     "TopicSpec",
     "encode_record",
@@ -72,6 +79,7 @@ __all__ = [
 FRAMES_TOPIC: Final = "/can/frames"
 CYCLE_TOPIC: Final = "/controller/cycle"
 TRUTH_TOPIC: Final = "/drive/truth"
+PDO_TOPIC: Final = "/can/pdo"
 
 SCHEMA_ENCODING: Final = "jsonschema"
 MESSAGE_ENCODING: Final = "json"
@@ -148,7 +156,50 @@ class ControllerCycle:
     )  # fmt: skip
 
 
-Record = CanFrame | ControllerCycle | DriveTruth
+_WORD: Final = 0xFFFF
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PdoSignals:
+    """The cyclic PDOs of one drive in one SYNC period, decoded: each signal as its latest
+    frame gave it (null / NaN before any frame carried it); the ``*_raw`` values in drive units
+    as sent (exact integers), the others SI at the nut where the drive's scaling is known
+    (0x608F, 0x6076, 0x6092; NaN where it is not). Log time: the last PDO frame of the period,
+    ns."""
+
+    cycle: int | None = integer(
+        "controller cycle of the frames; null for frames outside the cycle or in a CAN log",
+        minimum=0, optional=True, default=None,
+    )  # fmt: skip
+    node_id: int = integer("CANopen node id of the drive", minimum=1, maximum=127)
+    statusword: int | None = integer(
+        "statusword 0x6041", minimum=0, maximum=_WORD, optional=True, default=None
+    )
+    controlword: int | None = integer(
+        "controlword 0x6040", minimum=0, maximum=_WORD, optional=True, default=None
+    )
+    error_code: int | None = integer(
+        "error code 0x603F", minimum=0, maximum=_WORD, optional=True, default=None
+    )
+    position_raw: float = quantity(
+        "counts", "position actual value 0x6064 as sent", default=math.nan
+    )
+    velocity_raw: float = quantity(
+        "counts/s", "velocity actual value 0x606C as sent", default=math.nan
+    )
+    torque_raw: float = quantity(
+        "per mille", "torque actual value 0x6077 as sent (of the rated torque)", default=math.nan
+    )
+    target_torque_raw: float = quantity(
+        "per mille", "target torque 0x6071 as sent (of the rated torque)", default=math.nan
+    )
+    position: float = quantity("m", "position actual value at the nut", default=math.nan)
+    velocity: float = quantity("m/s", "velocity actual value at the nut", default=math.nan)
+    force: float = quantity("N", "torque actual value as the force at the nut", default=math.nan)
+    target_force: float = quantity("N", "target torque as the force at the nut", default=math.nan)
+
+
+Record = CanFrame | ControllerCycle | DriveTruth | PdoSignals
 
 
 # -- JSON, derived from the declarations ---------------------------------------------------
@@ -237,7 +288,7 @@ class _JsonCodec:
         }
 
 
-_CODECS: Final = {t: _JsonCodec(t) for t in (CanFrame, ControllerCycle, DriveTruth)}
+_CODECS: Final = {t: _JsonCodec(t) for t in (CanFrame, ControllerCycle, DriveTruth, PdoSignals)}
 
 
 def to_json(record: Record) -> dict[str, JsonScalar]:
@@ -378,6 +429,12 @@ TOPICS: Final[Mapping[str, TopicSpec]] = {
             "hil.DriveTruth",
             DriveTruth,
             "One drive cycle of the emulated plant: ground-truth states and forces (SI).",
+        ),
+        TopicSpec(
+            PDO_TOPIC,
+            "hil.PdoSignals",
+            PdoSignals,
+            "The cyclic PDOs of one drive in one SYNC period, decoded (SI at the nut).",
         ),
     )
 }

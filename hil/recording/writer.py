@@ -28,21 +28,32 @@ returns; when the queue is full the record is counted as dropped. The writer thr
 daemon; :meth:`Recorder.close` joins it) encodes records to JSON, adds them to the MCAP
 writer and yields the GIL between small batches so that it delays a control loop as little as
 possible.
+
+Derived topics
+--------------
+Every recording has a ``/log`` channel (:meth:`Recorder.log`: the trial's events, Foxglove's
+Log schema) and a ``/can/pdo`` channel. Given a :class:`~hil.recording.pdo_decoder.
+FrameDecoder` (:meth:`Recorder.decode_frames`), the recorder decodes the frames it writes to
+``/can/frames`` as it writes them (in whichever thread writes, never in :meth:`Recorder.record`)
+and writes what they give: the PDO signals of each SYNC period to ``/can/pdo``, EMCY frames and
+power-state changes to ``/log``. A ``live`` sink (:mod:`hil.recording.live`) gets every message
+written, as its topic, log time and JSON bytes.
 """
 
 from __future__ import annotations
 
 import io
+import json
 import operator
 import os
 import threading
 import time
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Final, Literal, Self
+from typing import Any, Final, Literal, Self
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 
@@ -54,12 +65,20 @@ from hil.recording.errors import (
     RecordingWriteError,
     RecordMismatchError,
 )
+from hil.recording.log_topic import (
+    LOG_SCHEMA_NAME,
+    LOG_TOPIC,
+    LogEntry,
+    encode_log,
+    log_json_schema,
+)
+from hil.recording.pdo_decoder import Derived, FrameDecoder
 from hil.recording.schemas import (
+    FRAMES_TOPIC,
     MESSAGE_ENCODING,
     SCHEMA_ENCODING,
     TOPICS,
     Record,
-    TopicSpec,
     encode_record,
 )
 from kernel.errors import ConfigError
@@ -71,6 +90,7 @@ __all__ = [
     "DEFAULT_QUEUE_SIZE",
     "RECORDER_METADATA",
     "Compression",
+    "LiveSink",
     "Recorder",
     "RecorderStats",
 ]
@@ -85,6 +105,8 @@ DEFAULT_QUEUE_SIZE: Final = 65536
 RECORDER_METADATA: Final = "recorder"
 
 Compression = Literal["zstd", "lz4", "none"]
+LiveSink = Callable[[str, int, bytes], None]
+"""Called with every message written: topic, log time [ns], its JSON bytes."""
 _COMPRESSION: Final = {
     "zstd": CompressionType.ZSTD,
     "lz4": CompressionType.LZ4,
@@ -129,7 +151,9 @@ class _WriteThroughFile(io.BufferedWriter):
 
 @dataclass
 class _Channel:
-    spec: TopicSpec
+    topic: str
+    record_type: type[Any]
+    encode: Callable[[Any], bytes]
     channel_id: int
     written: int = 0
 
@@ -159,6 +183,8 @@ class Recorder:
         :meth:`write_some` while it is being called (a lockstep loop writes in its waits; the
         thread then only takes what those leave over beyond this backlog, and everything once
         the calls stop or the recorder closes), 0 <= thread_backlog < queue_size.
+    :param live: called with every message written (topic, log time, JSON), e.g. a live
+        view's publisher; in the thread that writes.
     :raises RecordingExistsError: if ``path`` exists and ``overwrite`` is False.
     :raises RecordingWriteError: if the file cannot be created or written.
     :raises ConfigError: for malformed metadata, attachments or options.
@@ -177,6 +203,7 @@ class Recorder:
         overwrite: bool = False,
         poll_s: float = 0.002,
         thread_backlog: int = 0,
+        live: LiveSink | None = None,
     ) -> None:
         self.path = Path(path)
         source = f"Recorder({self.path})"
@@ -186,7 +213,9 @@ class Recorder:
         for key, seconds in (("max_chunk_age_s", max_chunk_age_s), ("poll_s", poll_s)):
             check_number(source, key, seconds, "s", above=0.0)
 
-        self._queue: deque[tuple[_Channel, int, Record]] = deque()
+        self._queue: deque[tuple[_Channel, int, Record | LogEntry]] = deque()
+        self._live = live
+        self._decoder: FrameDecoder | None = None
         self._queue_size = queue_size
         self._max_chunk_age_s = float(max_chunk_age_s)
         self._poll_s = float(poll_s)
@@ -238,7 +267,12 @@ class Recorder:
                 spec.schema_name, SCHEMA_ENCODING, spec.schema_data()
             )
             channel_id = self._mcap.register_channel(spec.topic, MESSAGE_ENCODING, schema_id)
-            channels[spec.topic] = _Channel(spec, channel_id)
+            channels[spec.topic] = _Channel(spec.topic, spec.record_type, encode_record, channel_id)
+        log_schema = json.dumps(log_json_schema(), indent=1).encode()
+        schema_id = self._mcap.register_schema(LOG_SCHEMA_NAME, SCHEMA_ENCODING, log_schema)
+        channel_id = self._mcap.register_channel(LOG_TOPIC, MESSAGE_ENCODING, schema_id)
+        channels[LOG_TOPIC] = _Channel(LOG_TOPIC, LogEntry, encode_log, channel_id)
+        self._frames = channels[FRAMES_TOPIC]
         return channels
 
     def _open(self, overwrite: bool) -> _WriteThroughFile:
@@ -269,7 +303,7 @@ class Recorder:
         :raises RecorderClosedError: after :meth:`close`.
         """
         channel = self._channels.get(topic)
-        if channel is None or type(record) is not channel.spec.record_type:
+        if channel is None or channel.topic == LOG_TOPIC or type(record) is not channel.record_type:
             raise RecordMismatchError(self.path, _mismatch(topic, record))
         if type(log_time_ns) is not int:
             try:
@@ -290,6 +324,29 @@ class Recorder:
             return False
         self._queue.append((channel, log_time_ns, record))
         return True
+
+    def log(self, entry: LogEntry) -> bool:
+        """Queue one event for ``/log`` (log time: its ``time_ns``); never waits.
+
+        :returns: True if queued, False if dropped because the queue was full.
+        :raises RecordMismatchError: for a time outside 0 .. 2**63 - 1 ns.
+        :raises RecorderClosedError: after :meth:`close`.
+        """
+        if not 0 <= entry.time_ns <= _MAX_LOG_TIME:
+            raise RecordMismatchError(self.path, f"log time must be in 0..2**63-1 ns, got {entry}")
+        if self._closing:
+            raise RecorderClosedError(self.path, "the recorder is closed; no more records")
+        if len(self._queue) >= self._queue_size:
+            with self._drop_lock:
+                self._dropped += 1
+            return False
+        self._queue.append((self._channels[LOG_TOPIC], entry.time_ns, entry))
+        return True
+
+    def decode_frames(self, decoder: FrameDecoder) -> None:
+        """Decode the frames written from now on with ``decoder`` and record what they give
+        (``/can/pdo``, ``/log``; see the module docstring)."""
+        self._decoder = decoder
 
     def write_some(self, limit: int = 2) -> int:
         """Write up to ``limit`` queued records in the caller's thread; never waits.
@@ -421,23 +478,38 @@ class Recorder:
                 break
             taken += 1
             try:
-                data = encode_record(record)
+                data = channel.encode(record)
             except (TypeError, ValueError, OverflowError) as err:
                 self._rejected += 1
                 if not self._first_rejection:
-                    self._first_rejection = f"{channel.spec.topic}: {err}"
+                    self._first_rejection = f"{channel.topic}: {err}"
                 continue
-            writes = self._file.writes
-            self._mcap.add_message(
-                channel.channel_id, log_time, data, log_time, channel.written & 0xFFFF_FFFF
-            )
-            channel.written += 1
-            self._written += 1
-            if self._file.writes != writes:
-                self._chunk_opened = None  # the chunk holding this message went out
-            elif self._chunk_opened is None:
-                self._chunk_opened = time.monotonic()
+            self._add(channel, log_time, data)
+            if channel is self._frames and self._decoder is not None:
+                derived = self._decoder.frame(log_time, record)  # type: ignore[arg-type]
+                if derived is not None:
+                    self._add_derived(derived)
         return taken
+
+    def _add(self, channel: _Channel, log_time: int, data: bytes) -> None:
+        writes = self._file.writes
+        self._mcap.add_message(
+            channel.channel_id, log_time, data, log_time, channel.written & 0xFFFF_FFFF
+        )
+        channel.written += 1
+        self._written += 1
+        if self._file.writes != writes:
+            self._chunk_opened = None  # the chunk holding this message went out
+        elif self._chunk_opened is None:
+            self._chunk_opened = time.monotonic()
+        if self._live is not None:
+            self._live(channel.topic, log_time, data)
+
+    def _add_derived(self, derived: list[Derived]) -> None:
+        """What the frame decoder gave (its records are well formed by construction)."""
+        for topic, log_time, record in derived:
+            channel = self._channels[topic]
+            self._add(channel, log_time, channel.encode(record))
 
     def _finish(self) -> None:
         """Finish the file (unless writing failed: then keep the chunks already written)."""
@@ -447,6 +519,8 @@ class Recorder:
     def _finish_locked(self) -> None:
         try:
             if self._error is None:
+                if self._decoder is not None:
+                    self._add_derived(self._decoder.finish())
                 for name, data in self._closing_metadata.items():
                     self._mcap.add_metadata(name, data)
                 self._mcap.add_metadata(RECORDER_METADATA, self._summary_metadata())
@@ -490,6 +564,8 @@ def _check_options(
 
 
 def _mismatch(topic: str, record: object) -> str:
+    if topic == LOG_TOPIC:
+        return f"topic {topic} takes LogEntry events through Recorder.log"
     spec = TOPICS.get(topic)
     if spec is None:
         return f"unknown topic {topic!r}; expected one of {sorted(TOPICS)}"

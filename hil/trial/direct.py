@@ -9,7 +9,9 @@ in cycle ``k - 1``, advances the plant one period 0x1006 and hands its feedback 
 controller. The results equal the lockstep engine's for the same trial and seed, bit for bit
 (tested), at a fraction of the cost; nothing is sent, so there are no CAN frames: the
 recording (when asked for) holds the controller cycles, the drive's truth and the metadata
-(``engine = "direct"``), and its frames topic is empty.
+(``engine = "direct"``) and the log of its events (start, power-state changes of the drive's
+statusword, the EMCY of a fault as the drive would send it, end), and its frames and PDO topics
+are empty.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import heapq
 import math
 import operator
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -30,12 +33,15 @@ from hil.link.direct import DirectLink
 from hil.link.mode import Mode
 from hil.recording import ControllerCycle, Recorder, Recording
 from hil.recording.in_memory import recording_of
+from hil.recording.log_topic import LogEntry, emcy_entry, power_state, state_change_entry
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
 from hil.trial.controller import TrialController
 from hil.trial.prepare import PreparedTrial, recording_metadata
 from hil.trial.runner import Progress, TrialResult
+from hil.trial.story import end_entries, start_entry, warning_entries
 from kernel.errors import ConfigError
+from protocols import codec
 from protocols.truth import drive_truth
 
 __all__ = ["DirectRun", "run_direct"]
@@ -61,6 +67,7 @@ class _Records:
 
     cycles: list[tuple[int, Record]] = field(default_factory=list)
     truth: list[tuple[int, Record]] = field(default_factory=list)
+    log: list[LogEntry] = field(default_factory=list)
 
 
 def _drives(trial: PreparedTrial) -> tuple[DirectDrive, list[DirectDrive]]:
@@ -112,6 +119,7 @@ def run_direct(
     link.configure(1.0 / plan.rate, spec.position_limits)
     link.enable()
     records = _Records()
+    records.log.append(start_entry(trial, ENGINE))
     # as the lockstep master does: the young generations are still collected, but a full
     # pass no longer walks every object of the set-up (or of the worker process hosting it)
     freezing = gc.isenabled() and gc.get_freeze_count() == 0
@@ -119,7 +127,9 @@ def run_direct(
         gc.freeze()
     started = time.perf_counter()
     try:
-        cycles, aborted = _loop(trial, drive, others, link, records, truth, stop, progress)
+        with warnings.catch_warnings(record=True) as caught:
+            cycles, aborted = _loop(trial, drive, others, link, records, truth, stop, progress)
+        records.log += warning_entries(caught)
     finally:
         wall_time = time.perf_counter() - started
         if freezing:
@@ -144,9 +154,10 @@ def run_direct(
     metadata = recording_metadata(spec, plan, engine=ENGINE)
     metadata[RUN_METADATA] = result.metadata()
     topics = {CYCLE_TOPIC: records.cycles, TRUTH_TOPIC: records.truth}
+    records.log += end_entries(result)
     if record:
-        result = _write(trial, metadata, topics, result)
-    return DirectRun(result, recording_of(plan.output, metadata, topics))
+        result = _write(trial, metadata, topics, records.log, result)
+    return DirectRun(result, recording_of(plan.output, metadata, topics, records.log))
 
 
 def _loop(
@@ -167,6 +178,7 @@ def _loop(
     every = max(1, cycles // 200)
     cycle_list, truth_list = records.cycles, records.truth
     clock, wall_ns = time.perf_counter, time.time_ns
+    statusword, state = -1, None  # the last ones seen
     start = clock()
     for k in range(cycles):
         if stop is not None and stop.is_set():
@@ -180,8 +192,15 @@ def _loop(
                 other.sync(0)
                 truth_list.append((now, drive_truth(other.truth(), other.node_id)))
         feedback = (link.feedback(),)
+        if feedback[0].statusword != statusword:  # the power state may have changed
+            statusword = feedback[0].statusword
+            entry = state_change_entry(now, node_id, state, statusword)
+            if entry is not None:
+                records.log.append(entry)
+                state = power_state(statusword)
         fault = link.fault()
         if fault is not None:
+            _log_fault(records.log, now, drive)
             return k, fault
         forces = control(k, feedback)
         sent = (link.send_force(forces[0]),)
@@ -192,10 +211,22 @@ def _loop(
     return cycles, ""
 
 
+def _log_fault(log: list[LogEntry], now: int, drive: DirectDrive) -> None:
+    """The EMCY a drive on the bus would send for its fault."""
+    fault = drive.fault
+    if fault is None:
+        return
+    data = codec.encode_emcy(codec.Emcy(int(fault.code), int(fault.register), fault.manufacturer))
+    entry = emcy_entry(now, drive.node_id, data)
+    if entry is not None:
+        log.append(entry)
+
+
 def _write(
     trial: PreparedTrial,
     metadata: dict[str, dict[str, str]],
     topics: dict[str, list[tuple[int, Record]]],
+    log: list[LogEntry],
     result: TrialResult,
 ) -> TrialResult:
     """The recording file of a direct run (no frames), written in this thread."""
@@ -206,6 +237,8 @@ def _write(
     with Recorder(
         plan.output, metadata=metadata, attachments=attachments, overwrite=trial.force
     ) as recorder:
+        for entry in log:
+            recorder.log(entry)
         in_time_order = heapq.merge(
             *([(t, topic, r) for t, r in records] for topic, records in topics.items()),
             key=operator.itemgetter(0),

@@ -13,6 +13,7 @@ and the recording is finished (with what the run came to, metadata record ``"run
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -24,12 +25,16 @@ from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
 from hil.recording import Recorder
+from hil.recording.pdo_decoder import FrameDecoder
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.trial_taps import TrialTaps
+from hil.recording.writer import LiveSink
 from hil.trial.controller import TrialController
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
+from hil.trial.story import end_entries, start_entry, warning_entries
+from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
 
@@ -105,10 +110,15 @@ def run_trial(
 
 
 def execute_trial(
-    trial: PreparedTrial, *, stop: StopSignal | None = None, progress: Progress | None = None
+    trial: PreparedTrial,
+    *,
+    stop: StopSignal | None = None,
+    progress: Progress | None = None,
+    live: LiveSink | None = None,
 ) -> TrialResult:
     """Start the emulated drive (if any), connect, enable, run the cycles and record them;
-    whatever happens, the drive ends disabled and the recording finished."""
+    whatever happens, the drive ends disabled and the recording finished. ``live`` gets every
+    message the recorder writes (:mod:`hil.recording.live`)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
     plan.output.parent.mkdir(parents=True, exist_ok=True)
@@ -120,8 +130,13 @@ def execute_trial(
         overwrite=trial.force,
         poll_s=0.05 if lockstep else 0.002,  # lockstep: the loop writes (see TrialTaps.idle)
         thread_backlog=LOCKSTEP_THREAD_BACKLOG if lockstep else 0,
+        live=live,
     ) as recorder:
-        result = _run(trial, recorder, stop, progress)
+        recorder.log(start_entry(trial, "bus"))
+        with warnings.catch_warnings(record=True) as caught:
+            result = _run(trial, recorder, stop, progress)
+        for entry in (*warning_entries(caught), *end_entries(result)):
+            recorder.log(entry)
         recorder.add_metadata(RUN_METADATA, result.metadata())
         return result
 
@@ -158,7 +173,11 @@ def _run(
         master = CyclicMaster(port, [link], period=1.0 / plan.rate, mode=spec.mode)
         link.sync_loss_cycles = master.watchdog_cycles()
         stack.callback(_stop, link, port, taps, problems)
-        link.connect()
+        info = link.connect()
+        scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
+        recorder.decode_frames(
+            FrameDecoder(spec.node_id, trial.pdo.mappings(spec.node_id, link.dictionary), scaling)
+        )
         link.configure(1.0 / plan.rate, spec.position_limits)
         link.enable()
         stats = _Cycles(trial, taps).run(master, stop, progress)

@@ -1,0 +1,95 @@
+"""The events a trial logs on ``/log`` (:mod:`hil.recording.log_topic`) that frames do not
+carry: its start, its end and how it ended, the warnings issued while it ran. Both engines log
+them; the bus engine's EMCY frames and power-state changes come from its frames
+(:class:`hil.recording.pdo_decoder.FrameDecoder`), the direct engine's from its drive.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Iterable
+from typing import Protocol
+
+from hil.recording.log_topic import LogEntry, LogLevel
+from hil.trial.prepare import PreparedTrial
+
+__all__ = ["end_entries", "start_entry", "warning_entries"]
+
+
+class Ended(Protocol):
+    """What :func:`end_entries` reads of a :class:`hil.trial.runner.TrialResult`."""
+
+    @property
+    def cycles(self) -> int: ...
+    @property
+    def planned_cycles(self) -> int: ...
+    @property
+    def stopped_early(self) -> bool: ...
+    @property
+    def aborted(self) -> str: ...
+    @property
+    def wall_time(self) -> float: ...
+    @property
+    def lost_feedback(self) -> int: ...
+    @property
+    def missed_deadlines(self) -> int: ...
+    @property
+    def dropped_records(self) -> int: ...
+    @property
+    def truth_malformed(self) -> int: ...
+
+
+def start_entry(trial: PreparedTrial, engine: str) -> LogEntry:
+    """The trial starts: its name, engine, mode, rate and length."""
+    spec, plan = trial.spec, trial.plan
+    return LogEntry(
+        time.time_ns(),
+        LogLevel.INFO,
+        f"trial {spec.name} started: engine {engine}, mode {spec.mode.value}, "
+        f"{plan.rate:g} Hz, {plan.cycles} cycles, plant {spec.plant}, "
+        f"compensator {spec.compensator_kind or 'none'}",
+    )
+
+
+def end_entries(result: Ended) -> list[LogEntry]:
+    """The trial ended: how (completed, stopped by the operator, aborted and why: ERROR), and
+    what went wrong on the way (lost feedback, missed deadlines, dropped records: WARNING)."""
+    now = time.time_ns()
+    ran = f"{result.cycles} of {result.planned_cycles} cycles in {result.wall_time:.3f} s"
+    if result.aborted:
+        level, how = LogLevel.ERROR, f"aborted ({result.aborted})"
+    elif result.stopped_early:
+        level, how = LogLevel.WARNING, "stopped early"
+    else:
+        level, how = LogLevel.INFO, "completed"
+    entries = []
+    counts = (
+        (result.lost_feedback, "cycles without fresh feedback"),
+        (result.missed_deadlines, "missed deadlines"),
+        (result.dropped_records, "records dropped by the recorder"),
+        (result.truth_malformed, "malformed truth records"),
+    )
+    for count, what in counts:
+        if count:
+            entries.append(LogEntry(now, LogLevel.WARNING, f"{count} {what}"))
+    entries.append(LogEntry(now, level, f"trial ended: {how}, {ran}"))
+    return entries
+
+
+def warning_entries(caught: Iterable[warnings.WarningMessage]) -> list[LogEntry]:
+    """The warnings caught while the trial ran (each is shown again as Python shows it)."""
+    entries = []
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
+        entries.append(
+            LogEntry(
+                time.time_ns(),
+                LogLevel.WARNING,
+                f"{w.category.__name__}: {w.message}",
+                "warnings",
+                str(w.filename),
+                int(w.lineno),
+            )
+        )
+    return entries
