@@ -1,4 +1,5 @@
-"""``hil analyze``: the metrics of a recording, also of one cut short."""
+"""``hil analyze``: the metrics of a recording, also of one cut short, or what a python-can log
+of a session tells from its frames alone."""
 
 from __future__ import annotations
 
@@ -7,19 +8,41 @@ from pathlib import Path
 
 import click
 
-from hil.analysis.report import analyze, format_report
 from hil.cli.common import friendly_errors
-from hil.recording.reader import read_recording
+
+_MCAP = ".mcap"
 
 
 @click.command("analyze")
 @click.argument("recording", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="print the metrics as JSON")
 @click.option("--bitrate", type=click.IntRange(min=1), default=1_000_000, show_default=True)
+@click.option(
+    "--node-id", type=click.IntRange(1, 127), default=1, show_default=True,
+    help="CAN log: the drive whose PDOs to decode",
+)  # fmt: skip
+@click.option(
+    "--pdo", type=click.Choice(["standard", "compact"]), default=None,
+    help="CAN log: the PDO plan to decode with (default: the mapping the log's SDO transfers "
+    "set up, else standard)",
+)  # fmt: skip
 @friendly_errors
-def analyze_command(recording: Path, as_json: bool, bitrate: int) -> None:
+def analyze_command(
+    recording: Path, as_json: bool, bitrate: int, node_id: int, pdo: str | None
+) -> None:
     """Peak and RMS position error, peak velocity error, errors around velocity reversals,
-    cycles, missed deadlines and jitter, bus load."""
+    cycles, missed deadlines and jitter, bus load. RECORDING is an MCAP recording, or a
+    python-can log (.asc, .blf, .csv, .mf4, .trc, ...) of a session: then bus load, SYNC
+    period and jitter, the drive's reported feedback and events, and what frames cannot tell."""
+    if recording.suffix.lower() != _MCAP:
+        from hil.export.frames_analysis import analyze_can_log, format_frames
+
+        frames = analyze_can_log(recording, node_id=node_id, pdo=pdo, bitrate=bitrate)
+        click.echo(json.dumps(frames.as_dict(), indent=2) if as_json else format_frames(frames))
+        return
+    from hil.analysis.report import analyze, format_report
+    from hil.recording.reader import read_recording
+
     report = analyze(read_recording(recording), bitrate=bitrate)
     if as_json:
         click.echo(json.dumps(report.as_dict(), indent=2, sort_keys=True))

@@ -1,0 +1,91 @@
+"""``hil export``: a recording to one of the formats, without losing a file.
+
+A CAN-log format writes one file (default: the recording's name with the format's suffix); a
+table format a directory (default: the recording's name without ``.mcap`` plus ``_csv`` or
+``_parquet``; see :mod:`hil.export.tables`). An output that exists is replaced only with
+``force``, never the recording itself; each file is written beside its target under a
+temporary name and renamed into place when complete, so a failed export leaves what was there.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Final
+
+from hil.export.can_log import CAN_FORMATS, write_can_log
+from hil.export.errors import ExportError, ExportExistsError
+from hil.export.tables import TABLE_FORMATS, TableFormat, table_files, write_table
+from hil.recording.reader import read_recording
+
+__all__ = ["FORMATS", "LOG_FORMATS", "default_output", "export_recording"]
+
+LOG_FORMATS: Final = tuple(f for f in CAN_FORMATS if f not in TABLE_FORMATS)
+"""The formats that write one python-can log file (``csv`` writes the tables, its frames in
+python-can's CSV)."""
+FORMATS: Final = (*LOG_FORMATS, *TABLE_FORMATS)
+"""Every format ``hil export`` writes."""
+
+
+def default_output(recording: Path, fmt: str) -> Path:
+    """Where ``fmt`` goes when no output is given: a file beside the recording, or a folder."""
+    if fmt in LOG_FORMATS:
+        return recording.with_suffix(f".{fmt}")
+    return recording.with_name(f"{recording.stem}_{fmt}")
+
+
+def _check_target(path: Path, recording: Path, force: bool) -> None:
+    if path.exists() and path.resolve() == recording.resolve():
+        raise ExportError(path, "is the recording itself; choose another output")
+    if path.is_dir():
+        raise ExportError(path, "is a directory; expected a file to write")
+    if path.exists() and not force:
+        raise ExportExistsError(path, "exists already; choose another output or pass --force")
+
+
+def _write_atomically(path: Path, write: Callable[[Path], object]) -> None:
+    partial = path.with_name(f".{path.name}.partial{path.suffix}")
+    try:
+        write(partial)
+        os.replace(partial, path)
+    except OSError as err:
+        raise ExportError(path, f"cannot be written ({err.strerror or err})") from err
+    finally:
+        partial.unlink(missing_ok=True)
+
+
+def export_recording(
+    recording: Path, fmt: str, output: Path | None = None, *, force: bool = False
+) -> list[Path]:
+    """Export ``recording`` (MCAP) as ``fmt``; returns the files written.
+
+    :raises ExportError: for an output that cannot be written, is the recording or (a CAN log
+        format) lacks the format's suffix; ExportExistsError for one that exists without
+        ``force``; MissingExtraError for mf4 without asammdf; the reader's errors for the
+        recording.
+    """
+    if fmt not in FORMATS:
+        raise ExportError(
+            recording, f"unknown format {fmt!r}; expected one of {', '.join(FORMATS)}"
+        )
+    target = default_output(recording, fmt) if output is None else output
+    data = read_recording(recording)
+    if fmt in LOG_FORMATS:
+        if target.suffix.lower() != f".{fmt}":
+            raise ExportError(
+                target, f"--format {fmt} writes a file ending in .{fmt} (readers go by suffix)"
+            )
+        _check_target(target, recording, force)
+        _write_atomically(target, lambda p: write_can_log(data.frames, p, fmt))
+        return [target]
+    table_format: TableFormat = "csv" if fmt == "csv" else "parquet"
+    if target.exists() and not target.is_dir():
+        raise ExportError(target, f"is a file; --format {fmt} writes a directory of tables")
+    files = table_files(target, table_format)
+    for path in files.values():
+        _check_target(path, recording, force)
+    target.mkdir(parents=True, exist_ok=True)
+    for topic, path in files.items():
+        _write_atomically(path, lambda p, t=topic: write_table(data, t, p, table_format))
+    return list(files.values())
