@@ -41,6 +41,7 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.recording", "hil.analysis",
     },
     "hil.plots": set(),
+    "hil.export": {"hil.recording", "hil.analysis", "hil.link.pdo_plan"},
     "hil.identify": {
         "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
         "hil.recording", "hil.analysis", "hil.trial",
@@ -51,7 +52,7 @@ HIL_LAYERS: dict[str, set[str]] = {
     },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
-        "hil.sweep", "hil.plots", "hil.identify",
+        "hil.sweep", "hil.plots", "hil.identify", "hil.export",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all

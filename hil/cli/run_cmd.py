@@ -22,6 +22,7 @@ from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, TrialSpec, check_pla
 
 if TYPE_CHECKING:
     from hil.bus import BusConfig
+    from hil.recording.writer import LiveSink
     from hil.trial.prepare import PreparedTrial
     from hil.trial.runner import TrialResult
 
@@ -57,6 +58,15 @@ if TYPE_CHECKING:
     "--real-drive", is_flag=True,
     help="reach an existing drive through the bus options instead of starting an emulated one",
 )  # fmt: skip
+@click.option(
+    "--live", is_flag=True,
+    help="serve the recording's topics live over the Foxglove WebSocket protocol while the "
+    "trial runs (bus engine; needs the extra 'live')",
+)  # fmt: skip
+@click.option(
+    "--live-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+    help="port of --live (0: any free one)",
+)  # fmt: skip
 @bus_options
 @friendly_errors
 def run_command(
@@ -75,6 +85,8 @@ def run_command(
     force: bool,
     spin_window: float | None,
     real_drive: bool,
+    live: bool,
+    live_port: int,
     bus: BusOptions,
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
@@ -102,6 +114,11 @@ def run_command(
             f"{spec.mode.value!r})",
             param_hint="--engine",
         )
+    if live and engine == "direct":
+        raise click.BadParameter(
+            "the direct engine writes its recording after the run; use --engine bus",
+            param_hint="--live",
+        )
     config = _bus(bus, real_drive, spin_window)
     if real_drive:
         spec = spec.with_overrides(
@@ -110,7 +127,16 @@ def run_command(
     from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
 
     prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
-    result = _execute(prepared, spec, direct=engine == "direct")
+    if live:
+        from hil.recording.live import FOXGLOVE_LAYOUT, LiveServer
+
+        with LiveServer(live_port) as server:
+            click.echo(
+                f"live view: {server.url} (Foxglove: Open connection; layout {FOXGLOVE_LAYOUT})"
+            )
+            result = _execute(prepared, spec, direct=False, live=server)
+    else:
+        result = _execute(prepared, spec, direct=engine == "direct")
     _summary(prepared, result)
 
 
@@ -130,7 +156,9 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
     return config if spin_window is None else config.with_extra(spin_window=spin_window)
 
 
-def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> TrialResult:
+def _execute(
+    prepared: PreparedTrial, spec: TrialSpec, *, direct: bool, live: LiveSink | None = None
+) -> TrialResult:
     """Run the trial with a progress bar; Ctrl-C and SIGTERM stop it at a cycle boundary."""
     from hil.trial.direct import run_direct
     from hil.trial.runner import execute_trial
@@ -150,7 +178,7 @@ def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> Trial
 
             if direct:
                 return run_direct(prepared, record=True, stop=stop, progress=progress).result
-            return execute_trial(prepared, stop=stop, progress=progress)
+            return execute_trial(prepared, stop=stop, progress=progress, live=live)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

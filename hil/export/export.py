@@ -9,6 +9,7 @@ temporary name and renamed into place when complete, so a failed export leaves w
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Final
 from hil.export.can_log import CAN_FORMATS, write_can_log
 from hil.export.errors import ExportError, ExportExistsError
 from hil.export.tables import TABLE_FORMATS, TableFormat, table_files, write_table
-from hil.recording.reader import read_recording
+from hil.recording.reader import Recording, read_recording
 
 __all__ = ["FORMATS", "LOG_FORMATS", "default_output", "export_recording"]
 
@@ -87,5 +88,9 @@ def export_recording(
         _check_target(path, recording, force)
     target.mkdir(parents=True, exist_ok=True)
     for topic, path in files.items():
-        _write_atomically(path, lambda p, t=topic: write_table(data, t, p, table_format))
+        _write_atomically(path, functools.partial(_table, data, topic, table_format))
     return list(files.values())
+
+
+def _table(recording: Recording, topic: str, fmt: TableFormat, path: Path) -> None:
+    write_table(recording, topic, path, fmt)

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hil.analysis.report import analyze
 from hil.analysis.result import BusLoad, Jitter
@@ -143,8 +144,9 @@ def _decode(
     return decoder, pdo, log
 
 
-def _finite(values: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
-    return values[np.isfinite(values)]
+def _finite(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    finite: NDArray[np.float64] = values[np.isfinite(values)]
+    return finite
 
 
 def _feedback(pdo: Any, si: bool) -> FeedbackSummary:

@@ -23,7 +23,7 @@ from hil.export.columns import arrow_table, table_name
 from hil.recording.reader import Recording
 from hil.recording.schemas import FRAMES_TOPIC, TOPICS
 
-__all__ = ["TABLE_FORMATS", "TableFormat", "table_files", "write_tables"]
+__all__ = ["TABLE_FORMATS", "TableFormat", "table_files", "write_table"]
 
 TableFormat = Literal["csv", "parquet"]
 TABLE_FORMATS: Final = ("csv", "parquet")

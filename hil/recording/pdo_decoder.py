@@ -45,7 +45,7 @@ SYNC_ID: Final = 0x080
 Derived = tuple[str, int, PdoSignals | LogEntry]
 """A record the frames gave: (topic, log time [ns], record)."""
 
-_SIGNALS: Final = {
+_SIGNALS: Final[dict[int, str]] = {
     Index.STATUSWORD: "statusword",
     Index.CONTROLWORD: "controlword",
     Index.ERROR_CODE: "error_code",
