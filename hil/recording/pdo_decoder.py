@@ -73,6 +73,7 @@ class FrameDecoder:
         self.scaling = scaling
         self.sdo_values: dict[tuple[int, int], int] = {}
         self._sdo_seen = False  # SDO values came since the scaling was last looked for
+        self._to_si: tuple[float, float, float] | None = None  # feedback_factors, once known
         self._layouts = {
             cob: (codec.pdo_struct(m), tuple(_SIGNALS.get(o.index, "") for o in m))
             for cob, m in pdos.items()
@@ -139,8 +140,7 @@ class FrameDecoder:
         v = self._values
         position, velocity = v.get("position_raw", _NAN), v.get("velocity_raw", _NAN)
         torque, target = v.get("torque_raw", _NAN), v.get("target_torque_raw", _NAN)
-        scaling = self._scaling()
-        to_m, to_m_per_s, to_n = scaling.feedback_factors() if scaling else (_NAN,) * 3
+        to_m, to_m_per_s, to_n = self._factors()
         return PdoSignals(
             cycle=self._cycle,
             node_id=self.node_id,
@@ -190,12 +190,17 @@ class FrameDecoder:
             self.sdo_values[(request.index, request.subindex)] = value
             self._sdo_seen = True
 
-    def _scaling(self) -> DriveScaling | None:
-        """The given scaling, else the one the SDO transfers seen give (None until then)."""
-        if self.scaling is None and self._sdo_seen:
-            self._sdo_seen = False
-            self.scaling = scaling_from_sdo(self.sdo_values)
-        return self.scaling
+    def _factors(self) -> tuple[float, float, float]:
+        """SI per drive unit of position, velocity, torque (NaN while the scaling is unknown):
+        the given scaling's, else the one the SDO transfers seen give."""
+        if self._to_si is None:
+            if self.scaling is None and self._sdo_seen:
+                self._sdo_seen = False
+                self.scaling = scaling_from_sdo(self.sdo_values)
+            if self.scaling is None:
+                return (_NAN, _NAN, _NAN)
+            self._to_si = self.scaling.feedback_factors()
+        return self._to_si
 
 
 def scaling_from_sdo(values: Mapping[tuple[int, int], int]) -> DriveScaling | None:
