@@ -43,6 +43,7 @@ HIL_LAYERS: dict[str, set[str]] = {
     },
     "hil.plots": {"hil.recording", "hil.analysis"},
     "hil.report": {"hil.plots", "hil.recording", "hil.analysis", "hil.sweep"},
+    "hil.export": {"hil.recording", "hil.analysis", "hil.link.pdo_plan"},
     "hil.identify": {
         "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
         "hil.recording", "hil.analysis", "hil.trial",
@@ -53,7 +54,7 @@ HIL_LAYERS: dict[str, set[str]] = {
     },
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
-        "hil.sweep", "hil.plots", "hil.identify", "hil.kinds", "hil.report",
+        "hil.sweep", "hil.plots", "hil.identify", "hil.kinds", "hil.report", "hil.export",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all

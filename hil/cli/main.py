@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("hil.cli.compare_cmd", "compare_command"),
     "drive": ("hil.cli.drive_cmd", "drive_command"),
     "plot": ("hil.cli.plot_cmd", "plot_command"),
+    "export": ("hil.cli.export_cmd", "export_command"),
     "presets": ("hil.cli.presets_cmd", "presets_command"),
     "report": ("hil.cli.report_cmd", "report_command"),
     "reproduce": ("hil.cli.reproduce_cmd", "reproduce_command"),
