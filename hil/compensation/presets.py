@@ -8,6 +8,7 @@ Stribeck curve) is given to every kind that reads ``positive`` / ``negative``.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from hil.compensation.factory import COMPENSATORS
@@ -37,13 +38,30 @@ def identified_parameters(plant: str, kind: str, source: str) -> dict[str, Any]:
     if plant not in COMPENSATOR_PRESETS.names():
         raise missing
     path = COMPENSATOR_PRESETS.path(plant)
+    params = parameters_in(path, kind, plant=plant)
+    if params is None:
+        raise missing
+    return params
+
+
+def parameters_in(path: Path, kind: str, *, plant: str | None = None) -> dict[str, Any] | None:
+    """The ``[compensator]`` parameters of ``kind`` in the compensator-preset file ``path``
+    (``plant``, ``[curve]``, ``[kinds.KIND]``: the shipped presets' format, also what ``hil
+    identify --out`` writes); None when the file has no ``[kinds.KIND]``. ``plant``, when
+    given, must be the file's.
+
+    :raises ConfigError: naming the file and the key (a file that is not there, bad TOML, a
+        missing ``plant`` or ``kinds``).
+    """
+    if kind == "none" or kind not in COMPENSATORS:
+        return {}
     root = Table(read_toml(path), str(path))
-    root.string("plant", choices=(plant,))
+    root.string("plant", choices=(plant,) if plant is not None else None)
     kinds = root.table("kinds")
     assert kinds is not None
     curve = root.table("curve", required=False)
     if not kinds.has(kind):
-        raise missing
+        return None
     params = dict(kinds.raw(kind))
     if kind in _CURVE_KINDS and curve is not None:
         for side in ("positive", "negative"):

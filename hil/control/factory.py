@@ -16,6 +16,7 @@ hapticmaster-pid   k [N/m]                                f_zero (8 Hz), f_pole 
 pid-bandwidth      bandwidth_hz [Hz], mass [kg]           viscous (0 N s/m), damping (0.7),
                    (the nominal plant m x'' + b x' = u)   derivative_filter_hz (10 bandwidths,
                                                           at most 0.4 / h), integral_limit (inf)
+open-loop          (none)                                 (none): no feedback, C = 0
 =================  =====================================  =====================================
 
 ``pid-bandwidth`` is a PID designed for the nominal plant by :func:`hil.control.design.
@@ -37,12 +38,13 @@ from collections.abc import Mapping
 from hil.control.base import FeedbackController
 from hil.control.design import pid_for_bandwidth
 from hil.control.hapticmaster import HapticMasterController
+from hil.control.open_loop import OpenLoop
 from hil.control.pid import PD, PID
 from hil.control.rigid_body import RigidBody
 from kernel.errors import ConfigError
 from kernel.params import check_keys, check_number, with_source
 
-KINDS = ("pd", "pid", "hapticmaster-pd", "hapticmaster-pid", "pid-bandwidth")
+KINDS = ("pd", "pid", "hapticmaster-pd", "hapticmaster-pid", "pid-bandwidth", "open-loop")
 
 _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "pd": (("kp", "kd", "derivative_filter_hz"), ("prewarp_hz",)),
@@ -52,6 +54,7 @@ _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("k",),
         ("f_zero", "f_pole", "f_int", "integral_limit", "prewarp_hz", "derivative"),
     ),
+    "open-loop": ((), ()),
     "pid-bandwidth": (
         ("bandwidth_hz", "mass"),
         ("viscous", "damping", "derivative_filter_hz", "integral_limit"),
@@ -82,6 +85,8 @@ def build_controller(
     v = {key: check_number(source, key, value, "", allow_inf=True) for key, value in params.items()}
     prewarp = v.get("prewarp_hz")
     try:
+        if kind == "open-loop":
+            return OpenLoop(h)
         if kind == "pd":
             return PD(v["kp"], v["kd"], v["derivative_filter_hz"], h=h, prewarp_hz=prewarp)
         if kind == "pid-bandwidth":

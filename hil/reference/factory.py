@@ -15,6 +15,14 @@ stops      peak_velocity [m/s], acceleration [m/s^2]   direction ("positive": P2
                                                        shape ("raised-cosine" or "constant")
 irregular  duration [s], peak_velocity [m/s],          seed (0), min_hold (0.05 s), max_hold
            acceleration [m/s^2]                        (0.5 s), offset (0 m)
+constant-  velocities [m/s] (each > 0), stroke [low,   acceleration (2 m/s^2), settle_time
+velocity   high] m                                     (0.25 s), settle_distance (1e-3 m),
+                                                       measure_time (0.5 s), measure_distance
+                                                       (3e-4 m), map_velocity (0: none), offset
+                                                       (0 m): 002 5.1's runs
+positions  positions [m], rest [s]                     velocity (0.02 m/s), acceleration
+                                                       (0.5 m/s^2), offset (0 m): rests at
+                                                       the positions, joined by runs
 =========  ==========================================  ==========================================
 
 Keys that have a value in the source documents are optional; the others are required. Unknown
@@ -30,6 +38,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from hil.reference.base import Reference
+from hil.reference.constant_velocity import RunsReference, position_holds, velocity_sweep
 from hil.reference.csv_reference import ENDS, CsvReference
 from hil.reference.irregular import IrregularReference
 from hil.reference.reversal import ReversalTrajectory
@@ -38,7 +47,7 @@ from hil.reference.stops import DIRECTIONS, StopsReference
 from kernel.errors import ConfigError
 from kernel.params import check_integer, check_keys, check_number, with_source
 
-KINDS = ("reversal", "sine", "csv", "stops", "irregular")
+KINDS = ("reversal", "sine", "csv", "stops", "irregular", "constant-velocity", "positions")
 
 _OWNERS = (
     "ReversalTrajectory",
@@ -46,6 +55,7 @@ _OWNERS = (
     "CsvReference",
     "StopsReference",
     "IrregularReference",
+    "RunsReference",
 )
 """The constructors whose errors are re-raised with the trial file as the source."""
 
@@ -116,6 +126,10 @@ def build_reference(
             return _stops(params, source)
         if kind == "irregular":
             return _irregular(params, source)
+        if kind == "constant-velocity":
+            return _constant_velocity(params, source)
+        if kind == "positions":
+            return _positions(params, source)
     except ConfigError as err:
         if err.source in _OWNERS:
             raise with_source(err, source) from err
@@ -156,3 +170,49 @@ def _irregular(params: Mapping[str, object], source: str) -> IrregularReference:
         max_hold=values.get("max_hold", 0.5),
         offset=values.get("offset", 0.0),
     )
+
+
+def _numbers(source: str, params: Mapping[str, object], key: str) -> list[float]:
+    raw = params[key]
+    if not isinstance(raw, list | tuple) or not raw:
+        raise ConfigError(source, key, f"a non-empty list of numbers, got {raw!r}")
+    return [check_number(source, key, v, "") for v in raw]
+
+
+def _constant_velocity(params: Mapping[str, object], source: str) -> RunsReference:
+    numbers = (
+        "acceleration", "settle_time", "settle_distance", "measure_time", "measure_distance",
+        "map_velocity", "offset",
+    )  # fmt: skip
+    check_keys(source, "constant-velocity", params, ("velocities", "stroke"), numbers)
+    values = {k: _number(source, params, k) for k in numbers if k in params}
+    stroke = _numbers(source, params, "stroke")
+    if len(stroke) != 2 or not stroke[0] < stroke[1]:
+        raise ConfigError(source, "stroke", f"[low, high] in m with low < high, got {stroke}")
+    acceleration = values.get("acceleration", 2.0)
+    settle = (values.get("settle_time", 0.25), values.get("settle_distance", 1e-3))
+    runs = velocity_sweep(
+        _numbers(source, params, "velocities"), (stroke[0], stroke[1]),
+        start=values.get("offset", 0.0), acceleration=acceleration,
+        settle_time_s=settle[0], settle_distance=settle[1],
+        measure_time=values.get("measure_time", 0.5),
+        measure_distance=values.get("measure_distance", 3e-4),
+        map_velocity=values.get("map_velocity", 0.0),
+    )  # fmt: skip
+    return RunsReference(runs, acceleration, values.get("offset", 0.0), *settle)
+
+
+def _positions(params: Mapping[str, object], source: str) -> RunsReference:
+    numbers = ("rest", "velocity", "acceleration", "offset")
+    check_keys(source, "positions", params, ("positions", "rest"), numbers[1:])
+    values = {k: _number(source, params, k) for k in numbers if k in params}
+    velocity = check_number(source, "velocity", values.get("velocity", 0.02), "m/s", above=0.0)
+    acceleration = check_number(
+        source, "acceleration", values.get("acceleration", 0.5), "m/s^2", above=0.0
+    )
+    runs, _ = position_holds(
+        _numbers(source, params, "positions"),
+        check_number(source, "rest", values["rest"], "s", above=0.0),
+        start=values.get("offset", 0.0), velocity=velocity, acceleration=acceleration,
+    )  # fmt: skip
+    return RunsReference(runs, acceleration, values.get("offset", 0.0))

@@ -24,11 +24,14 @@ import can
 import hil
 from hil.bus import BusConfig
 from hil.compensation import Compensator, build_compensator
-from hil.compensation.presets import identified_parameters, preset_source
+from hil.compensation.presets import identified_parameters, parameters_in, preset_source
 from hil.compensation.sinc import SincCompensator
+from hil.control.base import FeedbackController
 from hil.control.dob import DisturbanceObserver
+from hil.control.excitation import Excitation, build_excitation
 from hil.control.factory import build_controller
-from hil.control.law import ControlLaw
+from hil.control.law import ControlLaw, ExtraTerm
+from hil.control.open_loop import GatedController
 from hil.control.ptc import PerfectTracking
 from hil.control.rigid_body import RigidBody
 from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
@@ -176,13 +179,42 @@ def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSp
     table with only the kind takes those identified for the plant (``hil/compensation/
     presets``; errors then name that file), and the recording says which they were. Never
     from the plant preset: the plant overrides stay unseen by the compensator."""
-    if spec.compensator:
+    if spec.compensator_parameters is not None:
+        path = spec.compensator_parameters
+        found = parameters_in(path, spec.compensator_kind)
+        if found is None:
+            raise ConfigError(
+                str(path), "kinds", f"a [kinds.{spec.compensator_kind}] table for the trial's "
+                f"{spec.compensator_kind} compensator",
+            )  # fmt: skip
+        params, source = found, str(path)
+    elif spec.compensator:
         params, source = dict(spec.compensator), spec.source
     else:
         params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
         source = preset_source(spec.plant) if params else spec.source
     compensator = build_compensator(spec.compensator_kind, params, source, h)
     return compensator, replace(spec, compensator=params)
+
+
+def _excitation(spec: TrialSpec) -> Excitation | None:
+    """The trial's identification excitation (``[excitation]``), or None. It is the cycle's
+    only extra term, so that ``u_extra`` records exactly it: a DOB beside it is refused."""
+    if spec.excitation_kind == "none":
+        return None
+    if spec.dob is not None:
+        raise ConfigError(
+            spec.source, "excitation",
+            "no [dob] beside it (u_extra records the excitation alone)",
+        )  # fmt: skip
+    return build_excitation(spec.excitation_kind, spec.excitation, spec.source)
+
+
+def _gated(controller: FeedbackController, excitation: Excitation | None) -> FeedbackController:
+    """The controller, switched off in the excitation's open-loop windows."""
+    if excitation is None or not excitation.open_windows:
+        return controller
+    return GatedController(controller, excitation.open_windows)
 
 
 def _ptc(spec: TrialSpec, reference: Reference, h: float) -> PerfectTracking | None:
@@ -205,6 +237,12 @@ def _peak_force(spec: TrialSpec) -> float:
 
     axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis)
     return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
+
+
+def _extra_terms(spec: TrialSpec, excitation: Excitation | None, h: float) -> list[ExtraTerm]:
+    if excitation is not None:
+        return [excitation]
+    return [] if spec.dob is None else [_observer(spec, spec.dob, h)]
 
 
 def _observer(spec: TrialSpec, dob: DobSpec, h: float) -> DisturbanceObserver:
@@ -240,7 +278,9 @@ def prepare_trial(
     if plan.output.exists() and not force:
         raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
     h = 1.0 / plan.rate
+    excitation = _excitation(spec)
     controller = build_controller(spec.controller_kind, spec.controller, h, spec.source)
+    controller = _gated(controller, excitation)
     compensator, spec = _compensator(spec, h)
     if isinstance(compensator, SincCompensator):
         compensator.widen_epsilon(default_epsilon(reference, h))
@@ -250,7 +290,7 @@ def prepare_trial(
         use_velocity_error=controller.uses_velocity_error,
         mass=spec.feedforward_mass if spec.feedforward_kind == "inertia" else 0.0,
         compensator=compensator,
-        extra_terms=[] if spec.dob is None else [_observer(spec, spec.dob, h)],
+        extra_terms=_extra_terms(spec, excitation, h),
         ptc=_ptc(spec, reference, h),
         force_limit=_peak_force(spec),
     )

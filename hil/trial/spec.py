@@ -80,6 +80,9 @@ class TrialSpec:
     feedforward_kind: str = "inertia"  # or "ptc" (000's perfect tracking)
     feedforward_viscous: float = 0.0  # N s/m: the nominal plant's b (ptc)
     plant_overrides: PlantOverrides | None = None  # the emulated plant's, unseen by the controller
+    compensator_parameters: Path | None = None  # a parameter file instead of the shipped preset
+    excitation_kind: str = "none"  # identification's excitation force (recorded as u_extra)
+    excitation: Mapping[str, Any] = field(default_factory=dict)
 
     def with_overrides(self, **changes: Any) -> TrialSpec:
         """A copy with command-line overrides (None values are ignored)."""
@@ -135,6 +138,28 @@ def _kind_and_params(table: Table | None, default: str = "none") -> tuple[str, d
     if table is None:
         return default, {}
     return table.string("kind"), _plain(table, skip=("kind",))
+
+
+def _compensator(
+    root: Table, source: str
+) -> tuple[str, dict[str, Any], Path | None]:
+    """The ``[compensator]`` table: its kind, and its parameters or the ``parameters`` file
+    (a compensator preset's format, relative to the trial file) they are read from."""
+    kind, params = _kind_and_params(root.table("compensator", required=False))
+    if "parameters" not in params:
+        return kind, params, None
+    raw = params.pop("parameters")
+    if not isinstance(raw, str) or not raw:
+        raise root.error("compensator.parameters", f"a parameter file name, got {raw!r}")
+    if params:
+        raise root.error(
+            "compensator.parameters",
+            f"either a parameters file or the parameters, not both (also {', '.join(params)})",
+        )
+    path = Path(raw)
+    if not path.is_absolute() and source.endswith(".toml"):
+        path = Path(source).parent / path
+    return kind, {}, path
 
 
 def _position_limits(root: Table) -> tuple[float, float] | None:
@@ -225,7 +250,10 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     controller_kind, controller = _kind_and_params(root.table("controller"))
     reference_kind, reference = _kind_and_params(root.table("reference"))
     feedforward, mass, viscous = _feedforward(root)
-    compensator_kind, compensator = _kind_and_params(root.table("compensator", required=False))
+    compensator_kind, compensator, parameters = _compensator(root, source)
+    excitation_kind, excitation = _kind_and_params(
+        root.table("excitation", required=False), default="none"
+    )
     dob, bus = _dob(root), _bus(root)
     spec = TrialSpec(
         name=name, description=description, source=source, text=text, plant=plant, axis=axis,
@@ -236,6 +264,8 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
         compensator_kind=compensator_kind, compensator=compensator,
         dob=dob, bus=bus, output=Path(output) if output else None, position_limits=limits,
         plant_overrides=_plant_overrides(root, source, bus),
+        compensator_parameters=parameters, excitation_kind=excitation_kind,
+        excitation=excitation,
     )  # fmt: skip
     root.finish()
     return spec
