@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "analyze": ("hil.cli.analyze_cmd", "analyze_command"),
     "compare": ("hil.cli.compare_cmd", "compare_command"),
     "drive": ("hil.cli.drive_cmd", "drive_command"),
+    "identify": ("hil.cli.identify_cmd", "identify_command"),
     "presets": ("hil.cli.presets_cmd", "presets_command"),
     "reproduce": ("hil.cli.reproduce_cmd", "reproduce_command"),
     "run": ("hil.cli.run_cmd", "run_command"),

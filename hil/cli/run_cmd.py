@@ -32,6 +32,11 @@ if TYPE_CHECKING:
 @click.option("--controller", "controller_kind", default=None, help="controller kind")
 @click.option("--compensator", "compensator_kind", default=None, help="compensator kind")
 @click.option(
+    "--parameters", "parameters", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    metavar="FILE", help="the compensator's parameters from this file (the format of "
+    "hil/compensation/presets, as hil identify --out writes it) instead of the shipped ones",
+)  # fmt: skip
+@click.option(
     "--dob", "dob_bandwidth", type=click.FloatRange(min=0.0), default=None, metavar="HZ",
     help="disturbance observer (000) with this low-pass bandwidth in Hz, 0 for none",
 )  # fmt: skip
@@ -64,6 +69,7 @@ def run_command(
     plant: str | None,
     controller_kind: str | None,
     compensator_kind: str | None,
+    parameters: Path | None,
     dob_bandwidth: float | None,
     reference_kind: str | None,
     mode: str | None,
@@ -91,6 +97,8 @@ def run_command(
     )
     if compensator_kind is not None and compensator_kind != spec.compensator_kind:
         spec = spec.with_overrides(compensator={})  # the plant's identified parameters
+    if parameters is not None:
+        spec = replace(spec, compensator={}, compensator_parameters=parameters)
     if dob_bandwidth is not None:
         dob = replace(spec.dob or DobSpec(dob_bandwidth), bandwidth=dob_bandwidth)
         spec = replace(spec, dob=dob if dob_bandwidth > 0.0 else None)

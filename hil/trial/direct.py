@@ -213,6 +213,12 @@ def _write(
         for i, (log_time, topic, record) in enumerate(in_time_order, start=1):
             recorder.record(topic, log_time, record)
             if i % _WRITE_BATCH == 0:
+                # write_some returns 0 while the writer thread holds the file: wait for it
+                # then instead of queueing on (a full queue drops records; nothing here is a
+                # control loop that must not wait)
+                while recorder.stats.queued > _WRITE_BATCH:
+                    if not recorder.write_some(_WRITE_BATCH):
+                        time.sleep(0.001)
                 while recorder.write_some(_WRITE_BATCH):
                     pass
         recorder.add_metadata(RUN_METADATA, run)

@@ -1,0 +1,603 @@
+"""The identification experiments: each a trial (:class:`~hil.trial.spec.TrialSpec`) built
+from a plant (or a trial file's plant, bus and controller), run like ``hil run`` (the bus
+engine with an emulated drive, a real drive through the bus options, or the direct engine),
+recorded to MCAP, and fitted from the recording: only from what the controller recorded
+(position, velocity, the reference, the u_* forces), never from the emulated drive's truth.
+
+========== ============================================================================
+friction-  002 5.1: closed-loop runs at constant velocity over log-spaced velocities in both
+map        directions and one run over the stroke (the friction over the position), fitted per
+           direction with Table 5.1's model (:mod:`hil.identify.friction_map_fit`)
+breakaway  002 5.2: at rest at several positions, open-loop force ramps up in each direction
+           (feedback off during the ramp, :mod:`hil.identify.breakaway_fit`)
+hysteresis 002 5.3 / appendix C: open loop, a triangle force below break-away (the presliding
+           loop), fitted with Maxwell-slip elements, the LuGre sigma0 and 000's sinc x_s, A0
+frf        002 4.2: a chirp added to the control output at constant velocity (S, PS, H =
+           -PS/S); 002 6.3: an open-loop chirp at rest below break-away (the presliding FRF)
+rigid-body mass, viscous and Coulomb friction and offset from a position/force record
+========== ============================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hil.identify.errors import IdentificationError
+from hil.trial.spec import TrialSpec, parse_trial
+
+__all__ = [
+    "EXPERIMENTS",
+    "Identified",
+    "Setup",
+    "experiment_trial",
+]
+
+EXPERIMENTS = ("friction-map", "breakaway", "hysteresis", "frf", "rigid-body")
+DEFAULT_PLANT = "hapticmaster-z"
+DEFAULT_STROKE = (-0.10, 0.15)
+"""m: 002's measurement range on the HapticMaster (figure 5.2), the default stroke."""
+DEFAULT_CONTROLLER: dict[str, Any] = {
+    "kind": "hapticmaster-pd", "k": 3.16e5, "f_zero": 8.0, "f_pole": 500.0, "derivative": "tacho",
+}  # fmt: skip
+"""002's PD on the HapticMaster (the Table 7.1 trials' controller)."""
+DEFAULT_VELOCITIES = tuple(float(v) for v in np.geomspace(1e-4, 0.2, 12))
+"""m/s: the friction map's velocities, log-spaced from 1e-4 to 0.2 m/s."""
+MAP_VELOCITY = 0.01
+"""m/s: the friction over the position is measured at this velocity."""
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Where an experiment runs: a plant preset (emulated), or a trial file's plant, bus,
+    controller, seed and plant overrides (``base``), and the experiment's own settings
+    (``options``: velocities, level, amplitude, ...)."""
+
+    plant: str = DEFAULT_PLANT
+    base: TrialSpec | None = None
+    seed: int = 1
+    overrides: Mapping[str, Any] | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def stroke(self) -> tuple[float, float]:
+        """The stroke [m] the experiment keeps to: the option, the trial's position limits
+        (5 mm inside), or 002's measurement range."""
+        given = self.options.get("stroke")
+        if given is not None:
+            return float(given[0]), float(given[1])
+        if self.base is not None and self.base.position_limits is not None:
+            low, high = self.base.position_limits
+            return low + 5e-3, high - 5e-3
+        return DEFAULT_STROKE
+
+
+@dataclass
+class Identified:
+    """What an experiment identified: ``values`` and their 95 % ``intervals`` (half-widths,
+    NaN where the fit gives none) by group and name, SI; ``residuals`` (relative to the
+    force range unless named otherwise); ``sections`` for a compensator-parameter file;
+    ``notes`` (one line each); ``plot`` draws the pictures into a folder."""
+
+    experiment: str
+    plant: str
+    values: dict[str, dict[str, float]]
+    intervals: dict[str, dict[str, float]]
+    residuals: dict[str, float]
+    sections: dict[str, Any]
+    notes: list[str] = field(default_factory=list)
+    plot: Callable[[Path, str], list[Path]] | None = None
+    recordings: list[Path] = field(default_factory=list)
+
+
+def _option(setup: Setup, key: str, default: Any) -> Any:
+    value = setup.options.get(key)
+    return default if value is None else value
+
+
+def _base_trial(setup: Setup, name: str) -> dict[str, Any]:
+    """The trial table every experiment starts from: the plant (or the base trial's plant and
+    bus), its seed and overrides, the controller (the base trial's, else 002's PD on the
+    HapticMaster; another plant needs a trial file for its controller)."""
+    base = setup.base
+    data: dict[str, Any] = {"name": name, "plant": setup.plant, "seed": setup.seed}
+    controller = dict(DEFAULT_CONTROLLER)
+    if base is not None:
+        data["plant"] = base.plant
+        controller = {"kind": base.controller_kind, **dict(base.controller)}
+        if base.rate is not None:
+            data["rate"] = base.rate
+        if base.position_limits is not None:
+            data["position_limits"] = list(base.position_limits)
+        data["pdo"] = base.pdo
+        data["node_id"] = base.node_id
+        if base.axis:
+            data["axis"] = base.axis
+    elif setup.plant != DEFAULT_PLANT and not setup.plant.startswith(DEFAULT_PLANT):
+        raise IdentificationError(
+            f"plant {setup.plant!r}", "a trial file (--trial) giving its controller: the "
+            "default controller is 002's PD on the HapticMaster",
+        )  # fmt: skip
+    data["controller"] = controller
+    if setup.overrides:
+        data["plant_overrides"] = dict(setup.overrides)
+    return data
+
+
+def _with_base(setup: Setup, spec: TrialSpec) -> TrialSpec:
+    """The experiment's trial with the base trial's bus and overrides, if any."""
+    base = setup.base
+    if base is None:
+        return spec
+    overrides = spec.plant_overrides or base.plant_overrides
+    return replace(spec, bus=base.bus, plant_overrides=overrides)
+
+
+def friction_map_trial(setup: Setup) -> dict[str, Any]:
+    data = _base_trial(setup, "identify-friction-map")
+    data["reference"] = {
+        "kind": "constant-velocity",
+        "velocities": list(_option(setup, "velocities", DEFAULT_VELOCITIES)),
+        "stroke": list(setup.stroke()),
+        "map_velocity": float(_option(setup, "map_velocity", MAP_VELOCITY)),
+    }
+    return data
+
+
+def breakaway_trial(setup: Setup) -> dict[str, Any]:
+    """Rests at ``positions`` (default 5 over the stroke's middle 80 %), in each a ramp up
+    in the positive direction, one in the negative (feedback off during each window)."""
+    from hil.reference.constant_velocity import position_holds
+
+    low, high = setup.stroke()
+    default = list(np.linspace(low + 0.1 * (high - low), high - 0.1 * (high - low), 5))
+    positions = [float(p) for p in _option(setup, "positions", default)]
+    level = float(_option(setup, "level", 60.0))
+    rate = float(_option(setup, "ramp_rate", 20.0))
+    window = level / rate + 0.5
+    settle, back = 0.5, 1.5  # s at rest before a ramp; for the feedback's return after one
+    rest = settle + 2.0 * (window + back)
+    runs, starts = position_holds(positions, rest)
+    ramp_starts: list[float] = []
+    for s in starts:
+        ramp_starts += [s + settle, s + settle + window + back]
+    data = _base_trial(setup, "identify-breakaway")
+    data["reference"] = {"kind": "positions", "positions": positions, "rest": rest}
+    data["excitation"] = {
+        "kind": "ramps", "starts": ramp_starts, "directions": [1, -1] * len(positions),
+        "level": level, "rate": rate, "window": window,
+    }  # fmt: skip
+    return data
+
+
+def hysteresis_trial(setup: Setup) -> dict[str, Any]:
+    """Open loop at rest: a triangle force of ``amplitude`` (default 25 N, below 002's
+    35-45 N break-away), 3 cycles of 4 s."""
+    amplitude = float(_option(setup, "amplitude", 25.0))
+    period, cycles = 4.0, 3
+    data = _base_trial(setup, "identify-hysteresis")
+    data["controller"] = {"kind": "open-loop"}
+    data["reference"] = {"kind": "positions", "positions": [0.0], "rest": period * cycles + 0.5}
+    data["excitation"] = {
+        "kind": "presliding", "amplitude": amplitude, "period": period, "cycles": cycles,
+        "start": 0.25,
+    }  # fmt: skip
+    return data
+
+
+FRF_PERIOD = 4.0
+"""s: one chirp, 1e4 samples at 2500 Hz (002's 1e4-point FFT, 0.25 Hz resolution)."""
+
+
+def frf_trial(setup: Setup) -> dict[str, Any]:
+    """Closed loop: a run up over the stroke and one back at ``frf_velocity`` (0.02 m/s),
+    with a log chirp 1-1000 Hz of ``amplitude`` (20 N) every 4 s added to the control."""
+    low, high = setup.stroke()
+    velocity = float(_option(setup, "frf_velocity", 0.02))
+    data = _base_trial(setup, "identify-frf")
+    reference = {"kind": "constant-velocity", "velocities": [velocity], "stroke": [low, high],
+                 "measure_distance": high - low}  # fmt: skip
+    from hil.reference.factory import build_reference
+
+    duration = build_reference("constant-velocity", reference, "frf").duration
+    data["reference"] = reference
+    data["excitation"] = {
+        "kind": "chirp", "amplitude": float(_option(setup, "amplitude", 20.0)), "f_start": 1.0,
+        "f_end": 1000.0, "period": FRF_PERIOD, "start": 0.0, "end": duration,
+    }  # fmt: skip
+    return data
+
+
+def presliding_frf_trial(setup: Setup) -> dict[str, Any]:
+    """Open loop at rest: a log chirp 2-400 Hz of ``presliding_amplitude`` (10 N, well below
+    break-away) every 4 s, 5 periods."""
+    duration = 5 * FRF_PERIOD
+    data = _base_trial(setup, "identify-frf-presliding")
+    data["controller"] = {"kind": "open-loop"}
+    data["reference"] = {"kind": "positions", "positions": [0.0], "rest": duration}
+    data["excitation"] = {
+        "kind": "chirp", "amplitude": float(_option(setup, "presliding_amplitude", 10.0)),
+        "f_start": 2.0, "f_end": 400.0, "period": FRF_PERIOD, "start": 0.0, "end": duration,
+    }  # fmt: skip
+    return data
+
+
+def rigid_body_trial(setup: Setup) -> dict[str, Any]:
+    """002's reversal under PD without compensation (the Table 7.1 reference), or the base
+    trial's reference."""
+    data = _base_trial(setup, "identify-rigid-body")
+    base = setup.base
+    if base is not None:
+        data["reference"] = {"kind": base.reference_kind, **dict(base.reference)}
+    else:
+        data["reference"] = {"kind": "reversal"}
+        data["position_limits"] = [-0.25, 0.05]
+    return data
+
+
+TRIALS: dict[str, Callable[[Setup], dict[str, Any]]] = {
+    "friction-map": friction_map_trial,
+    "breakaway": breakaway_trial,
+    "hysteresis": hysteresis_trial,
+    "frf": frf_trial,
+    "frf-presliding": presliding_frf_trial,
+    "rigid-body": rigid_body_trial,
+}
+
+
+def experiment_trial(experiment: str, setup: Setup) -> TrialSpec:
+    """The trial of ``experiment`` (one of :data:`TRIALS`) on ``setup``, checked."""
+    data = TRIALS[experiment](setup)
+    source = f"<hil identify {experiment}>"
+    return _with_base(setup, parse_trial(data, source))
+
+
+# -- the fits, from a recording's columns ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Record:
+    """The recorded columns the fits read (SI, one sample per cycle), the cycle rate [Hz],
+    the controller's kind, and the plant named in the recording."""
+
+    t: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    ref_velocity: FloatArray
+    ref_acceleration: FloatArray
+    error: FloatArray
+    u_total: FloatArray
+    u_sent: FloatArray
+    u_extra: FloatArray
+    rate: float
+    controller: str
+    plant: str
+    path: Path
+
+
+def read_record(path: Path) -> Record:
+    """The columns of a recording made by ``hil run`` or ``hil identify``.
+
+    :raises IdentificationError: a recording without controller cycles.
+    """
+    import json
+
+    from hil.recording.reader import read_recording
+
+    rec = read_recording(path)
+    c = rec.cycles
+    if len(c) < 2:
+        raise IdentificationError(str(path), "a recording with controller cycles, got none")
+    trial = rec.metadata.get("trial", {})
+    resolved = json.loads(trial.get("resolved", "{}") or "{}")
+    t = np.asarray(c["t"], dtype=float)
+    rate = float(trial.get("rate_hz", 0.0) or 0.0) or 1.0 / float(np.median(np.diff(t)))
+    sent = np.asarray(c["u_sent"], dtype=float)
+    total = np.asarray(c["u_total"], dtype=float)
+    sent = np.where(np.isfinite(sent), sent, total)
+    return Record(
+        t, np.asarray(c["position"], dtype=float), np.asarray(c["velocity"], dtype=float),
+        np.asarray(c["ref_velocity"], dtype=float),
+        np.asarray(c["ref_acceleration"], dtype=float), np.asarray(c["error"], dtype=float),
+        total, sent, np.asarray(c["u_extra"], dtype=float), rate,
+        str(resolved.get("controller_kind", "")),
+        str(rec.metadata.get("plant", {}).get("preset", "")), path,
+    )  # fmt: skip
+
+
+def _relative(values: Mapping[str, float], intervals: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} {v:.4g} ± {intervals.get(k, math.nan):.2g}" for k, v in values.items())
+
+
+def fit_friction_map_record(record: Record, plant: str) -> Identified:
+    from hil.identify.friction_map_fit import fit_friction_map
+
+    fit = fit_friction_map(
+        record.t, record.position, record.u_sent, record.ref_velocity, record.ref_acceleration,
+        commanded=record.u_total,
+    )  # fmt: skip
+    curve = {"positive": fit.positive.values, "negative": fit.negative.values}
+    notes = []
+    for sign, name in ((1, "positive"), (-1, "negative")):
+        if fit.profiles[sign] is None:
+            notes.append(f"{name}: no run over the stroke, the position dependence not corrected")
+
+    def plot(folder: Path, fmt: str) -> list[Path]:
+        from hil.identify.plots import plot_friction_map, plot_friction_position
+
+        paths = [plot_friction_map(fit, folder / f"friction-map.{fmt}", fmt)]
+        if any(p is not None for p in fit.profiles.values()):
+            paths.append(plot_friction_position(fit, folder / f"friction-position.{fmt}", fmt))
+        return paths
+
+    return Identified(
+        "friction-map", plant, curve,
+        {"positive": fit.positive.intervals, "negative": fit.negative.intervals},
+        {"positive": fit.positive.residual, "negative": fit.negative.residual,
+         "positive_rms_n": fit.positive.rms, "negative_rms_n": fit.negative.rms},
+        {"curve": {k: dict(v) for k, v in curve.items()}, "kinds": {"static": {}, "classic": {}}},
+        notes, plot, [record.path],
+    )  # fmt: skip
+
+
+def fit_breakaway_record(record: Record, plant: str) -> Identified:
+    from hil.identify.breakaway_fit import DEFAULT_THRESHOLD, fit_breakaway
+
+    fit = fit_breakaway(record.t, record.position, record.u_sent, record.u_extra)
+    for r in fit.ramps:
+        if np.any(np.abs(record.u_total[r.first : r.end] - record.u_sent[r.first : r.end]) > 1e-6):
+            raise IdentificationError(
+                "break-away", f"clipped force in the ramp at t = {record.t[r.first]:.2f} s"
+            )
+    values = {k: {n: v for n, v in s.items() if n != "count"} for k, s in fit.statistics.items()}
+    nan = {k: {n: math.nan for n in s} for k, s in values.items()}
+    notes = [
+        f"break-away: the applied force when the axis has moved {DEFAULT_THRESHOLD:g} m from "
+        "where the ramp began",
+        "ramps: " + ", ".join(f"{r.direction:+d} at {r.position * 1e3:.1f} mm: {r.force:.1f} N"
+                              for r in fit.ramps),
+    ]  # fmt: skip
+
+    def plot(folder: Path, fmt: str) -> list[Path]:
+        from hil.identify.plots import plot_breakaway
+
+        return [plot_breakaway(record, fit, folder / f"breakaway.{fmt}", fmt)]
+
+    return Identified("breakaway", plant, values, nan, {}, {}, notes, plot, [record.path])
+
+
+def _window(record: Record) -> slice:
+    """The samples where the excitation acts (first to last non-zero u_extra)."""
+    active = np.nonzero(record.u_extra != 0.0)[0]
+    if not len(active):
+        raise IdentificationError(
+            str(record.path), "an excitation in the recording (u_extra), got none"
+        )
+    return slice(int(active[0]), int(active[-1]) + 1)
+
+
+def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Identified:
+    from hil.identify.presliding_fit import (
+        fit_maxwell_slip,
+        fit_sinc,
+        initial_stiffness,
+        presliding_displacement,
+    )
+
+    w = _window(record)
+    x = record.position[w] - record.position[w][0]
+    f = record.u_sent[w]
+    if np.any(np.abs(record.u_total[w] - f) > 1e-6):
+        raise IdentificationError("hysteresis", "a force within the drive's limit (clipped)")
+    construction = fit_maxwell_slip(x, f, elements=elements, method="construction")
+    least = fit_maxwell_slip(x, f, elements=elements, method="least-squares")
+    sigma0 = initial_stiffness(x, f)
+    xs = presliding_displacement(x, f)
+    sinc = fit_sinc(x, f)
+    values = {
+        "maxwell_slip_construction": _elements(construction),
+        "maxwell_slip_least_squares": _elements(least),
+        "lugre": {"sigma0": float(sigma0)},
+        "presliding": {"presliding_displacement": float(xs)},
+        "sinc": {"amplitude": float(sinc.amplitude), "presliding_displacement": float(sinc.presliding_displacement)},
+    }  # fmt: skip
+    intervals = {k: {n: math.nan for n in v} for k, v in values.items()}
+    best = least if least.residual <= construction.residual else construction
+    sections = {
+        "kinds": {
+            "gms": {"gms": {"stiffnesses": [float(k) for k in best.stiffnesses],
+                            "saturation_forces": [float(s) for s in best.saturation_forces],
+                            "attraction": 1.0e4}},
+            "lugre": {"lugre": {"sigma0": float(sigma0)}},
+            "sinc": {"amplitude": float(sinc.amplitude),
+                     "presliding_displacement": float(sinc.presliding_displacement)},
+        }
+    }  # fmt: skip
+    notes = [
+        "gms attraction C is not identified by a presliding loop: 002's 1e4 N/s is written",
+        f"the file gets the {'least-squares' if best is least else 'construction'} fit "
+        "(the smaller residual)",
+    ]
+
+    def plot(folder: Path, fmt: str) -> list[Path]:
+        from hil.identify.plots_fits import plot_hysteresis
+
+        return [plot_hysteresis(x, f, [construction, least], folder / f"hysteresis.{fmt}", fmt)]
+
+    residuals = {"maxwell_slip_construction": float(construction.residual),
+                 "maxwell_slip_least_squares": float(least.residual)}  # fmt: skip
+    return Identified("hysteresis", plant, values, intervals, residuals, sections, notes, plot,
+                      [record.path])  # fmt: skip
+
+
+def _elements(fit: Any) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for i, (k, s) in enumerate(zip(fit.stiffnesses, fit.saturation_forces, strict=True), 1):
+        out[f"k{i}"] = float(k)
+        out[f"W{i}"] = float(s)
+    return out
+
+
+def _longest_part(record: Record) -> slice:
+    from hil.identify.friction_map_fit import constant_parts
+
+    parts = constant_parts(record.t, record.ref_velocity, record.ref_acceleration)
+    if not parts:
+        raise IdentificationError(
+            "frf", "a constant-velocity part in the recording (the closed-loop FRF is measured "
+            "while sliding)",
+        )  # fmt: skip
+    i, j, _ = max(parts, key=lambda p: p[1] - p[0])
+    return slice(i, j)
+
+
+def fit_frf_record(record: Record, plant: str) -> Identified:
+    """The closed-loop FRF (a recording whose controller is not open-loop) or the presliding
+    FRF (open-loop)."""
+    from hil.identify.frf_fit import closed_loop_plant, estimate_frf, fit_presliding_frf, resonances
+
+    values: dict[str, dict[str, float]] = {}
+    sections: dict[str, Any] = {}
+    if record.controller == "open-loop":
+        w = _window(record)
+        frf = estimate_frf(record.u_sent[w], record.position[w], record.rate)
+        fit = fit_presliding_frf(frf)
+        values["presliding_frf"] = {"mass": fit.mass, "damping": fit.damping,
+                                    "stiffness": fit.stiffness}  # fmt: skip
+        residuals = {"presliding_frf": float(fit.residual)}
+        sections = {"kinds": {"lugre": {"lugre": {"sigma0": float(fit.stiffness),
+                                                  "sigma1": float(fit.damping)}}}}  # fmt: skip
+        shown, model, title = frf, fit, "presliding FRF x / F (open loop, at rest)"
+        notes = ["sigma1 is written as the fitted damping sigma1 + sigma2 (at rest the viscous "
+                 "sigma2 v is part of it)"]  # fmt: skip
+    else:
+        w = _longest_part(record)
+        loop = closed_loop_plant(record.u_extra[w], record.u_sent[w], record.error[w], record.rate)
+        peaks = resonances(loop.plant)
+        values["resonances_hz"] = {f"f{i}": float(f) for i, f in enumerate(peaks, 1)}
+        residuals = {}
+        shown, model, title = loop.plant, None, "plant H = -PS/S (closed loop, sliding)"
+        notes = [f"resonances: {', '.join(f'{f:.1f} Hz' for f in peaks) or 'none found'}"]
+    intervals = {k: {n: math.nan for n in v} for k, v in values.items()}
+
+    def plot(folder: Path, fmt: str) -> list[Path]:
+        from hil.identify.plots_fits import plot_frf
+
+        found = list(values.get("resonances_hz", {}).values())
+        return [plot_frf(shown, folder / f"frf.{fmt}", fmt, resonances=found, model=model,
+                         title=title)]  # fmt: skip
+
+    return Identified("frf", plant, values, intervals, residuals, sections, notes, plot,
+                      [record.path])  # fmt: skip
+
+
+def fit_rigid_body_arrays(
+    t: FloatArray, position: FloatArray, force: FloatArray, plant: str, source: Path
+) -> Identified:
+    from hil.identify.rigid_body_fit import fit_rigid_body
+
+    fit = fit_rigid_body(t, position, force)
+    names = ("mass", "viscous", "coulomb", "offset")
+    values = {"rigid_body": {n: float(getattr(fit, n)) for n in names}}
+    half = {n: 0.5 * (getattr(fit, f"{n}_ci")[1] - getattr(fit, f"{n}_ci")[0]) for n in names}
+    intervals = {"rigid_body": {n: float(v) for n, v in half.items()}}
+
+    def plot(folder: Path, fmt: str) -> list[Path]:
+        from hil.identify.plots_fits import plot_rigid_body
+
+        return [plot_rigid_body(t, position, force, fit, folder / f"rigid-body.{fmt}", fmt)]
+
+    notes = ["rigid-body parameters are not compensator parameters: --out writes none"]
+    residual = {"rigid_body_rms_n": float(fit.residual)}
+    return Identified("rigid-body", plant, values, intervals, residual, {}, notes, plot, [source])
+
+
+def fit_record(experiment: str, record: Record, plant: str) -> Identified:
+    """Fit ``experiment`` on a recording's columns."""
+    if experiment == "friction-map":
+        return fit_friction_map_record(record, plant)
+    if experiment == "breakaway":
+        return fit_breakaway_record(record, plant)
+    if experiment == "hysteresis":
+        return fit_hysteresis_record(record, plant)
+    if experiment == "frf":
+        return fit_frf_record(record, plant)
+    if experiment == "rigid-body":
+        return fit_rigid_body_arrays(record.t, record.position, record.u_sent, plant, record.path)
+    raise AssertionError(experiment)
+
+
+# -- running ------------------------------------------------------------------------------------
+
+
+def run_trial_recorded(
+    spec: TrialSpec, output: Path | None, *, engine: str = "bus", overwrite: bool = False,
+    bus_config: Any = None,
+) -> Path:  # fmt: skip
+    """Run ``spec`` like ``hil run`` (``engine`` "bus": the emulated drive's process over CAN,
+    or a real drive through ``bus_config``; "direct": in this process) and record it; returns
+    the recording.
+
+    :raises IdentificationError: the trial aborted (the recording is kept).
+    """
+    from hil.trial.direct import run_direct
+    from hil.trial.prepare import prepare_trial
+    from hil.trial.runner import execute_trial
+
+    prepared = prepare_trial(spec, output=output, force=overwrite, bus_config=bus_config)
+    if engine == "direct":
+        result = run_direct(prepared, record=True).result
+    else:
+        result = execute_trial(prepared)
+    if result.aborted:
+        raise IdentificationError(
+            f"{spec.name} ({result.output})", f"a complete run, it aborted: {result.aborted}"
+        )
+    return result.output
+
+
+def identify(
+    experiment: str, setup: Setup, *, engine: str = "bus", output: Path | None = None,
+    overwrite: bool = False, bus_config: Any = None,
+) -> Identified:  # fmt: skip
+    """Run ``experiment`` on ``setup``, record it and fit it. ``frf`` runs two trials, the
+    closed-loop one (to ``output``) and the presliding one (beside it, ``-presliding``)."""
+    spec = experiment_trial(experiment, setup)
+    path = run_trial_recorded(spec, output, engine=engine, overwrite=overwrite,
+                              bus_config=bus_config)  # fmt: skip
+    result = fit_record(experiment, read_record(path), spec.plant)
+    if experiment != "frf":
+        return result
+    presliding = experiment_trial("frf-presliding", setup)
+    second = path.with_name(f"{path.stem}-presliding{path.suffix}")
+    path2 = run_trial_recorded(presliding, second, engine=engine, overwrite=overwrite,
+                               bus_config=bus_config)  # fmt: skip
+    return merge_results(result, fit_record("frf", read_record(path2), spec.plant))
+
+
+def merge_results(first: Identified, second: Identified) -> Identified:
+    """Two fits of one experiment as one result (values, residuals, sections, pictures)."""
+    from hil.identify.params_file import merge_parameters
+
+    plots = [p for p in (first.plot, second.plot) if p is not None]
+
+    def plot(folder: Path, fmt: str) -> list[Path]:
+        out: list[Path] = []
+        for i, draw in enumerate(plots):
+            sub = folder if i == 0 else folder / "presliding"
+            out += draw(sub, fmt)
+        return out
+
+    return Identified(
+        first.experiment, first.plant, {**first.values, **second.values},
+        {**first.intervals, **second.intervals}, {**first.residuals, **second.residuals},
+        merge_parameters(first.sections, second.sections), first.notes + second.notes, plot,
+        first.recordings + second.recordings,
+    )  # fmt: skip
