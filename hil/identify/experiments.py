@@ -368,7 +368,8 @@ def fit_breakaway_record(record: Record, plant: str) -> Identified:
     def plot(folder: Path, fmt: str) -> list[Path]:
         from hil.identify.plots import plot_breakaway
 
-        return [plot_breakaway(record, fit, folder / f"breakaway.{fmt}", fmt)]
+        path = folder / f"breakaway.{fmt}"
+        return [plot_breakaway(record.position, record.u_sent, fit, path, fmt)]
 
     return Identified("breakaway", plant, values, nan, {}, {}, notes, plot, [record.path])
 

@@ -4,16 +4,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from hil.identify.breakaway_fit import BreakawayFit
 from hil.identify.friction_map_fit import FrictionMapFit
 from hil.plots import style
-
-if TYPE_CHECKING:
-    from hil.identify.experiments import Record
 
 __all__ = ["plot_breakaway", "plot_friction_map", "plot_friction_position"]
 
@@ -60,14 +57,19 @@ def plot_friction_position(fit: FrictionMapFit, path: Path, fmt: str = "png") ->
     return style.save(fig, path, fmt)
 
 
-def plot_breakaway(record: Record, fit: BreakawayFit, path: Path, fmt: str = "png") -> Path:
+def plot_breakaway(
+    position: ArrayLike, force: ArrayLike, fit: BreakawayFit, path: Path, fmt: str = "png"
+) -> Path:
     """Every ramp: the applied force [N] over the displacement from its start [µm], and its
-    break-away point; below, the break-away forces over the position [mm]."""
+    break-away point; below, the break-away forces over the position [mm] (the record's
+    ``position`` [m] and applied ``force`` [N])."""
+    xs = np.asarray(position, dtype=float)
+    fs = np.asarray(force, dtype=float)
     fig, axes = style.grid(2, 1, size=(style.SIZE[0], 7.0))
     top, bottom = axes[0, 0], axes[1, 0]
     for i, r in enumerate(fit.ramps):
-        x = (record.position[r.first : r.end] - r.position) * r.direction
-        f = np.abs(record.u_sent[r.first : r.end])
+        x = (xs[r.first : r.end] - r.position) * r.direction
+        f = np.abs(fs[r.first : r.end])
         k = r.index - r.first
         keep = x < 3.0 * x[k] if x[k] > 0 else slice(None)
         colour = style.colour(0 if r.direction > 0 else 1)

@@ -1,6 +1,5 @@
 """Build a reference from a kind and a parameter table (e.g. a trial file's ``[reference]``).
 
-=========  ==========================================  ==========================================
 kind       required keys                               optional keys (default)
 =========  ==========================================  ==========================================
 reversal   (none)                                      peak_velocity (0.1 m/s), acceleration
@@ -24,6 +23,8 @@ positions  positions [m], rest [s]                     velocity (0.02 m/s), acce
                                                        (0.5 m/s^2), offset (0 m): rests at
                                                        the positions, joined by runs
 =========  ==========================================  ==========================================
+=======
+The kinds and their keys are listed in :data:`hil.kinds.REFERENCES` (and by ``hil presets``).
 
 Keys that have a value in the source documents are optional; the others are required. Unknown
 keys, missing keys, wrong types and out-of-range values raise :class:`~kernel.errors.ConfigError`
@@ -37,6 +38,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+from hil.kinds import REFERENCES, kind_names
 from hil.reference.base import Reference
 from hil.reference.constant_velocity import RunsReference, position_holds, velocity_sweep
 from hil.reference.csv_reference import ENDS, CsvReference
@@ -47,7 +49,7 @@ from hil.reference.stops import DIRECTIONS, StopsReference
 from kernel.errors import ConfigError
 from kernel.params import check_integer, check_keys, check_number, with_source
 
-KINDS = ("reversal", "sine", "csv", "stops", "irregular", "constant-velocity", "positions")
+KINDS = kind_names(REFERENCES)
 
 _OWNERS = (
     "ReversalTrajectory",
