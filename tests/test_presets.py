@@ -18,7 +18,7 @@ from tests.conftest import preset_data
 
 
 def test_shipped_presets() -> None:
-    assert preset_names() == ["ballscrew-x", "hapticmaster-z", "xy-stage"]
+    assert preset_names() == ["ballscrew-x", "hapticmaster-z", "hapticmaster-z-worn", "xy-stage"]
     hm = load_preset("hapticmaster-z").axis()
     assert hm.transmission.lead == 0.0102
     assert hm.motor.rotor_inertia / hm.transmission.radius**2 == pytest.approx(12.33, rel=1e-3)
@@ -92,7 +92,9 @@ def test_gms_fractions_must_sum_to_one(tmp_path: Path) -> None:
 
 def test_unknown_preset_names_the_available_ones() -> None:
     with pytest.raises(
-        ConfigError, match="unknown plant preset; available: ballscrew-x, hapticmaster-z, xy-stage"
+        ConfigError,
+        match="unknown plant preset; available: ballscrew-x, hapticmaster-z, hapticmaster-z-worn, "
+        "xy-stage",
     ):
         load_preset("haptic-master")
 

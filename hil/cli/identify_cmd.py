@@ -26,7 +26,9 @@ def _floats(text: str | None, option: str) -> list[float] | None:
     try:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError as err:
-        raise click.BadParameter(f"comma-separated numbers, got {text!r}", param_hint=option) from err
+        raise click.BadParameter(
+            f"comma-separated numbers, got {text!r}", param_hint=option
+        ) from err
 
 
 @click.command("identify")
@@ -34,12 +36,16 @@ def _floats(text: str | None, option: str) -> list[float] | None:
 @click.option("--trial", "trial", default=None,
               help="a trial (shipped name or .toml) whose plant, bus, controller, seed and "
               "plant overrides the experiment uses")  # fmt: skip
-@click.option("--plant", default=None, help="plant preset (emulated drive) [default: hapticmaster-z]")
+@click.option(
+    "--plant", default=None, help="plant preset (emulated drive) [default: hapticmaster-z]"
+)
 @click.option("--plant-overrides", "overrides", default=None, metavar="JSON",
-              help="changes to the emulated plant, as for hil drive (unseen by the fit)")  # fmt: skip
+              help="changes to the emulated plant, as for hil drive (unseen by the fit)",
+              )  # fmt: skip
 @click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=None)
 @click.option("--engine", type=click.Choice(["bus", "direct"]), default="bus", show_default=True,
-              help="as hil run: bus (emulated drive process over CAN) or direct (one process)")  # fmt: skip
+              help="as hil run: bus (emulated drive process over CAN) or direct (one "
+              "process)")  # fmt: skip
 @click.option("--real-drive", is_flag=True, help="reach an existing drive through the bus options")
 @click.option("--record", "record", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="the recording [default: recordings/identify-EXPERIMENT-DATE.mcap]")  # fmt: skip
@@ -47,7 +53,8 @@ def _floats(text: str | None, option: str) -> list[float] | None:
               help="replace an existing recording, or a --out file that is not a parameter "
               "file of this plant")  # fmt: skip
 @click.option("--from", "source", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=None, help="fit an existing recording (.mcap) or, for rigid-body, a CSV")  # fmt: skip
+              default=None,
+              help="fit an existing recording (.mcap) or, for rigid-body, a CSV")  # fmt: skip
 @click.option("--time", "time_column", default=None, help="CSV column of the time [s]")
 @click.option("--position", "position_column", default=None, help="CSV column of the position [m]")
 @click.option("--force", "force_column", default=None, help="CSV column of the force [N]")
@@ -64,7 +71,9 @@ def _floats(text: str | None, option: str) -> list[float] | None:
 @click.option("--json", "as_json", is_flag=True, help="print the result as JSON")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="draw the pictures into this folder")  # fmt: skip
-@click.option("--format", "fmt", type=click.Choice(["png", "svg"]), default="png", show_default=True)
+@click.option(
+    "--format", "fmt", type=click.Choice(["png", "svg"]), default="png", show_default=True
+)
 @bus_options
 @friendly_errors
 def identify_command(
@@ -87,7 +96,9 @@ def identify_command(
     if source is not None and source.suffix.lower() == ".csv":
         result = _from_csv(experiment, source, columns, plant)
     elif any(c is not None for c in columns):
-        raise click.BadParameter("only with --from FILE.csv", param_hint="--time/--position/--force")
+        raise click.BadParameter(
+            "only with --from FILE.csv", param_hint="--time/--position/--force"
+        )
     elif source is not None:
         from hil.identify.experiments import fit_record, read_record
 
@@ -124,7 +135,9 @@ def _setup(
         try:
             parsed = json.loads(overrides)
         except json.JSONDecodeError as err:
-            raise click.BadParameter(f"a JSON object ({err})", param_hint="--plant-overrides") from err
+            raise click.BadParameter(
+                f"a JSON object ({err})", param_hint="--plant-overrides"
+            ) from err
         if not isinstance(parsed, dict):
             raise click.BadParameter("a JSON object", param_hint="--plant-overrides")
     options = {"velocities": _floats(velocities, "--velocities"),
@@ -148,14 +161,19 @@ def _run(
     from hil.trial.spec import BusSpec
 
     if engine == "direct" and real_drive:
-        raise click.BadParameter("direct steps an emulated drive (not --real-drive)", param_hint="--engine")
+        raise click.BadParameter(
+            "direct steps an emulated drive (not --real-drive)", param_hint="--engine"
+        )
     config: BusConfig | None = None
     if real_drive:
         config = bus.resolve()
         base = setup.base
         spec_bus = BusSpec(config.interface, config.channel, config.bitrate, config.port)
         if base is None:
-            raise click.BadParameter("a trial file (--trial) with the drive's rate and controller", param_hint="--real-drive")
+            raise click.BadParameter(
+                "a trial file (--trial) with the drive's rate and controller",
+                param_hint="--real-drive",
+            )
         setup = replace(setup, base=replace(base, bus=spec_bus))
     elif bus.explicit:
         config = bus.resolve()
@@ -167,13 +185,18 @@ def _from_csv(
     experiment: str, source: Path, columns: tuple[str | None, ...], plant: str | None
 ) -> Identified:
     if experiment != "rigid-body":
-        raise click.BadParameter(f"a CSV is read by rigid-body only, not {experiment}", param_hint="--from")
-    if any(c is None for c in columns):
-        raise click.BadParameter("a CSV needs --time, --position and --force (column names)", param_hint="--from")
+        raise click.BadParameter(
+            f"a CSV is read by rigid-body only, not {experiment}", param_hint="--from"
+        )
+    time, position, force = columns
+    if time is None or position is None or force is None:
+        raise click.BadParameter(
+            "a CSV needs --time, --position and --force (column names)", param_hint="--from"
+        )
     from hil.identify.experiments import fit_rigid_body_arrays
     from hil.identify.rigid_body_fit import read_record_csv
 
-    t, x, f = read_record_csv(source, time=columns[0], position=columns[1], force=columns[2])
+    t, x, f = read_record_csv(source, time=time, position=position, force=force)
     return fit_rigid_body_arrays(t, x, f, plant or "unknown", source)
 
 
@@ -186,7 +209,8 @@ def _report(result: Identified, as_json: bool) -> None:
         click.echo(json.dumps({
             "experiment": result.experiment, "plant": result.plant,
             "values": {g: {k: _clean(v) for k, v in d.items()} for g, d in result.values.items()},
-            "intervals_95": {g: {k: _clean(v) for k, v in d.items()} for g, d in result.intervals.items()},
+            "intervals_95": {g: {k: _clean(v) for k, v in d.items()}
+                             for g, d in result.intervals.items()},
             "residuals": {k: _clean(v) for k, v in result.residuals.items()},
             "recordings": [str(p) for p in result.recordings], "notes": result.notes,
         }, indent=2))  # fmt: skip

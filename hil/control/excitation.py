@@ -226,8 +226,8 @@ def build_excitation(kind: str, params: Mapping[str, object], source: str) -> Ex
             shape, open_loop = params.get("shape", "log"), params.get("open_loop", False)
             if not isinstance(open_loop, bool):
                 raise ConfigError(source, "open_loop", f"true or false, got {open_loop!r}")
-            values = [_float(source, params, k, None) for k in required]
-            return Chirp(*values, shape=str(shape), open_loop=open_loop)
+            a, f0, f1, period, start, end = (_float(source, params, k, None) for k in required)
+            return Chirp(a, f0, f1, period, start, end, shape=str(shape), open_loop=open_loop)
     except ConfigError as err:
         if err.source in ("ForceRamps", "PreslidingLoop", "Chirp"):
             raise with_source(err, source) from err

@@ -71,7 +71,7 @@ class GatedController(FeedbackController):
         self._k += 1
         windows = self.windows
         if self._window < len(windows) and t >= windows[self._window][0]:
-            start, end = windows[self._window]
+            end = windows[self._window][1]
             if t < end:
                 if not self._open:
                     self._open = True

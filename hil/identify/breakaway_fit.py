@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from hil.identify.errors import IdentificationError
 
-__all__ = ["BreakawayFit", "BreakawayRamp", "DEFAULT_THRESHOLD", "fit_breakaway", "ramps"]
+__all__ = ["DEFAULT_THRESHOLD", "BreakawayFit", "BreakawayRamp", "fit_breakaway", "ramps"]
 
 DEFAULT_THRESHOLD = 2e-4
 """m: the travel from the ramp's start that marks gross sliding."""

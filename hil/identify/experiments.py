@@ -164,7 +164,7 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
     window = level / rate + 0.5
     settle, back = 0.5, 1.5  # s at rest before a ramp; for the feedback's return after one
     rest = settle + 2.0 * (window + back)
-    runs, starts = position_holds(positions, rest)
+    _, starts = position_holds(positions, rest)
     ramp_starts: list[float] = []
     for s in starts:
         ramp_starts += [s + settle, s + settle + window + back]
@@ -178,9 +178,9 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
 
 
 def hysteresis_trial(setup: Setup) -> dict[str, Any]:
-    """Open loop at rest: a triangle force of ``amplitude`` (default 25 N, below 002's
+    """Open loop at rest: a triangle force of ``amplitude`` (default 34 N, below 002's
     35-45 N break-away), 3 cycles of 4 s."""
-    amplitude = float(_option(setup, "amplitude", 25.0))
+    amplitude = float(_option(setup, "amplitude", 34.0))
     period, cycles = 4.0, 3
     data = _base_trial(setup, "identify-hysteresis")
     data["controller"] = {"kind": "open-loop"}
@@ -206,7 +206,8 @@ def frf_trial(setup: Setup) -> dict[str, Any]:
                  "measure_distance": high - low}  # fmt: skip
     from hil.reference.factory import build_reference
 
-    duration = build_reference("constant-velocity", reference, "frf").duration
+    params = {k: v for k, v in reference.items() if k != "kind"}
+    duration = build_reference("constant-velocity", params, "frf").duration
     data["reference"] = reference
     data["excitation"] = {
         "kind": "chirp", "amplitude": float(_option(setup, "amplitude", 20.0)), "f_start": 1.0,
@@ -407,7 +408,8 @@ def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Iden
         "maxwell_slip_least_squares": _elements(least),
         "lugre": {"sigma0": float(sigma0)},
         "presliding": {"presliding_displacement": float(xs)},
-        "sinc": {"amplitude": float(sinc.amplitude), "presliding_displacement": float(sinc.presliding_displacement)},
+        "sinc": {"amplitude": float(sinc.amplitude),
+                 "presliding_displacement": float(sinc.presliding_displacement)},
     }  # fmt: skip
     intervals = {k: {n: math.nan for n in v} for k, v in values.items()}
     best = least if least.residual <= construction.residual else construction
@@ -580,7 +582,13 @@ def identify(
     second = path.with_name(f"{path.stem}-presliding{path.suffix}")
     path2 = run_trial_recorded(presliding, second, engine=engine, overwrite=overwrite,
                                bus_config=bus_config)  # fmt: skip
-    return merge_results(result, fit_record("frf", read_record(path2), spec.plant))
+    try:
+        second_fit = fit_record("frf", read_record(path2), spec.plant)
+    except IdentificationError as err:  # the closed-loop FRF stands; say why this did not
+        result.notes.append(f"presliding FRF ({path2}) refused: {err}")
+        result.recordings.append(path2)
+        return result
+    return merge_results(result, second_fit)
 
 
 def merge_results(first: Identified, second: Identified) -> Identified:

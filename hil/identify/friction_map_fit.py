@@ -51,7 +51,9 @@ MIN_VELOCITIES = 6
 """Velocities per direction the five-parameter fit needs (one more than its parameters)."""
 
 
-def stribeck_force(v: ArrayLike, fc: float, fs: float, fv: float, vs: float, ds: float) -> FloatArray:
+def stribeck_force(
+    v: ArrayLike, fc: float, fs: float, fv: float, vs: float, ds: float
+) -> FloatArray:
     """|F| [N] of Table 5.1's model at the speeds |v| [m/s]."""
     speed = np.abs(np.asarray(v, dtype=float))
     return np.asarray(fc + (fs - fc) * np.exp(-((speed / vs) ** ds)) + fv * speed, dtype=float)
@@ -154,7 +156,9 @@ def constant_parts(
     return parts
 
 
-def _profile(position: FloatArray, force: FloatArray, velocity: float, bin_width: float) -> PositionProfile:
+def _profile(
+    position: FloatArray, force: FloatArray, velocity: float, bin_width: float
+) -> PositionProfile:
     edges = np.arange(position.min(), position.max() + bin_width, bin_width)
     index = np.clip(np.digitize(position, edges) - 1, 0, len(edges) - 2)
     counts = np.bincount(index, minlength=len(edges) - 1)
@@ -245,7 +249,7 @@ def fit_stribeck(velocities: ArrayLike, forces: ArrayLike, direction: str = "") 
         )  # fmt: skip
 
     def residuals(p: FloatArray) -> FloatArray:
-        return stribeck_force(speeds, p[0], p[1], p[2], math.exp(p[3]), p[4]) - f
+        return np.asarray(stribeck_force(speeds, p[0], p[1], p[2], math.exp(p[3]), p[4]) - f)
 
     low = [0.0, 0.0, 0.0, math.log(speeds.min() / 100.0), 0.1]
     high = [np.inf, np.inf, np.inf, math.log(speeds.max()), 5.0]
@@ -266,9 +270,13 @@ def fit_stribeck(velocities: ArrayLike, forces: ArrayLike, direction: str = "") 
     try:
         cov = np.linalg.inv(jac.T @ jac) * (rss / dof if dof > 0 else math.inf)
     except np.linalg.LinAlgError as err:
-        raise IdentificationError(what, "data that determine every parameter (singular fit)") from err
+        raise IdentificationError(
+            what, "data that determine every parameter (singular fit)"
+        ) from err
     t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.inf
-    values = dict(zip(PARAMETERS, (float(p[0]), float(p[1]), float(p[2]), vs, float(p[4])), strict=True))
+    values = dict(
+        zip(PARAMETERS, (float(p[0]), float(p[1]), float(p[2]), vs, float(p[4])), strict=True)
+    )
     intervals = {k: float(t * math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(PARAMETERS)}
     rms = math.sqrt(rss / len(f))
     span = float(f.max() - f.min())
@@ -301,12 +309,14 @@ def fit_friction_map(
                     "drive's force limit): lower the velocity or the acceleration",
                 )  # fmt: skip
     points, profiles = friction_points(t, position, f, parts, bin_width=bin_width)
-    fits: dict[int, StribeckFit] = {}
+    sides = {sign: [p for p in points if p.velocity * sign > 0] for sign in (1, -1)}
     for sign, name in ((1, "positive"), (-1, "negative")):
-        mine = [p for p in points if p.velocity * sign > 0]
-        if not mine:
+        if not sides[sign]:
             raise IdentificationError(
                 "friction map", f"runs in both directions, got none in the {name} direction"
             )
-        fits[sign] = fit_stribeck([p.velocity for p in mine], [p.force for p in mine], name)
+    fits = {
+        sign: fit_stribeck([p.velocity for p in mine], [p.force for p in mine], name)
+        for (sign, mine), name in zip(sides.items(), ("positive", "negative"), strict=True)
+    }
     return FrictionMapFit(fits[1], fits[-1], tuple(points), profiles)

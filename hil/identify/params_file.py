@@ -20,7 +20,7 @@ from kernel.errors import ConfigError
 
 __all__ = ["merge_parameters", "to_toml", "write_parameters"]
 
-HEADER = "# Compensator parameters identified by `hil identify` (format: hil/compensation/presets)\n"
+HEADER = "# Compensator parameters identified by `hil identify` (hil/compensation/presets format)\n"
 
 
 def _value(v: Any) -> str:

@@ -67,7 +67,7 @@ def plot_breakaway(
     fs = np.asarray(force, dtype=float)
     fig, axes = style.grid(2, 1, size=(style.SIZE[0], 7.0))
     top, bottom = axes[0, 0], axes[1, 0]
-    for i, r in enumerate(fit.ramps):
+    for r in fit.ramps:
         x = (xs[r.first : r.end] - r.position) * r.direction
         f = np.abs(fs[r.first : r.end])
         k = r.index - r.first

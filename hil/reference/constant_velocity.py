@@ -214,7 +214,11 @@ def velocity_sweep(
 
 
 def position_holds(
-    positions: Sequence[float], rest: float, *, start: float = 0.0, velocity: float = 0.02,
+    positions: Sequence[float],
+    rest: float,
+    *,
+    start: float = 0.0,
+    velocity: float = 0.02,
     acceleration: float = 0.5,
 ) -> tuple[list[Run], list[float]]:
     """Rests of ``rest`` [s] at each of ``positions`` [m], joined by runs at ``velocity``

@@ -9,11 +9,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from hil.compensation import build_compensator
-from hil.compensation.presets import identified_parameters, preset_source
 from hil.control.dob import DisturbanceObserver
+from hil.control.excitation import build_excitation
 from hil.control.factory import build_controller
 from hil.reference.factory import build_reference
-from hil.trial.prepare import plan_trial
+from hil.trial.prepare import compensator_parameters, plan_trial
 from hil.trial.spec import TrialSpec, check_plant
 from kernel.errors import ConfigError
 
@@ -42,11 +42,11 @@ def check_trial(spec: TrialSpec) -> None:
     with _keyed("controller"):
         build_controller(spec.controller_kind, spec.controller, h, spec.source)
     with _keyed("compensator"):
-        params, source = dict(spec.compensator), spec.source
-        if not params:
-            params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
-            source = preset_source(spec.plant) if params else spec.source
+        params, source = compensator_parameters(spec)
         build_compensator(spec.compensator_kind, params, source, h)
+    if spec.excitation_kind != "none":
+        with _keyed("excitation"):
+            build_excitation(spec.excitation_kind, spec.excitation, spec.source)
     dob = spec.dob
     mass = dob.mass if dob is not None and dob.mass is not None else spec.feedforward_mass
     if dob is not None and mass > 0.0:

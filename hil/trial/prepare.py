@@ -18,6 +18,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import can
 
@@ -46,6 +47,7 @@ __all__ = [
     "PreparedTrial",
     "TrialPlan",
     "check_plant_overrides",
+    "compensator_parameters",
     "default_output",
     "plan_trial",
     "prepare_trial",
@@ -174,11 +176,15 @@ class PreparedTrial:
     force: bool
 
 
-def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
-    """The trial's compensator, and the trial with the parameters it got: a ``[compensator]``
-    table with only the kind takes those identified for the plant (``hil/compensation/
-    presets``; errors then name that file), and the recording says which they were. Never
-    from the plant preset: the plant overrides stay unseen by the compensator."""
+def compensator_parameters(spec: TrialSpec) -> tuple[dict[str, Any], str]:
+    """The trial's compensator parameters and the file they come from: a ``parameters`` file
+    (``[compensator] parameters`` or ``hil run --parameters``), the ``[compensator]`` table,
+    or, for a table with only the kind, those identified for the plant (``hil/compensation/
+    presets``). Never from the plant preset: the plant overrides stay unseen by the
+    compensator.
+
+    :raises ConfigError: naming the parameter file, when it has no table of the kind.
+    """
     if spec.compensator_parameters is not None:
         path = spec.compensator_parameters
         found = parameters_in(path, spec.compensator_kind)
@@ -187,12 +193,17 @@ def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSp
                 str(path), "kinds", f"a [kinds.{spec.compensator_kind}] table for the trial's "
                 f"{spec.compensator_kind} compensator",
             )  # fmt: skip
-        params, source = found, str(path)
-    elif spec.compensator:
-        params, source = dict(spec.compensator), spec.source
-    else:
-        params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
-        source = preset_source(spec.plant) if params else spec.source
+        return found, str(path)
+    if spec.compensator:
+        return dict(spec.compensator), spec.source
+    params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
+    return params, preset_source(spec.plant) if params else spec.source
+
+
+def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
+    """The trial's compensator (:func:`compensator_parameters`), and the trial with the
+    parameters it got, so that the recording says which they were."""
+    params, source = compensator_parameters(spec)
     compensator = build_compensator(spec.compensator_kind, params, source, h)
     return compensator, replace(spec, compensator=params)
 

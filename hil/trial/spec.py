@@ -140,9 +140,7 @@ def _kind_and_params(table: Table | None, default: str = "none") -> tuple[str, d
     return table.string("kind"), _plain(table, skip=("kind",))
 
 
-def _compensator(
-    root: Table, source: str
-) -> tuple[str, dict[str, Any], Path | None]:
+def _compensator(root: Table, source: str) -> tuple[str, dict[str, Any], Path | None]:
     """The ``[compensator]`` table: its kind, and its parameters or the ``parameters`` file
     (a compensator preset's format, relative to the trial file) they are read from."""
     kind, params = _kind_and_params(root.table("compensator", required=False))

@@ -1,0 +1,256 @@
+"""hil identify: the excitations, the friction-map and break-away fits, the parameter files,
+the compensator's parameter file in a trial, and the command (one break-away run on the bus
+engine, read back from its MCAP; the fits on recordings and a CSV)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from matplotlib import image
+
+from hil.cli.main import cli
+from hil.compensation.presets import COMPENSATOR_PRESETS
+from hil.control.excitation import ForceRamps
+from hil.control.open_loop import GatedController
+from hil.control.pid import PD
+from hil.identify.errors import IdentificationError
+from hil.identify.friction_map_fit import fit_friction_map, fit_stribeck, stribeck_force
+from hil.identify.params_file import write_parameters
+from hil.reference.constant_velocity import RunsReference, velocity_sweep
+from hil.reference.factory import build_reference
+from hil.trial.prepare import prepare_trial
+from hil.trial.spec import parse_trial
+from kernel.errors import ConfigError
+from kernel.tables import read_toml
+
+H = 1.0 / 2500.0
+# 002 Table 5.1, + direction (the shipped compensator preset)
+TABLE_5_1 = {"coulomb": 33.0, "static": 43.0, "viscous": 150.0, "stribeck_velocity": 0.0025,
+             "shape": 0.7}  # fmt: skip
+
+
+def test_velocity_sweep_stays_in_the_stroke_with_bounded_acceleration_and_settled_parts() -> None:
+    velocities = list(np.geomspace(1e-3, 0.2, 5))
+    stroke = (-0.10, 0.15)
+    runs = velocity_sweep(velocities, stroke, acceleration=2.0, map_velocity=0.01)
+    ref = RunsReference(runs, 2.0)
+    t = np.arange(0.0, ref.duration, H)
+    samples = [ref.sample(k) for k in t]
+    x = np.array([s.position for s in samples])
+    a = np.array([s.acceleration for s in samples])
+    assert stroke[0] < x.min() and x.max() < stroke[1]
+    assert np.abs(a).max() <= 2.0 + 1e-9
+    parts = ref.constant_parts("sweep")
+    assert sorted({round(abs(p.velocity), 9) for p in parts}) == [round(v, 9) for v in velocities]
+    assert {math.copysign(1, p.velocity) for p in parts} == {1.0, -1.0}
+    for p in parts:  # constant velocity over the part, after the settle
+        inside = [ref.sample(tt) for tt in np.linspace(p.start, p.end - 1e-9, 7)]
+        assert all(s.velocity == p.velocity and s.acceleration == 0.0 for s in inside)
+        assert p.end - p.start >= 0.05
+    maps = ref.constant_parts("map")
+    assert len(maps) == 2 and min(m.distance for m in maps) > 0.2
+
+
+def test_a_velocity_too_fast_for_the_stroke_is_refused_naming_it() -> None:
+    with pytest.raises(ConfigError, match="velocities"):
+        build_reference("constant-velocity", {"velocities": [3.0], "stroke": [-0.1, 0.1]}, "t.toml")
+
+
+def test_gated_controller_is_off_in_its_window_and_fades_the_error_back_in() -> None:
+    inner = PD(1e5, 0.0, 100.0, h=H)
+    gated = GatedController(PD(1e5, 0.0, 100.0, h=H), [(0.1, 0.2)], return_time=0.1)
+    out = [gated.step(1e-3) for _ in range(int(0.4 / H))]
+    ref = inner.step(1e-3)
+    assert out[0] == pytest.approx(ref)
+    assert all(u == 0.0 for u in out[int(0.1 / H) + 1 : int(0.2 / H)])
+    assert abs(out[int(0.2 / H) + 1]) < 0.01 * abs(ref)  # bumpless: the error faded in
+    assert out[-1] == pytest.approx(ref, rel=1e-6)
+
+
+def test_force_ramp_rises_at_its_rate_and_stops_once_the_axis_slides() -> None:
+    ramps = ForceRamps([1.0], [-1], rate=20.0, level=60.0, stop_distance=1e-3, window=3.5)
+    assert ramps.force(0.5, 0.0) == 0.0
+    assert ramps.force(1.0, 0.0) == 0.0
+    assert ramps.force(2.0, 0.0) == pytest.approx(-20.0)
+    assert ramps.force(2.5, -0.5e-3) == pytest.approx(-30.0)
+    assert ramps.force(2.6, -1.1e-3) == 0.0
+    assert ramps.force(2.7, 0.0) == 0.0  # stays cut for the rest of the window
+    assert ramps.open_windows == ((1.0, 4.5),)
+
+
+def test_stribeck_fit_recovers_table_5_1_with_intervals_that_cover_it() -> None:
+    rng = np.random.default_rng(3)
+    v = np.geomspace(1e-4, 0.2, 12)
+    f = stribeck_force(v, *TABLE_5_1.values()) + rng.normal(0.0, 0.05, v.size)
+    fit = fit_stribeck(v, f)
+    for name, value in TABLE_5_1.items():
+        if name in ("coulomb", "static", "viscous"):
+            assert fit.values[name] == pytest.approx(value, rel=0.01)
+        assert abs(fit.values[name] - value) < 3.0 * fit.intervals[name]
+    assert fit.rms < 0.1 and fit.residual < 0.01
+
+
+def test_stribeck_fit_refuses_too_few_velocities() -> None:
+    v = np.geomspace(1e-4, 0.2, 5)
+    with pytest.raises(IdentificationError, match="at least 6 velocities"):
+        fit_stribeck(v, stribeck_force(v, *TABLE_5_1.values()))
+
+
+def _synthetic_map(velocities: list[float]) -> dict[str, np.ndarray]:
+    """A record of the friction map's reference with the axis on it and the model's force."""
+    ref = RunsReference(velocity_sweep(velocities, (-0.1, 0.15), settle_distance=1e-4), 2.0)
+    t = np.arange(0.0, ref.duration, H)
+    s = [ref.sample(k) for k in t]
+    x = np.array([q.position for q in s])
+    v = np.array([q.velocity for q in s])
+    f = np.sign(v) * stribeck_force(v, *TABLE_5_1.values())
+    return {"t": t, "x": x, "v": v, "a": np.array([q.acceleration for q in s]), "f": f}
+
+
+def test_friction_map_refuses_one_direction_and_clipped_force() -> None:
+    d = _synthetic_map(list(np.geomspace(1e-3, 0.2, 6)))
+    one_way = np.where(d["v"] < 0.0, 0.0, d["v"])
+    with pytest.raises(IdentificationError, match="both directions"):
+        fit_friction_map(d["t"], d["x"], d["f"], one_way, d["a"])
+    with pytest.raises(IdentificationError, match="clipped force"):
+        fit_friction_map(d["t"], d["x"], np.clip(d["f"], -50, 50), d["v"], d["a"], commanded=d["f"])
+    with pytest.raises(IdentificationError, match="no motion"):
+        fit_friction_map(d["t"], np.zeros_like(d["x"]), d["f"], d["v"], d["a"])
+
+
+def test_parameter_file_merges_into_its_own_plant_and_refuses_another_file(tmp_path: Path) -> None:
+    out = tmp_path / "params.toml"
+    curve = {"curve": {"positive": TABLE_5_1, "negative": TABLE_5_1}, "kinds": {"static": {}}}
+    assert write_parameters(out, "hapticmaster-z", curve) == "wrote"
+    lugre = {"kinds": {"lugre": {"lugre": {"sigma0": 1.0e6}}}}
+    assert write_parameters(out, "hapticmaster-z", lugre) == "merged into"
+    data = read_toml(out)
+    assert data["curve"]["positive"] == TABLE_5_1 and set(data["kinds"]) == {"static", "lugre"}
+    other = tmp_path / "notes.toml"
+    other.write_text('title = "mine"\n', encoding="utf-8")
+    with pytest.raises(ConfigError, match="not a compensator-parameter file"):
+        write_parameters(other, "hapticmaster-z", curve)
+    assert other.read_text(encoding="utf-8") == 'title = "mine"\n'
+    with pytest.raises(ConfigError, match="plant 'hapticmaster-z'"):
+        write_parameters(out, "hapticmaster-z-worn", curve)
+
+
+def _gms_trial(tmp_path: Path, parameters: str) -> dict[str, object]:
+    return {
+        "name": "t", "plant": "hapticmaster-z", "reference": {"kind": "reversal"},
+        "controller": {"kind": "hapticmaster-pd", "k": 3.16e5},
+        "compensator": {"kind": "gms", "parameters": parameters},
+    }  # fmt: skip
+
+
+def test_a_trial_takes_its_compensator_parameters_from_a_file(tmp_path: Path) -> None:
+    shipped = read_toml(COMPENSATOR_PRESETS.path("hapticmaster-z"))
+    shipped["kinds"]["gms"]["gms"]["stiffnesses"] = [2.0e7, 1.0e6, 3.0e5, 6.0e4]
+    write_parameters(tmp_path / "p.toml", "hapticmaster-z", shipped)
+    spec = parse_trial(_gms_trial(tmp_path, "p.toml"), str(tmp_path / "trial.toml"))
+    prepared = prepare_trial(spec, output=tmp_path / "x.mcap")
+    assert prepared.spec.compensator["gms"]["stiffnesses"] == [2.0e7, 1.0e6, 3.0e5, 6.0e4]
+    assert prepared.spec.compensator["positive"] == shipped["curve"]["positive"]
+    (tmp_path / "q.toml").write_text('plant = "x"\n[kinds.static]\n', encoding="utf-8")
+    spec = parse_trial(_gms_trial(tmp_path, "q.toml"), str(tmp_path / "trial.toml"))
+    with pytest.raises(ConfigError, match=r"q\.toml.*kinds.*\[kinds\.gms\]"):
+        prepare_trial(spec, output=tmp_path / "y.mcap")
+
+
+def _variance(path: Path) -> float:
+    pixels = image.imread(str(path))
+    return float(pixels[..., :3].var())
+
+
+@pytest.fixture(scope="module")
+def breakaway(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, object]]:
+    """One break-away position on the bus engine (the emulated drive's process, over CAN)."""
+    folder = tmp_path_factory.mktemp("identify")
+    record = folder / "breakaway.mcap"
+    result = CliRunner().invoke(
+        cli,
+        [
+            "identify",
+            "breakaway",
+            "--positions",
+            "0.02",
+            "--record",
+            str(record),
+            "--json",
+            "--plot",
+            str(folder / "plots"),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    return record, json.loads(result.output)
+
+
+def test_breakaway_on_the_bus_gives_both_directions_in_the_document_band(
+    breakaway: tuple[Path, dict[str, object]],
+) -> None:
+    record, out = breakaway
+    values = out["values"]
+    assert isinstance(values, dict)
+    for side in ("positive", "negative"):  # 002: 35-45 N; the emulated spread ~38-47 N
+        assert 35.0 <= values[side]["mean"] <= 48.0
+    picture = record.parent / "plots" / "breakaway.png"
+    assert _variance(picture) > 1e-3
+
+
+def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
+    breakaway: tuple[Path, dict[str, object]],
+) -> None:
+    record, _ = breakaway
+    result = CliRunner().invoke(cli, ["identify", "friction-map", "--from", str(record)])
+    assert result.exit_code == 1
+    assert result.output.strip().count("\n") == 0
+    # its only constant-velocity part is the move up to the rest: one direction only
+    assert "both directions" in result.output and "Traceback" not in result.output
+    result = CliRunner().invoke(cli, ["identify", "breakaway", "--from", str(record), "--out",
+                                      str(record.parent / "p.toml")])  # fmt: skip
+    assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
+
+
+def test_rigid_body_from_a_csv_and_from_a_recording(
+    breakaway: tuple[Path, dict[str, object]], tmp_path: Path
+) -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(0.0, 10.0, 1e-3)
+    x = 0.05 * np.sin(2.0 * np.pi * 0.5 * t) + 0.02 * np.sin(2.0 * np.pi * 1.3 * t)
+    v = np.gradient(x, t)
+    a = np.gradient(v, t)
+    f = 22.0 * a + 150.0 * v + 33.0 * np.sign(v) + 1.0 + rng.normal(0.0, 0.2, t.size)
+    csv = tmp_path / "record.csv"
+    np.savetxt(csv, np.c_[t, x, f], delimiter=",", header="time,pos,force", comments="")
+    result = CliRunner().invoke(
+        cli,
+        [
+            "identify",
+            "rigid-body",
+            "--from",
+            str(csv),
+            "--time",
+            "time",
+            "--position",
+            "pos",
+            "--force",
+            "force",
+            "--json",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    body = json.loads(result.output)["values"]["rigid_body"]
+    assert body["mass"] == pytest.approx(22.0, rel=0.02)
+    assert body["viscous"] == pytest.approx(150.0, rel=0.02)
+    assert body["coulomb"] == pytest.approx(33.0, rel=0.02)
+    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(csv)])
+    assert result.exit_code == 2 and "--time, --position and --force" in result.output
+    record, _ = breakaway
+    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(record)])
+    assert "residual rigid_body_rms_n" in result.output or result.exit_code == 1
+    assert result.output.strip() and "Traceback" not in result.output
