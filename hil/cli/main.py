@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "analyze": ("hil.cli.analyze_cmd", "analyze_command"),
     "compare": ("hil.cli.compare_cmd", "compare_command"),
     "drive": ("hil.cli.drive_cmd", "drive_command"),
+    "identify": ("hil.cli.identify_cmd", "identify_command"),
     "plot": ("hil.cli.plot_cmd", "plot_command"),
     "export": ("hil.cli.export_cmd", "export_command"),
     "presets": ("hil.cli.presets_cmd", "presets_command"),
