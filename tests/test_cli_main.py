@@ -110,3 +110,40 @@ def test_an_emulated_trials_bus_keeps_the_python_can_keywords_of_the_benchs_inte
     monkeypatch.setenv("CAN_INTERFACE", "virtual")  # another interface's keywords stay its own
     assert dict(_bus(options, real_drive=False, spin_window=None).extra) == {}
     assert _bus(options, real_drive=True, spin_window=None).interface == "virtual"
+
+
+@pytest.mark.parametrize("command", ["plot", "report"])
+def test_plot_and_report_name_a_missing_file_before_loading_matplotlib(
+    tmp_path: Path, command: str
+) -> None:
+    """A typo in a recording's name is answered at once: matplotlib (a second to import) is
+    loaded only when there is something to draw."""
+    missing = tmp_path / "nosuch.mcap"
+    args = [
+        command,
+        str(missing),
+        "--out",
+        str(tmp_path / ("page.html" if command == "report" else "plots")),
+    ]
+    probe = (
+        "import sys; from hil.cli.main import cli\n"
+        f"try: cli.main({args!r}, standalone_mode=True)\n"
+        "except SystemExit as e: code = e.code\n"
+        "print(code, sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')[:3])"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "1 []", out.stdout + out.stderr
+    assert out.stderr.count("\n") == 1 and str(missing) in out.stderr, out.stderr
+    assert not (tmp_path / "page.html").exists() and not (tmp_path / "plots").exists()
+
+
+@pytest.mark.parametrize("name", ["r.mcap", "r.blf", "r.parquet", "report"])
+def test_a_report_is_never_written_over_a_recording_or_an_export(tmp_path: Path, name: str) -> None:
+    kept = tmp_path / name
+    kept.write_bytes(b"recorded bytes")
+    result = CliRunner().invoke(cli, ["report", str(tmp_path), "--out", str(kept)])
+    assert result.exit_code == 1
+    assert (
+        "--out" in result.stderr and ".html" in result.stderr and "Traceback" not in result.output
+    )
+    assert kept.read_bytes() == b"recorded bytes"

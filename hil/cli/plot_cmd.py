@@ -7,12 +7,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import click
 
 from hil.cli.common import friendly_errors
 from kernel.errors import BenchError
+
+if TYPE_CHECKING:
+    from hil.plots.series import RecordingSeries
 
 FORMATS = ("png", "svg")
 T = TypeVar("T")
@@ -56,10 +59,21 @@ def plot_command(recordings: tuple[Path, ...], folder: Path, fmt: str) -> None:
     (radial error over the angle). Several recordings also give overlay.error and
     overlay.zoom, one colour per recording. A file that is no recording of the bench is
     reported on one line and the others are still drawn (exit status 1)."""
-    from hil.plots.recording_plots import overlay_figures, recording_figures, write_figures
-    from hil.plots.series import read_series, unique_stems
+    from hil.plots.series import read_series
 
     series, failed = read_each(recordings, read_series)
+    written = _draw(series, folder, fmt) if series else 0  # a bad file alone: no matplotlib
+    if written:
+        click.echo(f"{written} pictures in {folder}/")
+    if failed:
+        click.get_current_context().exit(1)  # each named on its line above
+
+
+def _draw(series: Sequence[RecordingSeries], folder: Path, fmt: str) -> int:
+    """Write the pictures of each recording (and the overlays of several); how many."""
+    from hil.plots.recording_plots import overlay_figures, recording_figures, write_figures
+    from hil.plots.series import unique_stems
+
     written = 0
     for one, stem in zip(series, unique_stems(series), strict=True):
         files = write_figures(recording_figures(one, stem), folder, fmt)
@@ -69,7 +83,4 @@ def plot_command(recordings: tuple[Path, ...], folder: Path, fmt: str) -> None:
         files = write_figures(overlay_figures(series), folder, fmt)
         written += len(files)
         click.echo(f"overlay of {len(series)} recordings: {', '.join(f.name for f in files)}")
-    if written:
-        click.echo(f"{written} pictures in {folder}/")
-    if failed:
-        click.get_current_context().exit(1)  # each named on its line above
+    return written

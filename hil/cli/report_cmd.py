@@ -16,6 +16,9 @@ from hil.cli.plot_cmd import read_each
 from hil.recording.errors import RecordingNotFoundError
 from kernel.errors import ConfigError
 
+PAGE_SUFFIXES = (".html", ".htm")
+"""What ``--out`` may end with: a page is never written over a recording or an export."""
+
 
 def _inputs(paths: tuple[Path, ...]) -> list[tuple[Path | None, list[Path]]]:
     """(folder, its recordings) per folder given, and (None, the files given) for the files;
@@ -50,26 +53,33 @@ def report_command(sources: tuple[Path, ...], output: Path, title: str) -> None:
     together) the comparison table and the overlays; a `hil reproduce` folder also its table
     beside the document's and the document's statements, holds or FAILS. A file that is no
     recording of the bench is reported on one line and left out (exit status 1)."""
-    if output.suffix.lower() == ".mcap":
-        raise ConfigError("--out", str(output), "an .html file, not a recording's name")
-    from hil.plots.series import read_series
-    from hil.report.page import Group, report_page
+    if output.suffix.lower() not in PAGE_SUFFIXES:  # never a recording's or an export's name
+        raise ConfigError(
+            "--out", str(output), "a name ending in .html (a page is never written over a "
+            "recording or an export)",
+        )  # fmt: skip
+    inputs = _inputs(sources)  # a missing source is named before anything heavy is loaded
+    from hil.plots.series import RecordingSeries, read_series
 
-    groups: list[Group] = []
+    read: list[tuple[Path | None, list[RecordingSeries]]] = []
     failed = 0
-    for folder, files in _inputs(sources):
+    for folder, files in inputs:
         series, bad = read_each(files, read_series)
         failed += bad
-        if not series:
-            continue
-        reproduction = None
-        if folder is not None:
-            from hil.report.reproduce import reproduction as find_reproduction
+        if series:
+            read.append((folder, series))
+    if read:  # matplotlib only when there is something to draw
+        from hil.report.page import Group, report_page
+        from hil.report.reproduce import reproduction
 
-            reproduction = find_reproduction(series)
-        name = str(folder) if folder is not None else "recordings"
-        groups.append(Group(name, tuple(series), reproduction))
-    if groups:
+        groups = [
+            Group(
+                "recordings" if folder is None else str(folder),
+                tuple(series),
+                None if folder is None else reproduction(series),
+            )
+            for folder, series in read
+        ]
         page = report_page(groups, title)
         output.parent.mkdir(parents=True, exist_ok=True)
         partial = output.with_name(output.name + ".partial")
