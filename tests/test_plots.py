@@ -12,7 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgb
+from matplotlib.figure import Figure
 from matplotlib.image import imread
+from matplotlib.lines import Line2D
 
 from hil.analysis.report import analyze
 from hil.cli.main import cli
@@ -143,7 +148,8 @@ def test_without_drive_truth_the_force_picture_says_so(recordings: list[Path]) -
     (axis,) = recording_series(no_truth, analyze(no_truth)).axes
     assert axis.truth is None
     fig = force_figure(axis)
-    assert NO_TRUTH in [t.get_text() for t in fig.axes[1].texts]
+    for ax in (fig.axes[0], fig.axes[2]):  # the applied force's and the friction's panels
+        assert NO_TRUTH in [t.get_text() for t in ax.texts]
 
 
 # -- circular tests on synthetic circles ---------------------------------------------------
@@ -247,3 +253,63 @@ def test_a_two_axis_recording_gets_per_axis_pictures_and_the_circle(tmp_path: Pa
     np.testing.assert_allclose(polar.lines[1].get_ydata(), 4.0, rtol=1e-6)  # µm outside
     # the reversals of each axis: X at 180 degrees (it starts at rest at 0), Y at 90 and 270
     assert [len(a.reversals) for a in series.axes] == [1, 2]
+
+
+def _visible_pixels(fig: Figure, ax: Axes, line: Line2D) -> int:
+    """Pixels of ``ax`` (its inside, not its legend outside) within a small distance of the
+    colour of ``line`` (on white, with its alpha) in the rendered figure: what of a curve is
+    not covered by another."""
+    canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)
+    canvas.draw()
+    rgb = np.asarray(canvas.buffer_rgba())[..., :3].astype(np.float64)
+    box = ax.get_window_extent()
+    height = rgb.shape[0]
+    inside = rgb[
+        int(height - box.y1) + 2 : int(height - box.y0) - 2, int(box.x0) + 2 : int(box.x1) - 2
+    ]
+    alpha = line.get_alpha()
+    alpha = 1.0 if alpha is None else alpha
+    target = (alpha * np.asarray(to_rgb(line.get_color())) + 1.0 - alpha) * 255.0
+    return int((np.linalg.norm(inside - target, axis=-1) < 30.0).sum())
+
+
+def test_the_force_terms_add_up_to_the_total_and_none_is_hidden(recordings: list[Path]) -> None:
+    """000's P2P with the sinc compensator: PTC feedforward, sinc friction compensation, PID
+    feedback and the DOB (an extra term): the terms drawn are the recorded ones, they add up
+    to the drawn total, more than half of each command's curve shows among the others, and a
+    truth is drawn beneath the command it is compared with, wide enough to show beside it."""
+    sinc = next(p for p in recordings if p.stem.endswith("sinc"))
+    series = read_series(sinc)
+    (axis,) = series.axes
+    named = dict(recording_figures(series))
+    fig = named[f"{sinc.stem}.forces"]
+    total_ax, terms_ax, friction_ax = fig.axes[:3]
+    fig.tight_layout()  # as saved
+    terms = {line.get_label(): line for line in terms_ax.lines}
+    assert set(terms) == {
+        "PTC feedforward (nominal plant's inverse)", "friction compensation", "feedback",
+        "extra terms (disturbance observer)",
+    }  # fmt: skip
+    c = axis.cycles
+    assert float(np.abs(c["u_extra"]).max()) > 10.0  # the DOB acts
+    np.testing.assert_array_equal(
+        terms["extra terms (disturbance observer)"].get_ydata(), c["u_extra"]
+    )
+    (total,) = [line for line in total_ax.lines if line.get_label() == "total commanded"]
+    drawn_sum = np.sum([np.asarray(line.get_ydata()) for line in terms.values()], axis=0)
+    np.testing.assert_allclose(drawn_sum, total.get_ydata(), rtol=1e-12, atol=1e-9)
+    for ax in (total_ax, terms_ax, friction_ax):
+        commands = [line for line in ax.lines if "(truth)" not in str(line.get_label())]
+        for line in commands:
+            shown = _visible_pixels(fig, ax, line)
+            others = [other for other in ax.lines if other is not line]
+            for other in others:
+                other.set_visible(False)
+            alone = _visible_pixels(fig, ax, line)
+            for other in others:
+                other.set_visible(True)
+            assert alone > 50 and shown > 0.5 * alone, (line.get_label(), shown, alone)
+        for truth in set(ax.lines) - set(commands):  # beneath, and wide enough to show beside
+            assert all(truth.get_linewidth() >= 2.5 * line.get_linewidth() for line in commands)
+            assert ax.lines.index(truth) == 0

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from hil.analysis.compare import resolved_trial
 from hil.plots import style
 from hil.plots.contour import fit_circle, polar_error_figure, xy_path_figure
 from hil.plots.errors import Run, error_figure, zoom_figure
@@ -50,6 +51,7 @@ def recording_figures(series: RecordingSeries, stem: str | None = None) -> Itera
     made when it is asked for, so a caller can write and close it before the next."""
     stem = series.stem if stem is None else stem
     several = len(series.axes) > 1
+    feedforward = str(resolved_trial(series.recording).get("feedforward_kind", "inertia"))
     for axis in series.axes:
         prefix = f"{stem}.{axis.name}" if several else stem
         run: Run = (series.label, axis)
@@ -57,7 +59,8 @@ def recording_figures(series: RecordingSeries, stem: str | None = None) -> Itera
         zoom = zoom_figure([run], _title(series, axis, "zoom on reversals / zero velocity"))
         if zoom is not None:
             yield f"{prefix}.zoom", zoom
-        yield f"{prefix}.forces", force_figure(axis, _title(series, axis, "force terms"))
+        forces = force_figure(axis, _title(series, axis, "force terms"), feedforward=feedforward)
+        yield f"{prefix}.forces", forces
     if len(series.axes) == 2:
         yield from _contour(series, stem)
 

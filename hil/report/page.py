@@ -80,8 +80,9 @@ _CAPTIONS: Final = {
     "error": "Position and velocity error over time; dashed: reversals of the reference "
     "velocity, shaded: zero-velocity regions.",
     "zoom": "Position error around each reversal / zero-velocity region (±0.1 s).",
-    "forces": "Commanded force terms against the force the drive applied, and the friction "
-    "compensation against the plant's true friction.",
+    "forces": "The total commanded force against the force the drive applied; the terms of "
+    "the total (feedforward, friction compensation, feedback, extra terms such as a "
+    "disturbance observer); the friction compensation against the plant's true friction.",
     "xy": "XY path with the radial error magnified around the reference circle.",
     "polar": "Radial error over the angle (dashed: zero).",
 }
