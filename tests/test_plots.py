@@ -313,3 +313,17 @@ def test_the_force_terms_add_up_to_the_total_and_none_is_hidden(recordings: list
         for truth in set(ax.lines) - set(commands):  # beneath, and wide enough to show beside
             assert all(truth.get_linewidth() >= 2.5 * line.get_linewidth() for line in commands)
             assert ax.lines.index(truth) == 0
+
+
+def test_the_overlay_zoom_has_one_axes_per_window_and_a_figure_legend(
+    recordings: list[Path],
+) -> None:
+    """No cell of axes is spent on the legend (with four windows it took a second row of
+    empty axes): one axes per window, the legend of the figure naming every run."""
+    runs = [(s.label, s.axes[0]) for s in map(read_series, recordings)]
+    fig = zoom_figure(runs)
+    assert fig is not None
+    windows = zoom_windows(runs[0][1])
+    assert len(fig.axes) == len(windows) and all(len(ax.lines) >= len(runs) for ax in fig.axes)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == [label for label, _ in runs]

@@ -118,10 +118,12 @@ def zoom_figure(runs: Sequence[Run], title: str = "") -> Figure | None:
     if not windows:
         return None
     shown = windows[:MAX_ZOOMS]
-    cells = len(shown) + (len(runs) > 1)  # and one for the legend
-    cols = min(cells, 4)
-    rows = -(-cells // cols)
-    fig, axes = style.grid(rows, cols, size=(max(style.SIZE[0], 2.6 * cols), 2.4 * rows))
+    several = len(runs) > 1
+    cols = min(len(shown), 4)
+    rows = -(-len(shown) // cols)
+    legend_in = 0.1 + 0.2 * len(runs) if several else 0.0  # [in] the legend beneath
+    size = (max(style.SIZE[0], 2.6 * cols), 2.4 * rows + legend_in)
+    fig, axes = style.grid(rows, cols, size=size)
     for k, window in enumerate(shown):
         ax = axes[k // cols, k % cols]
         for index, (label, axis) in enumerate(runs):
@@ -140,10 +142,10 @@ def zoom_figure(runs: Sequence[Run], title: str = "") -> Figure | None:
             ax.set_xlabel("time [s]", fontsize="small")
     for k in range(len(shown), rows * cols):
         axes[k // cols, k % cols].set_axis_off()
-    if len(runs) > 1:
-        handles, labels = axes[0, 0].get_legend_handles_labels()
-        spare = axes[len(shown) // cols, len(shown) % cols]
-        spare.legend(handles, labels, loc="center", fontsize="x-small", frameon=False)
     more = f" ({len(shown)} of {len(windows)} windows)" if len(windows) > len(shown) else ""
     fig.suptitle((title or "position error at the reversals and zero-velocity regions") + more)
+    if several:  # beneath the windows, not in a cell of its own (no empty row of axes)
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", fontsize="small", frameon=False)
+        fig.set_layout_engine("tight", rect=(0.0, legend_in / size[1], 1.0, 1.0))
     return fig

@@ -84,10 +84,12 @@ def save(fig: Figure, path: Path, fmt: str = "png") -> Path:
 
 def encode(fig: Figure, fmt: str = "png") -> bytes:
     """The bytes of ``fig`` as a file in ``fmt`` (one of :data:`FORMATS`), laid out tightly
-    (what :func:`save` writes; e.g. for a page that embeds the picture)."""
+    (what :func:`save` writes; e.g. for a page that embeds the picture); a figure with a
+    layout engine of its own (e.g. tight within a ``rect``) is laid out by it."""
     if fmt not in FORMATS:
         raise ValueError(f"picture format {fmt!r}: expected one of {', '.join(FORMATS)}")
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format=fmt, dpi=DPI)
     return buffer.getvalue()
