@@ -117,3 +117,30 @@ def test_a_piped_hil_run_prints_progress_lines(
     assert len(done) >= 3 and done == sorted(done), result.stderr
     assert done[-1] == 1000 and "to go" in result.stderr.splitlines()[1]
     assert "recorded " in result.stdout and "cycles/s" not in result.stdout
+
+
+def test_a_trial_that_fails_ends_its_progress_line_before_the_error(
+    clock: _Clock, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On a terminal the line is rewritten without a newline; a trial failing half-way must
+    end it, or the error is printed at the end of the progress line."""
+    from types import SimpleNamespace
+
+    import hil.trial.direct
+    from hil.cli.run_cmd import _execute
+    from kernel.errors import BenchError
+
+    def failing(prepared: object, *, progress: object, **_: object) -> None:
+        for k in range(0, 600, 100):
+            clock.now += 0.5
+            progress(k)  # type: ignore[operator]
+        raise BenchError("the drive went away")
+
+    terminal = _Terminal()
+    monkeypatch.setattr(progress_module.sys, "stderr", terminal)
+    monkeypatch.setattr(hil.trial.direct, "run_direct", failing)
+    prepared = SimpleNamespace(plan=SimpleNamespace(cycles=1000))
+    with pytest.raises(BenchError):
+        _execute(prepared, SimpleNamespace(name="t"), direct=True)  # type: ignore[arg-type]
+    text = terminal.getvalue()
+    assert "\r\x1b[Kt: 500/1000 cycles (50 %)" in text and text.endswith("\n"), repr(text)

@@ -162,15 +162,13 @@ def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> Trial
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    line = ProgressLine(spec.name, prepared.plan.cycles, "cycles")
     try:
-        line = ProgressLine(spec.name, prepared.plan.cycles, "cycles")
         if direct:
-            result = run_direct(prepared, record=True, stop=stop, progress=line.update).result
-        else:
-            result = execute_trial(prepared, stop=stop, progress=line.update)
+            return run_direct(prepared, record=True, stop=stop, progress=line.update).result
+        return execute_trial(prepared, stop=stop, progress=line.update)
+    finally:  # also when the trial fails: the line is ended before the error is shown
         line.finish(always=True)
-        return result
-    finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
