@@ -42,7 +42,7 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.recording", "hil.analysis",
     },
     "hil.plots": {"hil.recording", "hil.analysis"},
-    "hil.report": {"hil.plots", "hil.recording", "hil.analysis", "hil.sweep"},
+    "hil.report": {"hil.plots", "hil.recording", "hil.analysis", "hil.sweep", "hil.trial"},
     "hil.export": {"hil.recording", "hil.analysis", "hil.link.pdo_plan"},
     "hil.identify": {
         "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",

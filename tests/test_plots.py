@@ -327,3 +327,17 @@ def test_the_overlay_zoom_has_one_axes_per_window_and_a_figure_legend(
     assert len(fig.axes) == len(windows) and all(len(ax.lines) >= len(runs) for ax in fig.axes)
     (legend,) = fig.legends
     assert [t.get_text() for t in legend.get_texts()] == [label for label, _ in runs]
+
+
+def test_picture_stems_are_unique_and_leave_the_overlays_name_free() -> None:
+    """Two a.mcap from two folders beside an a-2.mcap, and an overlay.mcap: no picture of
+    one recording is written over another's or over the overlays."""
+    from types import SimpleNamespace
+
+    from hil.plots.recording_plots import OVERLAY
+    from hil.plots.series import unique_stems
+
+    series = [SimpleNamespace(stem=s) for s in ("a", "a", "a-2", "overlay", "b")]
+    stems = unique_stems(series, reserved=(OVERLAY,))  # type: ignore[arg-type]
+    assert stems == ["a", "a-2", "a-2-2", "overlay-2", "b"]
+    assert len(set(stems)) == len(stems) and OVERLAY not in stems

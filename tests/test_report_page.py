@@ -105,7 +105,29 @@ def test_the_page_shows_settings_metrics_and_the_documents_table(page: tuple[Pat
     assert len(p2p_rows) == 2
     for line, trial in zip(p2p_rows, TRIALS, strict=True):
         assert f"{documented[trial].position_um:g}" in line.split()
-    assert "holds" in text or "FAILS" in text
+    # with rows missing, the statements are not judged (a missing row is no failed check)
+    source = out.read_text(encoding="utf-8")
+    assert 'class="holds"' not in source and 'class="fails"' not in source
+    assert f"{len(documented) - len(TRIALS)} of {len(documented)} rows have no recording" in text
+
+
+def test_a_recording_run_with_other_options_is_no_row_of_the_documents_table(
+    p2p_recordings: list[Path], tmp_path: Path
+) -> None:
+    """A file named after a matrix trial but recorded with another compensator (an option on
+    the command line) is shown as a recording, not as the document's row."""
+    from hil.plots.series import read_series
+    from hil.report.reproduce import reproduction
+    from hil.trial.direct import run_direct
+    from hil.trial.prepare import prepare_trial
+    from hil.trial.spec import load_trial
+
+    as_shipped = [read_series(p) for p in p2p_recordings]
+    assert reproduction(as_shipped) is not None
+    changed = load_trial("ballscrew-x-p2p-none").with_overrides(duration=0.2)
+    path = tmp_path / "ballscrew-x-p2p-none.mcap"
+    run_direct(prepare_trial(changed, output=path), record=True)
+    assert reproduction([read_series(path), as_shipped[1]]) is None
 
 
 def _parse(path: Path) -> _Page:

@@ -122,8 +122,8 @@ def to_markdown(rows: Sequence[ComparisonRow]) -> str:
 
 def to_text(rows: Sequence[ComparisonRow]) -> str:
     """Aligned columns for a terminal (µm, mm/s)."""
-    header = ("trial", "controller", "compensation", "peak um", "rms um", "peak mm/s",
-              "rev um", "rev mm/s")  # fmt: skip
+    header = ("trial", "controller", "compensation", "peak µm", "rms µm", "peak mm/s",
+              "rev µm", "rev mm/s")  # fmt: skip
     table = [header] + [
         (
             r.trial + ("*" if r.truncated else ""),

@@ -71,11 +71,16 @@ def plot_command(recordings: tuple[Path, ...], folder: Path, fmt: str) -> None:
 
 def _draw(series: Sequence[RecordingSeries], folder: Path, fmt: str) -> int:
     """Write the pictures of each recording (and the overlays of several); how many."""
-    from hil.plots.recording_plots import overlay_figures, recording_figures, write_figures
+    from hil.plots.recording_plots import (
+        OVERLAY,
+        overlay_figures,
+        recording_figures,
+        write_figures,
+    )
     from hil.plots.series import unique_stems
 
     written = 0
-    for one, stem in zip(series, unique_stems(series), strict=True):
+    for one, stem in zip(series, unique_stems(series, reserved=(OVERLAY,)), strict=True):
         files = write_figures(recording_figures(one, stem), folder, fmt)
         written += len(files)
         click.echo(f"{one.recording.path}: {', '.join(f.name for f in files)}")

@@ -88,13 +88,12 @@ def error_figure(runs: Sequence[Run], title: str = "") -> Figure:
     several = len(runs) > 1
     fig, axes = style.grid(2, 1, size=(9.5, 5.2) if several else None, sharex=True)
     position, velocity = axes[0, 0], axes[1, 0]
+    alpha = 0.7 if several else 1.0  # an overlay's later runs do not hide the first
     for index, (label, axis) in enumerate(runs):
         c = axis.cycles
-        colour = style.colour(index)
-        position.plot(
-            c["t"], c["error"] * style.MICROMETRES, color=colour, linewidth=0.8, label=label
-        )
-        velocity.plot(c["t"], c["velocity_error"] * style.MM_PER_S, color=colour, linewidth=0.8)
+        line = {"color": style.colour(index), "linewidth": 0.8, "alpha": alpha}
+        position.plot(c["t"], c["error"] * style.MICROMETRES, label=label, **line)
+        velocity.plot(c["t"], c["velocity_error"] * style.MM_PER_S, **line)
     if runs:
         for ax in (position, velocity):
             _mark_events(ax, runs[0][1])

@@ -140,12 +140,18 @@ def read_series(path: Path) -> RecordingSeries:
     return recording_series(recording, analyze(recording))
 
 
-def unique_stems(series: Sequence[RecordingSeries]) -> list[str]:
-    """Picture-name stems for several recordings, made unique (``a``, ``a-2``) when two files
-    of the same name come from different folders."""
-    seen: dict[str, int] = {}
+def unique_stems(series: Sequence[RecordingSeries], reserved: Sequence[str] = ()) -> list[str]:
+    """Picture-name stems for several recordings, unique among themselves and apart from
+    ``reserved`` (the overlays' stem): a recording's own stem, or the first of ``STEM-2``,
+    ``STEM-3`` ... not yet taken (two files ``a.mcap`` from two folders beside an ``a-2.mcap``,
+    or an ``overlay.mcap``)."""
+    taken = set(reserved)
     out = []
     for s in series:
-        n = seen[s.stem] = seen.get(s.stem, 0) + 1
-        out.append(s.stem if n == 1 else f"{s.stem}-{n}")
+        stem, n = s.stem, 1
+        while stem in taken:
+            n += 1
+            stem = f"{s.stem}-{n}"
+        taken.add(stem)
+        out.append(stem)
     return out

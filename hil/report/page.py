@@ -29,7 +29,7 @@ from hil.analysis.compare import (
 )
 from hil.analysis.result import AnalysisResult
 from hil.plots import style
-from hil.plots.recording_plots import Named, overlay_figures, recording_figures
+from hil.plots.recording_plots import OVERLAY, Named, overlay_figures, recording_figures
 from hil.plots.series import RecordingSeries, unique_stems
 
 if TYPE_CHECKING:
@@ -243,6 +243,11 @@ def _reproduction_html(group: Group) -> Iterator[str]:
         return
     yield f"<h3>hil reproduce {escape(rep.matrix.name)}: beside {escape(rep.matrix.source)}</h3>"
     yield f"<pre>{escape(rep.table)}</pre>"
+    if rep.missing:
+        yield (
+            f"<p>The document's statements are judged on every row: {rep.missing} of "
+            f"{len(rep.results)} rows have no recording in this folder.</p>"
+        )
     yield "<ul>"
     for check in rep.checks:
         mark, cls = ("holds", "holds") if check.holds else ("FAILS", "fails")
@@ -252,7 +257,7 @@ def _reproduction_html(group: Group) -> Iterator[str]:
 
 def _group_html(group: Group, anchor: str) -> Iterator[str]:
     yield f'<h2 id="{anchor}">{escape(group.title)}</h2>'
-    stems = unique_stems(group.series)
+    stems = unique_stems(group.series, reserved=(OVERLAY,))
     yield from _reproduction_html(group)
     if len(group.series) > 1:
         yield "<h3>comparison</h3>"

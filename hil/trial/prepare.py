@@ -18,7 +18,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 
@@ -120,20 +120,27 @@ def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> Tr
     return TrialPlan(rate, cycles, output or spec.output or default_output(spec))
 
 
+def resolved_spec(spec: TrialSpec) -> dict[str, Any]:
+    """The trial as its recording's ``trial.resolved`` JSON object holds it (read back with
+    :func:`hil.analysis.compare.resolved_trial`): every field but the file's text."""
+    resolved = asdict(spec)
+    resolved.pop("text")
+    overrides = spec.plant_overrides
+    resolved["plant_overrides"] = dict(overrides) if overrides is not None else None
+    return cast(dict[str, Any], json.loads(json.dumps(resolved, default=str, sort_keys=True)))
+
+
 def recording_metadata(
     spec: TrialSpec, plan: TrialPlan, engine: str = "bus"
 ) -> dict[str, dict[str, str]]:
     """The metadata records a trial's recording starts with: the trial (resolved, and the
     engine that ran it: ``bus`` or ``direct``), the plant (an emulated plant's preset text,
     untouched, and the overrides as JSON, ``{}`` for none), the software and the host."""
-    resolved = asdict(spec)
-    resolved.pop("text")
     overrides = spec.plant_overrides
-    resolved["plant_overrides"] = dict(overrides) if overrides is not None else None
     trial = {
         "name": spec.name,
         "source": spec.source,
-        "resolved": json.dumps(resolved, default=str, sort_keys=True),
+        "resolved": json.dumps(resolved_spec(spec), default=str, sort_keys=True),
         "rate_hz": repr(plan.rate),
         "cycles": str(plan.cycles),
         "mode": spec.mode.value,
