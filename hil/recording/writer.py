@@ -184,7 +184,8 @@ class Recorder:
         thread then only takes what those leave over beyond this backlog, and everything once
         the calls stop or the recorder closes), 0 <= thread_backlog < queue_size.
     :param live: called with every message written (topic, log time, JSON), e.g. a live
-        view's publisher; in the thread that writes.
+        view's publisher; in the thread that writes. If it raises, it is called no more and
+        the recording goes on (metadata ``recorder``, ``live_stopped``: why).
     :raises RecordingExistsError: if ``path`` exists and ``overwrite`` is False.
     :raises RecordingWriteError: if the file cannot be created or written.
     :raises ConfigError: for malformed metadata, attachments or options.
@@ -227,6 +228,7 @@ class Recorder:
         self._written = 0
         self._rejected = 0
         self._first_rejection = ""
+        self._live_failure = ""  # why the live sink was dropped, if it was
         self._error: RecordingWriteError | None = None
         self._closing = False
         self._close_lock = threading.Lock()
@@ -503,7 +505,10 @@ class Recorder:
         elif self._chunk_opened is None:
             self._chunk_opened = time.monotonic()
         if self._live is not None:
-            self._live(channel.topic, log_time, data)
+            try:
+                self._live(channel.topic, log_time, data)
+            except Exception as err:  # a live view is a by-product: it never costs the recording
+                self._live, self._live_failure = None, f"{channel.topic}: {err}"
 
     def _add_derived(self, derived: list[Derived]) -> None:
         """What the frame decoder gave (its records are well formed by construction)."""
@@ -549,6 +554,8 @@ class Recorder:
             data[f"written {topic}"] = str(channel.written)
         if self._first_rejection:
             data["first_rejection"] = self._first_rejection
+        if self._live_failure:
+            data["live_stopped"] = self._live_failure
         return data
 
 
