@@ -21,6 +21,7 @@ dictionary), by COB-ID.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Mapping
 from typing import Final
 
@@ -74,15 +75,13 @@ class FrameDecoder:
         self.sdo_values: dict[tuple[int, int], int] = {}
         self._sdo_seen = False  # SDO values came since the scaling was last looked for
         self._to_si: tuple[float, float, float] | None = None  # feedback_factors, once known
-        self._layouts = {
-            cob: (codec.pdo_struct(m), tuple(_SIGNALS.get(o.index, "") for o in m))
-            for cob, m in pdos.items()
-        }
+        self._layouts = {cob: _layout(m) for cob, m in pdos.items()}
         self._values: dict[str, int] = {}
         self._pending = False  # a PDO frame came since the last record
         self._time = 0
         self._cycle: int | None = None
         self._state: PowerState | None = None
+        self._statusword_seen: int | None = None  # the last one looked at
         self._out: list[Derived] = []
         handlers: dict[int, Callable[[int, CanFrame], None]] = {SYNC_ID: self._sync}
         handlers.update(dict.fromkeys(self._layouts, self._pdo))
@@ -120,18 +119,16 @@ class FrameDecoder:
         self._out.append((PDO_TOPIC, self._time, self._signals()))
 
     def _pdo(self, log_time: int, frame: CanFrame) -> None:
-        layout, names = self._layouts[frame.id]
+        layout, names, at_statusword = self._layouts[frame.id]
         try:
             values = layout.unpack(frame.data)
         except Exception:  # struct.error: a frame of another length is no PDO of the plan
             return
         if self._pending and frame.cycle != self._cycle:
             self._flush()  # the cycles ended (or began) without a SYNC between
-        for name, value in zip(names, values, strict=True):
-            if name:
-                self._values[name] = value
-                if name == "statusword":
-                    self._statusword(log_time, value)
+        self._values.update(zip(names, values, strict=True))  # no signal: key ""
+        if at_statusword >= 0:
+            self._statusword(log_time, values[at_statusword])
         self._pending = True
         self._time = log_time
         self._cycle = frame.cycle
@@ -158,6 +155,9 @@ class FrameDecoder:
         )
 
     def _statusword(self, log_time: int, statusword: int) -> None:
+        if statusword == self._statusword_seen:
+            return  # the same word codes the same state: no change
+        self._statusword_seen = statusword
         entry = state_change_entry(log_time, self.node_id, self._state, statusword)
         if entry is not None:
             self._state = power_state(statusword)
@@ -201,6 +201,14 @@ class FrameDecoder:
                 return (_NAN, _NAN, _NAN)
             self._to_si = self.scaling.feedback_factors()
         return self._to_si
+
+
+def _layout(mapping: PdoMapping) -> tuple[struct.Struct, tuple[str, ...], int]:
+    """A PDO's unpacking: its struct, the signal of each mapped object ("" for none) and where
+    the statusword is (-1 if it is not mapped)."""
+    names = tuple(_SIGNALS.get(o.index, "") for o in mapping)
+    at_statusword = names.index("statusword") if "statusword" in names else -1
+    return codec.pdo_struct(mapping), names, at_statusword
 
 
 def scaling_from_sdo(values: Mapping[tuple[int, int], int]) -> DriveScaling | None:
