@@ -31,8 +31,10 @@ import pytest
 from click.testing import CliRunner
 from numpy.typing import NDArray
 
+import hil.export.export as export_module
 from hil.cli.main import cli
 from hil.export.columns import column_name
+from hil.export.errors import ExportExistsError
 from hil.export.export import export_recording
 from hil.recording import CYCLE_TOPIC, TOPICS, TRUTH_TOPIC, Recording
 from hil.recording.live import FOXGLOVE_LAYOUT, LiveServer
@@ -182,6 +184,26 @@ def test_export_errors_name_the_option_the_file_and_keep_what_exists(
     missing = runner.invoke(cli, ["export", str(tmp_path / "nosuch.mcap"), "--format", "blf"])
     assert missing.exit_code == 1 and "nosuch.mcap" in missing.output
     assert "Traceback" not in missing.output
+
+
+def test_an_existing_output_is_refused_before_the_recording_is_read(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def never(path: Path) -> Recording:
+        raise AssertionError(f"{path} read although the output is refused")
+
+    monkeypatch.setattr(export_module, "read_recording", never)
+    recording = tmp_path / "long.mcap"
+    recording.write_bytes(b"")
+    log, tables = tmp_path / "kept.blf", tmp_path / "tables"
+    tables.mkdir()
+    for kept in (log, tables / "cycle.parquet"):
+        kept.write_text("someone's file\n")
+    for fmt, out in (("blf", log), ("parquet", tables)):
+        with pytest.raises(ExportExistsError):
+            export_recording(recording, fmt, out)
+    assert log.read_text() == (tables / "cycle.parquet").read_text() == "someone's file\n"
+    assert sorted(p.name for p in tables.iterdir()) == ["cycle.parquet"]
 
 
 # -- a CAN log analysed from its frames ---------------------------------------------------

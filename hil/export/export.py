@@ -71,13 +71,13 @@ def export_recording(
             recording, f"unknown format {fmt!r}; expected one of {', '.join(FORMATS)}"
         )
     target = default_output(recording, fmt) if output is None else output
-    data = read_recording(recording)
-    if fmt in LOG_FORMATS:
+    if fmt in LOG_FORMATS:  # the output checked before the recording is read (it may be long)
         if target.suffix.lower() != f".{fmt}":
             raise ExportError(
                 target, f"--format {fmt} writes a file ending in .{fmt} (readers go by suffix)"
             )
         _check_target(target, recording, force)
+        data = read_recording(recording)
         _write_atomically(target, lambda p: write_can_log(data.frames, p, fmt))
         return [target]
     table_format: TableFormat = "csv" if fmt == "csv" else "parquet"
@@ -86,6 +86,7 @@ def export_recording(
     files = table_files(target, table_format)
     for path in files.values():
         _check_target(path, recording, force)
+    data = read_recording(recording)
     target.mkdir(parents=True, exist_ok=True)
     for topic, path in files.items():
         _write_atomically(path, functools.partial(_table, data, topic, table_format))
