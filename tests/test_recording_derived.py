@@ -1,10 +1,12 @@
 """The topics the recorder derives from the frames (``/can/pdo``, ``/log``), from frames built
-byte by byte as CiA 301/402 lays them out, and a live sink that fails without costing the
-recording."""
+byte by byte as CiA 301/402 lays them out, a live sink that fails without costing the
+recording, and warnings on ``/log`` at the time they are issued."""
 
 from __future__ import annotations
 
 import math
+import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -14,6 +16,7 @@ from hil.recording import FRAMES_TOPIC, CanFrame, Direction, Recorder, read_reco
 from hil.recording.log_topic import LOG_TOPIC, LogEntry, LogLevel
 from hil.recording.pdo_decoder import FrameDecoder
 from hil.recording.schemas import PDO_TOPIC, PdoSignals
+from hil.trial.story import logged_warnings
 
 NODE = 5  # COB-IDs: TPDO1 0x185, TPDO2 0x285, RPDO1 0x205, EMCY 0x085, SDO 0x585 / 0x605
 LEAD = 0.01  # [m/rev] 0x6092: 10000 um per revolution
@@ -142,3 +145,29 @@ def test_a_failing_live_sink_costs_the_recording_nothing(tmp_path: Path) -> None
     assert len(back.frames) == 200 and len(back.pdo) == 50
     assert len(calls) == 3  # not called after it failed
     assert back.metadata["recorder"]["live_stopped"].endswith("the viewer went away")
+
+
+def test_a_warning_is_logged_when_it_is_issued_and_shown_at_once() -> None:
+    logged: list[LogEntry] = []
+    shown: list[str] = []
+
+    def show(message: Warning | str, *args: object) -> None:
+        shown.append(str(message))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        with logged_warnings(logged.append):
+            before = time.time_ns()
+            warnings.warn("the bus is busy", RuntimeWarning, stacklevel=1)
+            assert shown == ["the bus is busy"] and len(logged) == 1  # not at the end
+            after = time.time_ns()
+        assert warnings.showwarning is show  # restored
+    (entry,) = logged
+    assert before <= entry.time_ns <= after
+    assert (entry.level, entry.message, entry.name) == (
+        LogLevel.WARNING,
+        "RuntimeWarning: the bus is busy",
+        "warnings",
+    )
+    assert entry.file == __file__ and entry.line > 0

@@ -21,7 +21,6 @@ import heapq
 import math
 import operator
 import time
-import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -39,7 +38,7 @@ from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
 from hil.trial.controller import TrialController
 from hil.trial.prepare import PreparedTrial, recording_metadata
 from hil.trial.runner import Progress, TrialResult
-from hil.trial.story import end_entries, start_entry, warning_entries
+from hil.trial.story import end_entries, logged_warnings, start_entry
 from kernel.errors import ConfigError
 from protocols import codec
 from protocols.truth import drive_truth
@@ -127,9 +126,8 @@ def run_direct(
         gc.freeze()
     started = time.perf_counter()
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        with logged_warnings(records.log.append):
             cycles, aborted = _loop(trial, drive, others, link, records, truth, stop, progress)
-        records.log += warning_entries(caught)
     finally:
         wall_time = time.perf_counter() - started
         if freezing:

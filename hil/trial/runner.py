@@ -13,7 +13,6 @@ and the recording is finished (with what the run came to, metadata record ``"run
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -33,7 +32,7 @@ from hil.trial.controller import TrialController
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
-from hil.trial.story import end_entries, start_entry, warning_entries
+from hil.trial.story import end_entries, logged_warnings, start_entry
 from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
@@ -133,9 +132,9 @@ def execute_trial(
         live=live,
     ) as recorder:
         recorder.log(start_entry(trial, "bus"))
-        with warnings.catch_warnings(record=True) as caught:
+        with logged_warnings(recorder.log):
             result = _run(trial, recorder, stop, progress)
-        for entry in (*warning_entries(caught), *end_entries(result)):
+        for entry in end_entries(result):
             recorder.log(entry)
         recorder.add_metadata(RUN_METADATA, result.metadata())
         return result

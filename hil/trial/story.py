@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Iterable
-from typing import Protocol
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Protocol, TextIO
 
 from hil.recording.log_topic import LogEntry, LogLevel
 from hil.trial.prepare import PreparedTrial
 
-__all__ = ["end_entries", "start_entry", "warning_entries"]
+__all__ = ["end_entries", "logged_warnings", "start_entry"]
 
 
 class Ended(Protocol):
@@ -77,19 +78,33 @@ def end_entries(result: Ended) -> list[LogEntry]:
     return entries
 
 
-def warning_entries(caught: Iterable[warnings.WarningMessage]) -> list[LogEntry]:
-    """The warnings caught while the trial ran (each is shown again as Python shows it)."""
-    entries = []
-    for w in caught:
-        warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
-        entries.append(
+@contextmanager
+def logged_warnings(log: Callable[[LogEntry], object]) -> Iterator[None]:
+    """Inside: every warning shown is also given to ``log`` as an entry, when it is issued
+    (its time on the timeline) and in the thread that issues it; it is shown as Python shows
+    it, at once. The warning filters and ``warnings.showwarning`` are restored on leaving."""
+    show = warnings.showwarning
+
+    def show_and_log(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        log(
             LogEntry(
                 time.time_ns(),
                 LogLevel.WARNING,
-                f"{w.category.__name__}: {w.message}",
+                f"{category.__name__}: {message}",
                 "warnings",
-                str(w.filename),
-                int(w.lineno),
+                str(filename),
+                int(lineno),
             )
         )
-    return entries
+        show(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show_and_log
+        yield
