@@ -88,7 +88,7 @@ def _assert_frames_equal(table: Table, back: list[can.Message], times: NDArray[A
 def test_frames_written_as_a_python_can_log_read_back_equal(
     faulted: Recording, tmp_path: Path, fmt: str
 ) -> None:
-    out = export_recording(faulted.path, fmt, tmp_path / f"bus.{fmt}")[0]
+    out = export_recording(faulted.path, fmt, tmp_path / f"bus.{fmt}").files[0]
     frames = faulted.frames
     seconds = frames[LOG_TIME] * 1e-9
     if fmt == "asc":  # ASC keeps times relative to its first frame (the header: to the ms)
@@ -103,7 +103,7 @@ def test_frames_written_as_a_python_can_log_read_back_equal(
 
 @pytest.mark.skipif(importlib.util.find_spec("asammdf") is None, reason="extra mf4 not installed")
 def test_frames_written_as_mf4_read_back_equal(faulted: Recording, tmp_path: Path) -> None:
-    out = export_recording(faulted.path, "mf4", tmp_path / "bus.mf4")[0]
+    out = export_recording(faulted.path, "mf4", tmp_path / "bus.mf4").files[0]
     back = _read_back(out)
     _assert_frames_equal(faulted.frames, back, faulted.frames[LOG_TIME] * 1e-9)
 
@@ -155,6 +155,13 @@ def test_parquet_and_csv_tables_equal_the_recordings_fields(
         "u_total_N",
         "ref_acceleration_m_per_s2",
     } <= set(cycle)
+    for log in (
+        pq.read_table(tmp_path / "pq" / "log.parquet"),
+        pa_csv.read_csv(tmp_path / "csv" / "log.csv"),
+    ):  # the /log events, the fault among them
+        assert log.column("log_time_ns").to_pylist() == [e.time_ns for e in faulted.log]
+        assert log.column("message").to_pylist() == [e.message for e in faulted.log]
+        assert log.column("level").to_pylist() == [e.level.name for e in faulted.log]
     frames = pq.read_table(tmp_path / "pq" / "frames.parquet")
     assert frames.column("data").to_pylist() == list(faulted.frames["data"])
     assert frames.column("direction").to_pylist() == list(faulted.frames["direction"])
@@ -212,7 +219,7 @@ def test_an_existing_output_is_refused_before_the_recording_is_read(
 def test_analyze_reads_a_can_log_and_says_what_frames_cannot_tell(
     faulted: Recording, tmp_path: Path
 ) -> None:
-    log = export_recording(faulted.path, "blf", tmp_path / "session.blf")[0]
+    log = export_recording(faulted.path, "blf", tmp_path / "session.blf").files[0]
     result = CliRunner().invoke(cli, ["analyze", str(log), "--json"])
     assert result.exit_code == 0, result.output
     report = json.loads(result.output)
@@ -441,3 +448,40 @@ def test_live_with_the_direct_engine_names_the_option(tmp_path: Path) -> None:
     )
     assert result.exit_code == 2 and "--live" in result.output
     assert not out.exists()
+
+
+def test_a_table_export_that_fails_leaves_every_table_as_it_was(
+    faulted: Recording, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With --force over an earlier export, a failure while writing the fourth table leaves
+    all of the earlier tables (not three new ones beside old ones), and no partial file."""
+    from hil.export import tables
+
+    folder = tmp_path / "tables"
+    export_recording(faulted.path, "csv", folder)
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    real, calls = tables.write_table, []
+
+    def failing(recording: Recording, topic: str, path: Path, fmt: tables.TableFormat) -> None:
+        calls.append(topic)
+        if len(calls) == 4:
+            raise OSError(28, "No space left on device")
+        real(recording, topic, path, fmt)
+
+    monkeypatch.setattr("hil.export.export.write_table", failing)
+    with pytest.raises(Exception, match="No space left"):
+        export_recording(faulted.path, "csv", folder, force=True)
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
+def test_exporting_a_recording_cut_short_says_so_and_exports_what_it_holds(
+    faulted: Recording, tmp_path: Path
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    data = faulted.path.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    result = CliRunner().invoke(cli, ["export", str(cut), "--format", "blf"])
+    assert result.exit_code == 0, result.output
+    assert "warning: " in result.stderr and "cut short" in result.stderr
+    back = _read_back(tmp_path / "cut.blf")
+    assert 0 < len(back) < len(faulted.frames)

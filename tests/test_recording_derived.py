@@ -115,11 +115,13 @@ def test_emcy_error_code_le16_register_and_manufacturer_bytes() -> None:
         _frame(0x085, "1286210418FCFFFF"),  # 0x8612, register 0x21, condition 4, -1000 counts
         _frame(0x085, "0000000000000000"),  # error reset
         _frame(0x086, "1286210418FCFFFF"),  # another node's EMCY
-        _frame(0x085, "1286"),  # no EMCY (CiA 301: 8 bytes)
+        _frame(0x085, "1286"),  # no EMCY (CiA 301: 8 bytes): a warning, with its bytes
     ]
     _, log = _decode(frames)
-    assert len(log) == 2
-    fault, reset = log
+    assert len(log) == 3
+    fault, reset, malformed = log
+    assert malformed.level is LogLevel.WARNING and malformed.name == f"node {NODE}"
+    assert malformed.message.startswith("malformed EMCY frame (2 bytes: 1286)")
     assert fault.level is LogLevel.ERROR and fault.message == (
         "EMCY 0x8612 REFERENCE_LIMIT, error register 0x21 (GENERIC, DEVICE_PROFILE), "
         "condition POSITION_BELOW_MIN, manufacturer bytes 0418fcffff"

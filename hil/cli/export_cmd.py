@@ -15,8 +15,8 @@ from hil.export.export import FORMATS, export_recording
 @click.option(
     "--format", "fmt", type=click.Choice(FORMATS), required=True,
     help="asc, blf, mf4: the CAN frames as a python-can log (one file); csv, parquet: a "
-    "directory with one table per topic (frames, cycle, truth, pdo; SI units in the column "
-    "names; frames.csv in python-can's CSV)",
+    "directory with one table per topic (frames, cycle, truth, pdo, log; SI units in the "
+    "column names; frames.csv in python-can's CSV)",
 )  # fmt: skip
 @click.option(
     "--out", "output", type=click.Path(path_type=Path), default=None,
@@ -26,5 +26,8 @@ from hil.export.export import FORMATS, export_recording
 @friendly_errors
 def export_command(recording: Path, fmt: str, output: Path | None, force: bool) -> None:
     """Export RECORDING (MCAP) for CANalyzer, PCAN-View, SavvyCAN, can.LogReader or pandas."""
-    for path in export_recording(recording, fmt, output, force=force):
+    exported = export_recording(recording, fmt, output, force=force)
+    if exported.problem:
+        click.echo(f"warning: {recording} was cut short: {exported.problem}", err=True)
+    for path in exported.files:
         click.echo(f"wrote {path}")

@@ -4,7 +4,8 @@ A CAN-log format writes one file (default: the recording's name with the format'
 table format a directory (default: the recording's name without ``.mcap`` plus ``_csv`` or
 ``_parquet``; see :mod:`hil.export.tables`). An output that exists is replaced only with
 ``force``, never the recording itself; each file is written beside its target under a
-temporary name and renamed into place when complete, so a failed export leaves what was there.
+temporary name and renamed into place when complete (the tables: every one of them written
+first, then all renamed), so a failed export leaves what was there.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
@@ -20,7 +22,7 @@ from hil.export.errors import ExportError, ExportExistsError
 from hil.export.tables import TABLE_FORMATS, TableFormat, table_files, write_table
 from hil.recording.reader import Recording, read_recording
 
-__all__ = ["FORMATS", "LOG_FORMATS", "default_output", "export_recording"]
+__all__ = ["FORMATS", "LOG_FORMATS", "Exported", "default_output", "export_recording"]
 
 LOG_FORMATS: Final = tuple(f for f in CAN_FORMATS if f not in TABLE_FORMATS)
 """The formats that write one python-can log file (``csv`` writes the tables, its frames in
@@ -56,9 +58,35 @@ def _write_atomically(path: Path, write: Callable[[Path], object]) -> None:
         partial.unlink(missing_ok=True)
 
 
+@dataclass(frozen=True)
+class Exported:
+    """What an export wrote, and the reader's word on a recording that was cut short (empty
+    for a complete one): what it holds was exported."""
+
+    files: list[Path]
+    problem: str = ""
+
+
+def _write_all_atomically(writes: dict[Path, Callable[[Path], object]]) -> None:
+    """Write every file under a temporary name; only when all are written, rename each into
+    place (a failure before leaves every target as it was)."""
+    partials = {path: path.with_name(f".{path.name}.partial{path.suffix}") for path in writes}
+    try:
+        for path, write in writes.items():
+            try:
+                write(partials[path])
+            except OSError as err:
+                raise ExportError(path, f"cannot be written ({err.strerror or err})") from err
+        for path, partial in partials.items():
+            os.replace(partial, path)
+    finally:
+        for partial in partials.values():
+            partial.unlink(missing_ok=True)
+
+
 def export_recording(
     recording: Path, fmt: str, output: Path | None = None, *, force: bool = False
-) -> list[Path]:
+) -> Exported:
     """Export ``recording`` (MCAP) as ``fmt``; returns the files written.
 
     :raises ExportError: for an output that cannot be written, is the recording or (a CAN log
@@ -79,7 +107,7 @@ def export_recording(
         _check_target(target, recording, force)
         data = read_recording(recording)
         _write_atomically(target, lambda p: write_can_log(data.frames, p, fmt))
-        return [target]
+        return Exported([target], data.problem if data.truncated else "")
     table_format: TableFormat = "csv" if fmt == "csv" else "parquet"
     if target.exists() and not target.is_dir():
         raise ExportError(target, f"is a file; --format {fmt} writes a directory of tables")
@@ -88,9 +116,13 @@ def export_recording(
         _check_target(path, recording, force)
     data = read_recording(recording)
     target.mkdir(parents=True, exist_ok=True)
-    for topic, path in files.items():
-        _write_atomically(path, functools.partial(_table, data, topic, table_format))
-    return list(files.values())
+    _write_all_atomically(
+        {
+            path: functools.partial(_table, data, topic, table_format)
+            for topic, path in files.items()
+        }
+    )
+    return Exported(list(files.values()), data.problem if data.truncated else "")
 
 
 def _table(recording: Recording, topic: str, fmt: TableFormat, path: Path) -> None:

@@ -138,12 +138,16 @@ def _name(enum: type[IntEnum], value: int) -> str:
 
 def emcy_entry(time_ns: int, node_id: int, data: bytes) -> LogEntry | None:
     """The entry of an EMCY frame's data (CiA 301: error code, error register, manufacturer
-    bytes; this drive's byte 3 names the condition); None for data that is no EMCY. An error
-    reset (code 0) is INFO, any other code ERROR."""
+    bytes; this drive's byte 3 names the condition). An error reset (code 0) is INFO, any
+    other code ERROR; a frame on the EMCY COB-ID that is no EMCY (CiA 301 fixes 8 bytes) a
+    WARNING with its bytes: a real drive that sends one is worth a look. None: no frame data."""
+    if not data:
+        return None
     try:
         emcy = codec.decode_emcy(data)
-    except DecodeError:
-        return None
+    except DecodeError as err:
+        message = f"malformed EMCY frame ({len(data)} bytes: {bytes(data).hex()}): {err}"
+        return LogEntry(time_ns, LogLevel.WARNING, message, f"node {node_id}")
     code = emcy.error_code
     register = ", ".join(b.name or "" for b in ErrorRegister if emcy.error_register & b)
     condition = _name(ManufacturerCode, emcy.manufacturer[0]) if emcy.manufacturer else ""
