@@ -74,13 +74,13 @@ def test_hil_run_reports_a_bad_plant_kind_or_key_before_loading_the_heavy_parts(
 def test_an_option_that_makes_the_trial_invalid_is_named_in_the_error() -> None:
     """--rate 3 puts 002's 8 Hz lead zero above Nyquist: the shipped file is fine, the option
     is not, and the error says so; found by the trial's check, before any process, bus or
-    recording starts (no trial runner, no scipy.signal loaded)."""
+    recording starts (no python-can, MCAP, recorder, trial runner or scipy.signal loaded)."""
     probe = (
         "import sys; from hil.cli.main import cli\n"
         "try: cli.main(['run', 'hapticmaster-pd-gms', '--rate', '3'], standalone_mode=True)\n"
         "except SystemExit as e: code = e.code\n"
-        "print(code, sorted(m for m in ('scipy.signal', 'hil.trial.runner', 'hil.trial.direct')"
-        " if m in sys.modules))"
+        "print(code, sorted(m for m in ('scipy.signal', 'hil.trial.runner', 'hil.trial.direct',"
+        " 'hil.trial.prepare', 'can', 'mcap', 'hil.recording') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "1 []", out.stdout + out.stderr

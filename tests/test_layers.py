@@ -69,6 +69,7 @@ DRIVE_EMULATOR_USERS: dict[str, set[str]] = {
     "hil.cli.presets_cmd": {"drive_emulator.presets"},
     "hil.cli.trial_options": {"drive_emulator.preset_files"},
     "hil.trial.prepare": {"drive_emulator.presets", "drive_emulator.plant"},
+    "hil.trial.plan": {"drive_emulator.presets"},
     "hil.trial.direct": {
         "drive_emulator.direct_drive",
         "drive_emulator.host",

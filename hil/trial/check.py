@@ -13,7 +13,7 @@ from hil.control.dob import DisturbanceObserver
 from hil.control.excitation import build_excitation
 from hil.control.factory import build_controller
 from hil.reference.factory import build_reference
-from hil.trial.prepare import compensator_parameters, plan_trial
+from hil.trial.plan import compensator_parameters, plan_trial
 from hil.trial.spec import TrialSpec, check_plant
 from kernel.errors import ConfigError
 

@@ -15,7 +15,6 @@ import math
 import platform
 import socket
 import sys
-import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, cast
@@ -25,7 +24,6 @@ import can
 import hil
 from hil.bus import BusConfig
 from hil.compensation import Compensator, build_compensator
-from hil.compensation.presets import identified_parameters, parameters_in, preset_source
 from hil.compensation.sinc import SincCompensator
 from hil.control.base import FeedbackController
 from hil.control.dob import DisturbanceObserver
@@ -40,6 +38,7 @@ from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
 from hil.reference.factory import build_reference
 from hil.reference.patterns import default_epsilon
+from hil.trial.plan import TrialPlan, compensator_parameters, default_output, plan_trial
 from hil.trial.spec import DobSpec, TrialSpec
 from kernel.errors import ConfigError
 
@@ -53,32 +52,6 @@ __all__ = [
     "prepare_trial",
     "recording_metadata",
 ]
-
-
-@dataclass(frozen=True)
-class TrialPlan:
-    """What a trial resolves to before anything starts: rate [Hz], cycles, output file."""
-
-    rate: float
-    cycles: int
-    output: Path
-
-
-def default_output(spec: TrialSpec, folder: Path = Path("recordings")) -> Path:
-    """``recordings/NAME-YYYYmmdd-HHMMSS.mcap``."""
-    return folder / f"{spec.name}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
-
-
-def _plant_rate(spec: TrialSpec) -> float:
-    """The trial's rate, else the emulated plant's (the untouched preset: overrides change
-    axis tables, never the cycle rate)."""
-    if spec.rate is not None:
-        return spec.rate
-    if spec.bus is not None:
-        raise ConfigError(spec.source, "rate", "a cycle rate in Hz for a drive on a given bus")
-    from drive_emulator.presets import load_preset  # the emulated plant's own rate
-
-    return load_preset(spec.plant).axis(spec.axis).cycle_rate
 
 
 def check_plant_overrides(spec: TrialSpec) -> None:
@@ -109,15 +82,6 @@ def check_plant_overrides(spec: TrialSpec) -> None:
                 f"({', '.join(overrides)}) leave plant {preset.name} axis {name} unfit to "
                 f"emulate: '{err.key}': {err.expected}",
             ) from err
-
-
-def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> TrialPlan:
-    """The cycle rate (the trial's, else the emulated plant's), the cycles of the duration (the
-    trial's, else the reference's) and the output file (given, the trial's, else dated)."""
-    rate = _plant_rate(spec)
-    duration = spec.duration if spec.duration is not None else reference.duration
-    cycles = max(1, round(duration * rate))
-    return TrialPlan(rate, cycles, output or spec.output or default_output(spec))
 
 
 def resolved_spec(spec: TrialSpec) -> dict[str, Any]:
@@ -181,30 +145,6 @@ class PreparedTrial:
     bus: BusConfig
     emulated: bool
     force: bool
-
-
-def compensator_parameters(spec: TrialSpec) -> tuple[dict[str, Any], str]:
-    """The trial's compensator parameters and the file they come from: a ``parameters`` file
-    (``[compensator] parameters`` or ``hil run --parameters``), the ``[compensator]`` table,
-    or, for a table with only the kind, those identified for the plant (``hil/compensation/
-    presets``). Never from the plant preset: the plant overrides stay unseen by the
-    compensator.
-
-    :raises ConfigError: naming the parameter file, when it has no table of the kind.
-    """
-    if spec.compensator_parameters is not None:
-        path = spec.compensator_parameters
-        found = parameters_in(path, spec.compensator_kind)
-        if found is None:
-            raise ConfigError(
-                str(path), "kinds", f"a [kinds.{spec.compensator_kind}] table for the trial's "
-                f"{spec.compensator_kind} compensator",
-            )  # fmt: skip
-        return found, str(path)
-    if spec.compensator:
-        return dict(spec.compensator), spec.source
-    params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
-    return params, preset_source(spec.plant) if params else spec.source
 
 
 def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
