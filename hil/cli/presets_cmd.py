@@ -18,7 +18,7 @@ from hil.trial.spec import load_trial, trial_names
 def presets_command() -> None:
     """List the plant presets, the trials and the sweeps shipped with the bench, and the
     controller, reference and compensator kinds with their parameters (required; optional
-    with their defaults)."""
+    with their defaults), and where the Foxglove layout for recordings is."""
     click.echo("plants:")
     for name in preset_names():
         preset = load_preset(name)
@@ -36,6 +36,9 @@ def presets_command() -> None:
     for name in sweep_names():
         sweep = load_sweep(name)
         click.echo(f"  {name:22s} {sweep.size():5d} points  {sweep.description}")
+    from hil.recording.live import FOXGLOVE_LAYOUT
+
+    click.echo(f"foxglove layout: {FOXGLOVE_LAYOUT}")
     for title, kinds in (
         ("controller kinds", CONTROLLERS),
         ("reference kinds", REFERENCES),
