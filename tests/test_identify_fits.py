@@ -29,6 +29,8 @@ from hil.identify.frf_fit import (
 )
 from hil.identify.plots_fits import plot_frf, plot_hysteresis, plot_rigid_body
 from hil.identify.presliding_fit import (
+    SincFit,
+    fit_lugre_loop,
     fit_maxwell_slip,
     fit_sinc,
     initial_stiffness,
@@ -381,3 +383,78 @@ def test_plots_write_pictures(tmp_path: Path, gms_loop: tuple[Array, ...]) -> No
     assert image.imread(str(loop)).shape[:2] == (HEIGHT, WIDTH)
     for path in (loop, frf_path, rigid):
         assert _varied(path) > 0.05, path
+
+
+# -- quantised records: the encoder's counts (the HapticMaster's 5.1 um) -----------------------
+
+Q = 0.0102 / 2000  # m per count: 002's lead over its 2000-count encoder
+
+
+def _counts(x: Array, phase: float) -> Array:
+    """What an encoder of resolution Q reads (relative to rest) when rest sits at ``phase``
+    of a count."""
+    return np.floor(x / Q + phase) * Q
+
+
+@pytest.fixture(scope="module")
+def quantised_loop() -> tuple[Array, Array, Array]:
+    """002 Table 6.1's GMS along a presliding loop of +-60 um (elements 3 and 4 never slip in
+    it), read through the 5.1 um encoder: counts, force, the true displacement."""
+    model = GMSFriction.from_saturation_forces(CURVE, K, W, 1.0e4)
+    x, f = _loop(model, 6.0e-5, LOOP_SPEED, 5e-8)
+    return _counts(x, 0.37), f, x
+
+
+def test_quantised_maxwell_slip_reproduces_the_loop_and_lumps_what_one_count_hides(
+    quantised_loop: tuple[Array, ...],
+) -> None:
+    x, f, _ = quantised_loop
+    fit = fit_maxwell_slip(x, f, 4, "least-squares", quantisation=Q)
+    assert fit.quantisation == Q
+    assert fit.residual < 0.05 and fit.count_residual < 0.3
+    # element 1 slips after 1.5 um, within a count: lumped, its stiffness bounded below
+    assert fit.lumped >= 1 and fit.stiffness_bound <= K[0]
+    assert fit.stiffnesses[0] >= fit.stiffness_bound
+    # beyond one count the fitted virgin curve is the true one (the split into elements there
+    # is not unique: element 2 and the never-slipping 3 and 4 shape it together)
+    grid = np.linspace(Q, 6.0e-5, 200)
+    true = np.minimum(np.outer(grid, K), _true_saturation()).sum(axis=1)
+    fitted = np.minimum(np.outer(grid, fit.stiffnesses), fit.saturation_forces).sum(axis=1)
+    assert np.max(np.abs(fitted - true)) < 0.03 * fit.force_range
+    construction = fit_maxwell_slip(x, f, 4, "construction", quantisation=Q)
+    assert construction.residual < 0.1
+
+
+def test_quantised_lugre_loop_recovers_sigma0_and_the_loop_width(
+    quantised_loop: tuple[Array, ...],
+) -> None:
+    sigma0 = 1.3e6  # N/m, 002 section 6.3
+    model = LuGreFriction(CURVE, sigma0, 0.0)
+    x, f = _loop(model, 3.0e-5, LOOP_SPEED, 5e-8)
+    fit = fit_lugre_loop(_counts(x, 0.6), f, Q)
+    assert fit.sigma0 == pytest.approx(sigma0, rel=0.15)
+    assert fit.residual < 0.05
+    assert initial_stiffness(_counts(x, 0.6), f, quantisation=Q) == fit.sigma0
+    counts, force, truth = quantised_loop
+    width = presliding_displacement(counts, force, branch="loop", quantisation=Q)
+    assert abs(width - float(np.ptp(truth))) <= 2 * Q  # reversal to reversal, within a count each
+
+
+def test_quantised_sinc_recovers_a0_and_xs() -> None:
+    a0, xs = 33.0, 1.5e-4
+    d = np.linspace(0.0, 1.6e-4, 4000)
+    f = SincFit(a0, xs, 0.0).forces(d)
+    fit = fit_sinc(_counts(d, 0.25), f, quantisation=Q)
+    assert fit.amplitude == pytest.approx(a0, rel=0.02)
+    assert fit.presliding_displacement == pytest.approx(xs, rel=0.05)
+    assert fit.residual < 0.02
+
+
+def test_quantised_fits_refuse_a_bad_resolution_and_a_loop_below_two_counts(
+    quantised_loop: tuple[Array, ...],
+) -> None:
+    x, f, _ = quantised_loop
+    with pytest.raises(IdentificationError, match="resolution > 0"):
+        fit_maxwell_slip(x, f, quantisation=0.0)
+    with pytest.raises(IdentificationError, match="crosses 1 count"):
+        fit_maxwell_slip(np.minimum(x, Q), f, quantisation=Q)

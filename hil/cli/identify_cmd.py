@@ -64,7 +64,8 @@ def _floats(text: str | None, option: str) -> list[float] | None:
 @click.option("--level", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="break-away ramps' top force [N] (default 60)")  # fmt: skip
 @click.option("--amplitude", type=click.FloatRange(min=0.0, min_open=True), default=None,
-              help="hysteresis force amplitude (25 N) or the FRF chirp's (20 N)")  # fmt: skip
+              help="hysteresis force amplitude (default 0.9 x the lower break-away force "
+              "measured at the loop's rest first) or the FRF chirp's (20 N)")  # fmt: skip
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="write the identified parameters (compensator-parameter format; merged "
               "into an existing file of the same plant)")  # fmt: skip

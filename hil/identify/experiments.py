@@ -177,14 +177,29 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
     return data
 
 
+HYSTERESIS_FRACTION = 0.9
+"""The presliding loop's force amplitude, as a fraction of the lower of the two break-away
+forces measured at the loop's rest position just before (002 5.3 took its loop close to
+break-away: +-40 N for 35-45 N)."""
+HYSTERESIS_REST = 0.0
+"""m: where the presliding loop is taken (the stroke's origin)."""
+
+
+def hysteresis_probe_trial(setup: Setup) -> dict[str, Any]:
+    """The break-away ramps, one each way, at the loop's rest position (the amplitude rule)."""
+    probe = replace(setup, options={**setup.options, "positions": [HYSTERESIS_REST]})
+    return breakaway_trial(probe)
+
+
 def hysteresis_trial(setup: Setup) -> dict[str, Any]:
-    """Open loop at rest: a triangle force of ``amplitude`` (default 34 N, below 002's
-    35-45 N break-away), 3 cycles of 4 s."""
+    """Open loop at rest: a triangle force of ``amplitude`` [N] (the option; :func:`identify`
+    sets :data:`HYSTERESIS_FRACTION` of the break-away measured there), 3 cycles of 4 s."""
     amplitude = float(_option(setup, "amplitude", 34.0))
     period, cycles = 4.0, 3
     data = _base_trial(setup, "identify-hysteresis")
     data["controller"] = {"kind": "open-loop"}
-    data["reference"] = {"kind": "positions", "positions": [0.0], "rest": period * cycles + 0.5}
+    rest = period * cycles + 0.5
+    data["reference"] = {"kind": "positions", "positions": [HYSTERESIS_REST], "rest": rest}
     data["excitation"] = {
         "kind": "presliding", "amplitude": amplitude, "period": period, "cycles": cycles,
         "start": 0.25,
@@ -247,6 +262,7 @@ TRIALS: dict[str, Callable[[Setup], dict[str, Any]]] = {
     "friction-map": friction_map_trial,
     "breakaway": breakaway_trial,
     "hysteresis": hysteresis_trial,
+    "hysteresis-probe": hysteresis_probe_trial,
     "frf": frf_trial,
     "frf-presliding": presliding_frf_trial,
     "rigid-body": rigid_body_trial,
@@ -266,7 +282,8 @@ def experiment_trial(experiment: str, setup: Setup) -> TrialSpec:
 @dataclass(frozen=True)
 class Record:
     """The recorded columns the fits read (SI, one sample per cycle), the cycle rate [Hz],
-    the controller's kind, and the plant named in the recording."""
+    the controller's kind, the plant named in the recording and the position's resolution
+    [m per count] as the drive reports it (:func:`encoder_resolution`; None when unknown)."""
 
     t: FloatArray
     position: FloatArray
@@ -281,6 +298,7 @@ class Record:
     controller: str
     plant: str
     path: Path
+    resolution: float | None = None
 
 
 def read_record(path: Path) -> Record:
@@ -310,7 +328,33 @@ def read_record(path: Path) -> Record:
         total, sent, np.asarray(c["u_extra"], dtype=float), rate,
         str(resolved.get("controller_kind", "")),
         str(rec.metadata.get("plant", {}).get("preset", "")), path,
+        encoder_resolution(rec.metadata.get("plant", {})),
     )  # fmt: skip
+
+
+def encoder_resolution(plant: Mapping[str, str]) -> float | None:
+    """The position's resolution [m per count] of a recording's drive, as its link reads it
+    (the encoder's counts per revolution, 0x608F, and the lead, 0x6092, through
+    :class:`protocols.units.DriveScaling`): from the plant preset recorded in the metadata
+    and its overrides of ``encoder.counts_per_rev`` / ``transmission.lead``; None for a
+    recording without them (a real drive's)."""
+    import json
+    import tomllib
+
+    from protocols.units import DriveScaling
+
+    text = plant.get("preset_toml", "")
+    if not text:
+        return None
+    axes = tomllib.loads(text).get("axes", {})
+    name = plant.get("axis", "") or next(iter(axes), "")
+    axis = axes.get(name, {})
+    overrides = json.loads(plant.get("overrides", "") or "{}")
+    counts = overrides.get("encoder.counts_per_rev", axis.get("encoder", {}).get("counts_per_rev"))
+    lead = overrides.get("transmission.lead", axis.get("transmission", {}).get("lead"))
+    if counts is None or lead is None:
+        return None
+    return DriveScaling(int(counts), 1.0, float(lead)).feedback_factors()[0]
 
 
 def _relative(values: Mapping[str, float], intervals: Mapping[str, float]) -> str:
@@ -386,11 +430,20 @@ def _window(record: Record) -> slice:
 
 
 def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Identified:
+    """The presliding loop's fits, with the encoder's resolution when the recording gives it
+    (quantisation-aware, :mod:`hil.identify.presliding_branches`).
+
+    :raises IdentificationError: the loop slid beyond the break-away displacement, clipped
+        force, or a fit's refusal.
+    """
+    from hil.identify.breakaway_fit import DEFAULT_THRESHOLD
     from hil.identify.presliding_fit import (
+        fit_lugre_loop,
         fit_maxwell_slip,
         fit_sinc,
         initial_stiffness,
         presliding_displacement,
+        turning_points,
     )
 
     w = _window(record)
@@ -398,46 +451,85 @@ def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Iden
     f = record.u_sent[w]
     if np.any(np.abs(record.u_total[w] - f) > 1e-6):
         raise IdentificationError("hysteresis", "a force within the drive's limit (clipped)")
-    construction = fit_maxwell_slip(x, f, elements=elements, method="construction")
-    least = fit_maxwell_slip(x, f, elements=elements, method="least-squares")
-    sigma0 = initial_stiffness(x, f)
-    xs = presliding_displacement(x, f)
-    sinc = fit_sinc(x, f)
-    values = {
+    slid = float(np.max(np.abs(x)))
+    if slid > DEFAULT_THRESHOLD:
+        raise IdentificationError(
+            f"hysteresis ({record.path}): the axis moved {slid:.3g} m from rest",
+            f"a presliding loop, below the {DEFAULT_THRESHOLD:g} m of break-away (gross "
+            f"sliding at {float(np.max(np.abs(f))):.3g} N: lower --amplitude)",
+        )  # fmt: skip
+    q = record.resolution
+    construction = fit_maxwell_slip(x, f, elements, "construction", quantisation=q)
+    least = fit_maxwell_slip(x, f, elements, "least-squares", quantisation=q)
+    loop_width = presliding_displacement(x, f, branch="loop", quantisation=q)
+    values: dict[str, dict[str, float]] = {
         "maxwell_slip_construction": _elements(construction),
         "maxwell_slip_least_squares": _elements(least),
-        "lugre": {"sigma0": float(sigma0)},
-        "presliding": {"presliding_displacement": float(xs)},
-        "sinc": {"amplitude": float(sinc.amplitude),
-                 "presliding_displacement": float(sinc.presliding_displacement)},
+        "presliding": {"presliding_displacement": loop_width,
+                       "virgin_displacement": presliding_displacement(x, f, quantisation=q)},
     }  # fmt: skip
-    intervals = {k: {n: math.nan for n in v} for k, v in values.items()}
-    best = least if least.residual <= construction.residual else construction
-    sections = {
-        "kinds": {
-            "gms": {"gms": {"stiffnesses": [float(k) for k in best.stiffnesses],
-                            "saturation_forces": [float(s) for s in best.saturation_forces],
-                            "attraction": 1.0e4}},
-            "lugre": {"lugre": {"sigma0": float(sigma0)}},
-            "sinc": {"amplitude": float(sinc.amplitude),
-                     "presliding_displacement": float(sinc.presliding_displacement)},
-        }
-    }  # fmt: skip
+    residuals = {"maxwell_slip_construction": float(construction.residual),
+                 "maxwell_slip_least_squares": float(least.residual)}  # fmt: skip
     notes = [
         "gms attraction C is not identified by a presliding loop: 002's 1e4 N/s is written",
-        f"the file gets the {'least-squares' if best is least else 'construction'} fit "
-        "(the smaller residual)",
+        f"presliding displacement: across the loop, reversal to reversal (002 5.3); force "
+        f"amplitude {float(np.max(np.abs(f))):.3g} N",
     ]
+    if q is not None:
+        lugre = fit_lugre_loop(x, f, q)
+        sigma0 = lugre.sigma0
+        values["lugre"] = {"sigma0": sigma0, "level": lugre.level}
+        residuals["lugre_loop"] = lugre.residual
+        notes.append(
+            f"encoder resolution {q:.4g} m: residuals are quantisation-aware; LuGre sigma0 from "
+            "LuGre's presliding loop fitted to the reversal branches"
+        )
+    else:
+        sigma0 = initial_stiffness(x, f)
+        values["lugre"] = {"sigma0": sigma0}
+    best = least if least.residual <= construction.residual else construction
+    if best.lumped:
+        notes.append(
+            f"{best.lumped} elements saturate within one count: lumped into the first, its "
+            f"stiffness only bounded below, k1 >= {best.stiffness_bound:.3g} N/m"
+        )
+    turns = turning_points(x)
+    sinc_section: dict[str, float] = {}
+    if turns.size > 3:
+        a, b = int(turns[1]), int(turns[2])
+        try:
+            sinc = fit_sinc(x[a : b + 1] - x[a], f[a : b + 1], quantisation=q)
+        except IdentificationError as err:
+            notes.append(f"sinc: refused: {err}")
+        else:
+            values["sinc"] = {
+                "amplitude": float(sinc.amplitude),
+                "presliding_displacement": float(sinc.presliding_displacement),
+            }
+            residuals["sinc"] = float(sinc.residual)
+            sinc_section = dict(values["sinc"])
+            notes.append("sinc: 000's build-up fitted to the first reversal branch")
+    intervals = {k: {n: math.nan for n in v} for k, v in values.items()}
+    kinds: dict[str, Any] = {
+        "gms": {"gms": {"stiffnesses": [float(k) for k in best.stiffnesses],
+                        "saturation_forces": [float(s) for s in best.saturation_forces],
+                        "attraction": 1.0e4}},
+        "lugre": {"lugre": {"sigma0": float(sigma0)}},
+    }  # fmt: skip
+    if sinc_section:
+        kinds["sinc"] = sinc_section
+    notes.append(
+        f"the file gets the {'least-squares' if best is least else 'construction'} fit "
+        "(the smaller residual)"
+    )
 
     def plot(folder: Path, fmt: str) -> list[Path]:
         from hil.identify.plots_fits import plot_hysteresis
 
         return [plot_hysteresis(x, f, [construction, least], folder / f"hysteresis.{fmt}", fmt)]
 
-    residuals = {"maxwell_slip_construction": float(construction.residual),
-                 "maxwell_slip_least_squares": float(least.residual)}  # fmt: skip
-    return Identified("hysteresis", plant, values, intervals, residuals, sections, notes, plot,
-                      [record.path])  # fmt: skip
+    return Identified("hysteresis", plant, values, intervals, residuals, {"kinds": kinds}, notes,
+                      plot, [record.path])  # fmt: skip
 
 
 def _elements(fit: Any) -> dict[str, float]:
@@ -571,11 +663,24 @@ def identify(
     overwrite: bool = False, bus_config: Any = None,
 ) -> Identified:  # fmt: skip
     """Run ``experiment`` on ``setup``, record it and fit it. ``frf`` runs two trials, the
-    closed-loop one (to ``output``) and the presliding one (beside it, ``-presliding``)."""
+    closed-loop one (to ``output``) and the presliding one (beside it, ``-presliding``);
+    ``hysteresis`` without an amplitude first measures the break-away at the loop's rest
+    position (beside it, ``-breakaway``) and takes :data:`HYSTERESIS_FRACTION` of the lower."""
+    probe: Path | None = None
+    level = math.nan
+    if experiment == "hysteresis" and setup.options.get("amplitude") is None:
+        setup, probe, level = _hysteresis_amplitude(setup, engine, output, overwrite, bus_config)
     spec = experiment_trial(experiment, setup)
     path = run_trial_recorded(spec, output, engine=engine, overwrite=overwrite,
                               bus_config=bus_config)  # fmt: skip
     result = fit_record(experiment, read_record(path), spec.plant)
+    if probe is not None:
+        result.notes.append(
+            f"amplitude {setup.options['amplitude']:.3g} N: {HYSTERESIS_FRACTION:g} x the lower "
+            f"break-away force at {HYSTERESIS_REST:g} m ({probe})"
+        )
+        result.recordings.append(probe)
+        _cap_saturation(result, level)
     if experiment != "frf":
         return result
     presliding = experiment_trial("frf-presliding", setup)
@@ -589,6 +694,43 @@ def identify(
         result.recordings.append(path2)
         return result
     return merge_results(result, second_fit)
+
+
+def _hysteresis_amplitude(
+    setup: Setup, engine: str, output: Path | None, overwrite: bool, bus_config: Any
+) -> tuple[Setup, Path, float]:
+    """The setup with the loop's amplitude by the rule of :data:`HYSTERESIS_FRACTION`, the
+    break-away probe's recording and its mean break-away force [N]."""
+    from hil.identify.breakaway_fit import fit_breakaway
+
+    spec = experiment_trial("hysteresis-probe", setup)
+    target = None if output is None else output.with_name(f"{output.stem}-breakaway{output.suffix}")
+    path = run_trial_recorded(spec, target, engine=engine, overwrite=overwrite,
+                              bus_config=bus_config)  # fmt: skip
+    record = read_record(path)
+    fit = fit_breakaway(record.t, record.position, record.u_sent, record.u_extra)
+    forces = [abs(r.force) for r in fit.ramps]
+    amplitude = HYSTERESIS_FRACTION * min(forces)
+    mean = float(np.mean(forces))
+    return replace(setup, options={**setup.options, "amplitude": amplitude}), path, mean
+
+
+def _cap_saturation(result: Identified, level: float) -> None:
+    """A loop below break-away bounds the last element's saturation force only from below;
+    the file's elements are made to slip together at the measured break-away ``level`` [N]
+    (sum W = level, the last element taking what is left), if the fit put them above it."""
+    gms = result.sections.get("kinds", {}).get("gms", {}).get("gms")
+    if gms is None or not math.isfinite(level):
+        return
+    w = list(gms["saturation_forces"])
+    rest = level - math.fsum(w[:-1])
+    if math.fsum(w) > level and rest > 0.0:
+        result.notes.append(
+            f"gms: the last element's W {w[-1]:.3g} N is beyond the loop (it does not slip in "
+            f"it): set to {rest:.3g} N so that all slip at the break-away {level:.3g} N"
+        )
+        w[-1] = rest
+        gms["saturation_forces"] = w
 
 
 def merge_results(first: Identified, second: Identified) -> Identified:

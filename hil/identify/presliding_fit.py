@@ -24,7 +24,9 @@ their ratios, the alpha_i, are used).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final, Literal
 
@@ -35,11 +37,14 @@ from scipy import optimize
 from friction.gms import GMSFriction
 from friction.sinc import sinc_shape
 from friction.stribeck import StribeckCurve, StribeckParams
+from hil.identify import presliding_branches as pb
 from hil.identify.errors import IdentificationError
 
 __all__ = [
+    "LuGreLoopFit",
     "MaxwellSlipFit",
     "SincFit",
+    "fit_lugre_loop",
     "fit_maxwell_slip",
     "fit_sinc",
     "initial_stiffness",
@@ -64,8 +69,14 @@ class MaxwellSlipFit:
     stiffnesses: k_i [N/m]; saturation_forces: W_i [N] (element i slips at W_i, i.e. after
     d_i = W_i / k_i of travel from the virgin state), sorted by d_i; method: "construction" or
     "least-squares"; residual: RMS force residual over the whole record divided by its force
-    range [-]; force_range: max F - min F of the record [N]; direction: +1 or -1, the direction
-    of the virgin motion.
+    range [-] (with a quantisation: the distance from the model's force over the displacements
+    each count allows, :mod:`hil.identify.presliding_branches`); force_range: max F - min F of
+    the record [N]; direction: +1 or -1, the direction of the virgin motion; quantisation: the
+    encoder's resolution q [m] the fit knew (0: exact displacements); lumped: how many elements
+    saturate within one count and were lumped into the first (stiffest) one, whose stiffness
+    the data then bound only from below by stiffness_bound = W_1 / q [N/m] (0 when none);
+    count_residual: with a quantisation, the RMS distance of the model's displacement under
+    the measured force from the displacements each count allows, in counts [-].
     """
 
     stiffnesses: tuple[float, ...]
@@ -74,6 +85,10 @@ class MaxwellSlipFit:
     residual: float
     force_range: float
     direction: float = 1.0
+    quantisation: float = 0.0
+    lumped: int = 0
+    stiffness_bound: float = 0.0
+    count_residual: float = 0.0
 
     @property
     def total_stiffness(self) -> float:
@@ -307,6 +322,8 @@ def fit_maxwell_slip(
     force: ArrayLike,
     elements: int = 4,
     method: str = "construction",
+    *,
+    quantisation: float | None = None,
 ) -> MaxwellSlipFit:
     """Fit ``elements`` Maxwell-slip elements to a presliding loop (see the module docstring).
 
@@ -314,6 +331,11 @@ def fit_maxwell_slip(
     virgin state. "construction": 002 appendix C on the virgin curve (:func:`_construction`);
     "least-squares": scipy's least_squares on the whole loop (log k_i and log W_i, so all
     positive) from the construction, simulating the model along the measured displacement.
+
+    quantisation: the encoder's resolution q [m] when the displacement is read in counts
+    (:func:`_fit_quantised`): the construction then runs on the virgin curve's count
+    crossings, the least squares on the whole loop in force (the excitation), both judged by
+    the quantisation-aware residual; elements that saturate within one count are lumped.
 
     :raises IdentificationError: no motion, too few samples, a virgin curve whose force does
         not rise monotonically, no reversal (least-squares), an unknown method.
@@ -324,6 +346,8 @@ def fit_maxwell_slip(
     if elements < 1:
         raise IdentificationError(f"{owner}: elements = {elements}", "expected at least 1")
     x, f = _arrays(displacement, force, owner)
+    if quantisation is not None:
+        return _fit_quantised(x, f, elements, method, _resolution(quantisation, owner))
     if x.size <= 2 * elements:
         raise IdentificationError(
             f"{owner}: {x.size} samples",
@@ -379,8 +403,16 @@ def _least_squares(
     return np.exp(result.x[:n]), np.exp(result.x[n:])
 
 
-def initial_stiffness(displacement: ArrayLike, force: ArrayLike) -> float:
+def initial_stiffness(
+    displacement: ArrayLike, force: ArrayLike, *, quantisation: float | None = None
+) -> float:
     """The slope [N/m] at the start of the virgin curve (LuGre's sigma0, GMS's sum k_i).
+
+    quantisation: the encoder's resolution q [m] when the displacement is read in counts;
+    the slope at rest is then below what the encoder resolves (on the HapticMaster the first
+    count comes at half the break-away force), and the value returned is LuGre's sigma0 of
+    the LuGre loop that fits the record best (:func:`fit_lugre_loop`): the initial slope of
+    LuGre's own presliding curve at the scale the encoder resolves.
 
     Fitted as F - F0 = s x + b x^2 (least squares; the quadratic term takes up the curve's
     bending) over the virgin samples up to the first one whose force reaches
@@ -390,6 +422,8 @@ def initial_stiffness(displacement: ArrayLike, force: ArrayLike) -> float:
         samples in that first part.
     """
     owner = "initial_stiffness"
+    if quantisation is not None:
+        return fit_lugre_loop(displacement, force, quantisation).sigma0
     x, f = _arrays(displacement, force, owner)
     _, xv, fv, _ = _virgin(x, f, owner)
     fv = fv - fv[0]
@@ -413,9 +447,15 @@ def presliding_displacement(
     force: ArrayLike,
     fraction: float = 0.95,
     *,
-    branch: Literal["virgin", "reversal"] = "virgin",
+    branch: Literal["virgin", "reversal", "loop"] = "virgin",
+    quantisation: float | None = None,
 ) -> float:
     """The presliding displacement [m].
+
+    "loop" (002 section 5.3's): the displacement across the loop, reversal to reversal (the
+    record's extremes after the first reversal). With ``quantisation`` (the encoder's q [m])
+    the virgin curve is read at its count crossings (:func:`_crossings`) instead of between
+    samples; the loop's width is known within one count.
 
     "virgin": the displacement from rest at which the virgin curve first reaches ``fraction``
     of its final force (the force at its extreme displacement), linearly interpolated between
@@ -430,6 +470,16 @@ def presliding_displacement(
     if not 0.0 < fraction < 1.0:
         raise IdentificationError(f"{owner}: fraction = {fraction!r}", "expected 0 < fraction < 1")
     x, f = _arrays(displacement, force, owner)
+    if branch == "loop":
+        turns = turning_points(x)
+        if turns.size <= 2:
+            raise IdentificationError(
+                f"{owner}: the loop has no reversal", "expected one for 'loop'"
+            )
+        return float(np.ptp(x[turns[1] :]))
+    if quantisation is not None and branch == "virgin":
+        _, xs, fs = _crossings(x, f, _resolution(quantisation, owner), owner)
+        return _crossing(xs, fs, fraction)
     direction, xv, fv, reversal = _virgin(x, f, owner)
     if branch == "virgin":
         return _crossing(xv - xv[0], fv - fv[0], fraction)
@@ -477,7 +527,9 @@ _SINC_HALF: Final = (1.0 - 1.8954942670339809 / math.pi) ** 2
 """x / xs where the sinc build-up crosses zero (sinc(t) = 1/2 at t = -1.895...)."""
 
 
-def fit_sinc(displacement: ArrayLike, force: ArrayLike) -> SincFit:
+def fit_sinc(
+    displacement: ArrayLike, force: ArrayLike, *, quantisation: float | None = None
+) -> SincFit:
     """Fit 000's u = 2 A0 sinc(pi sqrt(x / xs) - pi) - A0 to the force after a velocity reversal.
 
     displacement [m] in time order from the reversal point (the first sample; the direction of
@@ -485,11 +537,17 @@ def fit_sinc(displacement: ArrayLike, force: ArrayLike) -> SincFit:
     which builds up from about -A0 to +A0. Least squares (scipy) on A0 and xs, both positive,
     started from the peak force and the zero crossing.
 
+    quantisation: the encoder's resolution q [m] when the displacement is read in counts: the
+    residual is then the quantisation-aware one (the reversal point's phase within its count
+    fitted too), the displacement since the reversal known within a count.
+
     :raises IdentificationError: no motion, fewer than 5 samples, a force that does not change
         sign along the build-up.
     """
     owner = "fit_sinc"
     x, f = _arrays(displacement, force, owner)
+    if quantisation is not None:
+        return _fit_sinc_quantised(x, f, _resolution(quantisation, owner), owner)
     if x.size < 5:
         raise IdentificationError(f"{owner}: {x.size} samples", "expected at least 5")
     direction = 1.0 if x[-1] >= 0.0 else -1.0
@@ -517,3 +575,284 @@ def fit_sinc(displacement: ArrayLike, force: ArrayLike) -> SincFit:
     amplitude, xs = float(result.x[0]), float(result.x[1])
     rms = float(np.sqrt(np.mean(result.fun**2)))
     return SincFit(amplitude, xs, rms)
+
+
+# -- quantised records: the encoder's counts ---------------------------------------------------
+
+_SAMPLES: Final = 2500
+"""The quantised least squares see about this many samples (every n-th; the residual: all)."""
+_HOLD: Final = 1.01
+"""A model of a presliding loop holds its peak force: sum W >= this times the peak."""
+
+
+def _resolution(quantisation: float, owner: str) -> float:
+    q = float(quantisation)
+    if not (math.isfinite(q) and q > 0.0):
+        raise IdentificationError(
+            f"{owner}: quantisation = {quantisation!r}", "expected an encoder resolution > 0 m"
+        )
+    return q
+
+
+def _crossings(x: FloatArray, f: FloatArray, q: float, owner: str) -> tuple[FloatArray, ...]:
+    """The virgin curve read at its count crossings: the first sample at each new count (in
+    the virgin direction, up to the first force turning point) gives the point (boundary
+    (n - 1/2) q, its force), with the rest point (0, 0) first; direction, points x, F."""
+    turns = pb.force_turns(f)
+    end = turns[1] if len(turns) > 2 else f.size - 1
+    direction = 1.0 if f[end] >= 0.0 else -1.0
+    counts = np.round(direction * x[: end + 1] / q).astype(int)
+    reached = np.maximum.accumulate(counts)
+    new = np.nonzero(np.diff(reached) > 0)[0] + 1
+    if new.size < 2:
+        raise IdentificationError(
+            f"{owner}: the virgin curve crosses {new.size} count(s) of {q:.3g} m",
+            "expected at least 2 (raise the force amplitude towards break-away)",
+        )
+    xs = np.concatenate([[0.0], (reached[new] - 0.5) * q])
+    fs = np.concatenate([[0.0], direction * f[new]])
+    return np.array([direction]), xs, fs
+
+
+def _masing_points(x: FloatArray, f: FloatArray, q: float) -> tuple[FloatArray, FloatArray]:
+    """Virgin-curve points from every branch's count crossings (Masing: a branch from a
+    turning point is the virgin curve doubled, F_r - F = 2 Fv(d / 2)): per branch, the first
+    sample at each new count m >= 1 from the turning point's count gives ((m - 1/2) q / c,
+    |F - F_r| / c), c = 1 on the virgin curve, 2 after a turning point; sorted by x, the
+    rest point (0, 0) first."""
+    turns = pb.force_turns(f)
+    counts = np.round(x / q).astype(int)
+    px: list[FloatArray] = [np.zeros(1)]
+    pf: list[FloatArray] = [np.zeros(1)]
+    for j, (a, b) in enumerate(itertools.pairwise(turns)):
+        s = 1.0 if f[b] >= f[a] else -1.0
+        c = 1.0 if j == 0 else 2.0
+        m = (s * (counts[a : b + 1] - counts[a])).astype(int)
+        reached = np.maximum.accumulate(m)
+        new = np.nonzero(np.diff(reached) > 0)[0] + 1
+        px.append((reached[new] - 0.5) * q / c)
+        pf.append(s * (f[a : b + 1][new] - f[a]) / c)
+    xs, fs = np.concatenate(px), np.concatenate(pf)
+    order = np.argsort(xs, kind="stable")
+    return xs[order], fs[order]
+
+
+def _quantised_residuals(
+    x: FloatArray, f: FloatArray, q: float, k: FloatArray, d: FloatArray, phase: float
+) -> FloatArray:
+    """Per sample the distance [N] of the force from the Maxwell-slip force over the
+    displacements the sample's count allows (module :mod:`hil.identify.presliding_branches`)."""
+    curve = pb.virgin_curve(k, d)
+    low, high = pb.count_interval(x, q, phase)
+    branches = pb.masing_branches(f, pb.virgin_inverse(k, d))
+    return pb.interval_residual(
+        f, pb.masing_force(low, branches, curve), pb.masing_force(high, branches, curve)
+    )
+
+
+def _displacement_residuals(
+    x: FloatArray, f: FloatArray, q: float, k: FloatArray, d: FloatArray, phase: float
+) -> FloatArray:
+    """Per sample the distance [m] of the Maxwell-slip model's displacement under the
+    measured force (the known input) from the displacements the sample's count allows."""
+    inverse = pb.virgin_inverse(k, d)
+    branches = pb.masing_branches(f, inverse)
+    m = branches.factor
+    model = branches.x_r + branches.direction * m * inverse(np.abs(f - branches.f_r) / m)
+    low, high = pb.count_interval(x, q, phase)
+    return pb.interval_residual(model, low, high)
+
+
+def _fit_quantised(
+    x: FloatArray, f: FloatArray, elements: int, method: str, q: float
+) -> MaxwellSlipFit:
+    owner = "fit_maxwell_slip"
+    direction_, _, _ = _crossings(x, f, q, owner)
+    direction = float(direction_[0])
+    xs, fs = _masing_points(x, f, q)
+    k, w, _ = _construction(xs, fs, min(elements, np.unique(xs).size - 1))
+    peak = float(np.max(np.abs(f)))
+    order = np.argsort(w / k)
+    k, w = k[order], w[order]
+    if w.sum() < _HOLD * peak:  # the loop stays in presliding: the last element holds it
+        w[-1] += _HOLD * peak - w.sum()
+    d = w / k
+    phase = 0.5
+    scale = float(np.ptp(f))
+    if method == "least-squares":
+        if len(pb.force_turns(f)) <= 2:
+            raise IdentificationError(
+                f"{owner}: the loop has no reversal",
+                "least squares on the whole loop needs the force to turn back",
+            )
+        k, d, phase = _quantised_least_squares(x, f, q, k, d, scale)
+    order = np.argsort(d)
+    k, d = k[order], d[order]
+    w = k * d
+    residual = float(np.sqrt(np.mean(_quantised_residuals(x, f, q, k, d, phase) ** 2))) / scale
+    counts = float(np.sqrt(np.mean(_displacement_residuals(x, f, q, k, d, phase) ** 2))) / q
+    # elements saturating within one count are one element to the encoder: lump them
+    below = d < q
+    lumped = int(below.sum())
+    bound = 0.0
+    if lumped >= 2 or (lumped == 1 and k.size > 1):
+        w_lump = float(w[below].sum())
+        k_lump = max(float(k[below].sum()), w_lump / q)
+        k = np.concatenate([[k_lump], k[~below]])
+        w = np.concatenate([[w_lump], w[~below]])
+        bound = w_lump / q
+    elif lumped == 1:
+        bound = float(w[0]) / q
+    return MaxwellSlipFit(
+        tuple(float(v) for v in k), tuple(float(v) for v in w), method, residual, scale,
+        direction, q, lumped, bound, counts,
+    )  # fmt: skip
+
+
+def _quantised_least_squares(
+    x: FloatArray, f: FloatArray, q: float, k: FloatArray, d: FloatArray, scale: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """scipy's least_squares on log k_i, log d_i and the rest point's phase within its count,
+    the residual :func:`_quantised_residuals` over the whole loop (:data:`_SAMPLES` samples)."""
+    step = max(1, x.size // _SAMPLES)
+    xs, fs = x[::step], f[::step]
+    n = k.size
+
+    peak = float(np.max(np.abs(f)))
+    span = float(np.ptp(x)) + q
+
+    def residuals(p: FloatArray) -> FloatArray:
+        k, d = np.exp(p[:n]), np.exp(p[n : 2 * n])
+        held = max(_HOLD * peak - float(k.dot(d)), 0.0)  # a model that would slide
+        r = _displacement_residuals(xs, fs, q, k, d, p[-1]) / span
+        return np.concatenate([r, [held * math.sqrt(r.size) / scale]])
+
+    p0 = np.concatenate([np.log(k), np.log(d), [0.5]])
+    lower = np.concatenate([np.full(n, math.log(1e2)), np.full(n, math.log(q * 1e-3)), [0.0]])
+    upper = np.concatenate([np.full(n, math.log(1e11)), np.full(n, math.log(span * 10)), [1.0]])
+    p = _minimise(residuals, p0, lower, upper)
+    return np.exp(p[:n]), np.exp(p[n : 2 * n]), float(p[-1])
+
+
+@dataclass(frozen=True)
+class LuGreLoopFit:
+    """LuGre's quasi-static presliding loop fitted to a record: sigma0 [N/m] (the initial
+    slope), level = g(0) [N] (the force its presliding curves approach), residual (the
+    quantisation-aware RMS over the force range) [-], phase: the rest point within its count."""
+
+    sigma0: float
+    level: float
+    residual: float
+    phase: float
+
+
+def fit_lugre_loop(displacement: ArrayLike, force: ArrayLike, quantisation: float) -> LuGreLoopFit:
+    """Fit LuGre's presliding loop (F = sigma0 z, dz/dx = 1 - sigma0 z sign(dx) / g(0)) to the
+    loop after the first reversal, read through an encoder of resolution ``quantisation`` [m],
+    in force: sigma0, g(0) and the rest point's phase within its count by scipy's least
+    squares on the quantisation-aware residual, the model started at the first reversal (its
+    displacement the middle of the counts it allows), from the secant stiffness at the virgin
+    curve's first count crossing. Not the virgin curve: LuGre has no Masing memory, its virgin
+    curve from rest reaches only about half a reversal curve's travel, so a fit of both would
+    fit neither; a compensator meets the reversals.
+
+    :raises IdentificationError: no motion, a virgin curve crossing fewer than 2 counts, no
+        reversal.
+    """
+    owner = "fit_lugre_loop"
+    x, f = _arrays(displacement, force, owner)
+    q = _resolution(quantisation, owner)
+    _, xs, fs = _crossings(x, f, q, owner)
+    turns = pb.force_turns(f)
+    if len(turns) <= 2:
+        raise IdentificationError(
+            f"{owner}: the loop has no reversal", "expected the force to turn"
+        )
+    first = turns[1]
+    xl, fl = x[first:], f[first:]
+    peak = float(np.max(np.abs(f)))
+    scale = float(np.ptp(fl))
+    sigma_start = float(fs[1] / xs[1])
+    step = max(1, xl.size // _SAMPLES)
+    xd, fd = xl[::step], fl[::step]
+    count = float(np.round(xl[0] / q))
+
+    def residual_of(p: FloatArray, xx: FloatArray, ff: FloatArray) -> FloatArray:
+        sigma0, level, phase = math.exp(p[0]), math.exp(p[1]), float(p[2])
+        start = ((count + 0.5 - phase) * q, float(ff[0]))
+        low, high = pb.count_interval(xx, q, phase)
+        branches = pb.lugre_branches(ff, sigma0, level, start)
+        return pb.interval_residual(
+            ff, pb.lugre_force(low, branches, sigma0, level),
+            pb.lugre_force(high, branches, sigma0, level),
+        )  # fmt: skip
+
+    p0 = np.array([math.log(sigma_start), math.log(peak * 1.1), 0.5])
+    lower = np.array([math.log(1e2), math.log(peak * (1.0 + 1e-6)), 0.0])
+    upper = np.array([math.log(1e11), math.log(peak * 20.0), 1.0])
+    p = _minimise(lambda p: residual_of(p, xd, fd) / scale, p0, lower, upper)
+    rms = float(np.sqrt(np.mean(residual_of(p, xl, fl) ** 2))) / scale
+    return LuGreLoopFit(math.exp(p[0]), math.exp(p[1]), rms, float(p[2]))
+
+
+def _sinc_forces(d: FloatArray, amplitude: float, xs: float) -> FloatArray:
+    """:meth:`SincFit.forces` vectorised: sinc_shape(d, xs) = sinc(pi sqrt(d / xs) - pi)."""
+    shape = np.sinc(np.sqrt(np.clip(d / xs, 0.0, 1.0)) - 1.0)
+    out: FloatArray = amplitude * (2.0 * shape - 1.0)
+    return out
+
+
+def _fit_sinc_quantised(x: FloatArray, f: FloatArray, q: float, owner: str) -> SincFit:
+    if x.size < 5:
+        raise IdentificationError(f"{owner}: {x.size} samples", "expected at least 5")
+    direction = 1.0 if x[-1] >= 0.0 else -1.0
+    xd, fd = direction * x, direction * f
+    if not (fd.min() < 0.0 < fd.max()):
+        raise IdentificationError(
+            f"{owner}: the force after the reversal",
+            "does not change sign: expected a build-up from about -A0 to +A0",
+        )
+    amplitude0 = 0.5 * float(fd.max() - fd.min())
+    xs0 = max(float(np.ptp(xd)), q)
+    scale = float(np.ptp(f))
+    step = max(1, xd.size // 3000)
+
+    def residual_of(p: FloatArray, xx: FloatArray, ff: FloatArray) -> FloatArray:
+        low, high = pb.count_interval(xx, q, float(p[2]))
+        return pb.interval_residual(
+            ff, _sinc_forces(low, p[0], p[1]), _sinc_forces(high, p[0], p[1])
+        )
+
+    p = _minimise(
+        lambda p: residual_of(p, xd[::step], fd[::step]) / scale,
+        np.array([amplitude0, xs0, 0.5]),
+        np.array([0.0, q * 1e-2, 0.0]),
+        np.array([4.0 * amplitude0, 100.0 * xs0, 1.0]),
+    )
+    rms = float(np.sqrt(np.mean(residual_of(p, xd, fd) ** 2))) / scale
+    return SincFit(float(p[0]), float(p[1]), rms)
+
+
+def _minimise(
+    residuals: Callable[[FloatArray], FloatArray],
+    start: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> FloatArray:
+    """The least-squares parameters within bounds: the sum of squared residuals minimised by
+    Powell's derivative-free method (scipy), twice (the second from the first's end). The
+    quantisation-aware residual is flat inside each count's interval, which stops
+    gradient-based least squares early (the bounds clip the parameters: scipy's bounded
+    Powell line search leaves the start's basin)."""
+    p = np.clip(np.asarray(start, dtype=float), lower, upper)
+
+    def cost(v: FloatArray) -> float:
+        return float(np.sum(residuals(np.clip(v, lower, upper)) ** 2))
+
+    for _ in range(2):
+        result = optimize.minimize(
+            cost, p, method="Powell", options={"maxfev": 1500, "xtol": 1e-4, "ftol": 1e-9}
+        )
+        p = np.clip(np.asarray(result.x, dtype=float), lower, upper)
+    out: FloatArray = p
+    return out
