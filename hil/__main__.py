@@ -1,5 +1,5 @@
-"""``python -m hil``: the same as the ``hil`` command."""
+"""``python -m hil``: the same as the ``hil`` command (and named so in its messages)."""
 
 from hil.cli.main import cli
 
-cli()
+cli(prog_name="hil")

@@ -124,9 +124,11 @@ def test_drive_process_rejects_an_unknown_preset_in_one_line() -> None:
         text=True,
         timeout=30,
     )
-    assert result.returncode == 1
+    from drive_emulator.preset_files import preset_names
+
+    assert result.returncode == 2  # a usage error, named by its option
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert lines == [
-        "Error: plant presets: 'nonsense': unknown plant preset; available: ballscrew-x, "
-        "hapticmaster-z, xy-stage"
+        "Error: Invalid value for '--plant': 'nonsense' is not a plant preset; one of "
+        f"{', '.join(preset_names())}, or a .toml preset file (see 'hil drive --help')"
     ]

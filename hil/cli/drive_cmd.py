@@ -17,6 +17,7 @@ from drive_emulator.truth_stream import TruthSender
 from hil.bus import BusConfig
 from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
+from hil.cli.trial_options import PresetName
 from hil.stop import StopFlag
 
 READY = "ready"
@@ -34,7 +35,10 @@ def _stop_with_parent(parent_pid: int) -> None:
 
 
 @click.command("drive")
-@click.option("--plant", default="hapticmaster-z", show_default=True, help="plant preset or .toml")
+@click.option(
+    "--plant", type=PresetName(), default="hapticmaster-z", show_default=True,
+    help="plant preset or .toml",
+)  # fmt: skip
 @click.option(
     "--node-id", type=click.IntRange(1, 127), default=1, show_default=True,
     help="node id of the first axis (the next axes count up)",
