@@ -13,6 +13,7 @@ import click
 
 from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
+from hil.cli.trial_options import PresetName
 
 if TYPE_CHECKING:
     from hil.identify.experiments import Identified, Setup
@@ -37,8 +38,9 @@ def _floats(text: str | None, option: str) -> list[float] | None:
               help="a trial (shipped name or .toml) whose plant, bus, controller, seed and "
               "plant overrides the experiment uses")  # fmt: skip
 @click.option(
-    "--plant", default=None, help="plant preset (emulated drive) [default: hapticmaster-z]"
-)
+    "--plant", type=PresetName(), default=None,
+    help="plant preset (emulated drive) [default: hapticmaster-z]",
+)  # fmt: skip
 @click.option("--plant-overrides", "overrides", default=None, metavar="JSON",
               help="changes to the emulated plant, as for hil drive (unseen by the fit)",
               )  # fmt: skip
