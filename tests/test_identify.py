@@ -206,11 +206,17 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     breakaway: tuple[Path, dict[str, object]],
 ) -> None:
     record, _ = breakaway
-    result = CliRunner().invoke(cli, ["identify", "friction-map", "--from", str(record)])
-    assert result.exit_code == 1
-    assert result.output.strip().count("\n") == 0
-    # its only constant-velocity part is the move up to the rest: one direction only
-    assert "both directions" in result.output and "Traceback" not in result.output
+    for experiment in ("friction-map", "hysteresis", "frf"):  # another experiment's recording
+        result = CliRunner().invoke(cli, ["identify", experiment, "--from", str(record)])
+        assert result.exit_code == 1
+        assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
+        assert f"{record}: a recording of the {experiment} experiment" in result.output
+        assert "got one with excitation 'ramps'" in result.output
+    before = record.stat().st_size, record.stat().st_mtime_ns
+    result = CliRunner().invoke(cli, ["identify", "hysteresis", "--from", str(record), "--out",
+                                      str(record), "--overwrite"])  # fmt: skip
+    assert result.exit_code == 2 and "a .toml file" in result.output
+    assert (record.stat().st_size, record.stat().st_mtime_ns) == before  # the recording kept
     result = CliRunner().invoke(cli, ["identify", "breakaway", "--from", str(record), "--out",
                                       str(record.parent / "p.toml")])  # fmt: skip
     assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
@@ -252,5 +258,6 @@ def test_rigid_body_from_a_csv_and_from_a_recording(
     assert result.exit_code == 2 and "--time, --position and --force" in result.output
     record, _ = breakaway
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(record)])
-    assert "residual rigid_body_rms_n" in result.output or result.exit_code == 1
-    assert result.output.strip() and "Traceback" not in result.output
+    assert result.exit_code == 0, result.output  # rigid-body reads any experiment's record
+    assert f"rigid-body on hapticmaster-z ({record})" in result.output
+    assert "residual rigid_body_rms_n" in result.output

@@ -93,6 +93,10 @@ def identify_command(
             f"{experiment} identifies no compensator parameter (the file format has none)",
             param_hint="--out",
         )
+    if out is not None and out.suffix.lower() != ".toml":
+        raise click.BadParameter(
+            f"a .toml file (compensator parameters), got {str(out)!r}", param_hint="--out"
+        )  # so that --overwrite never puts parameters over a recording or a CSV
     columns = (time_column, position_column, force_column)
     if source is not None and source.suffix.lower() == ".csv":
         result = _from_csv(experiment, source, columns, plant)

@@ -282,8 +282,9 @@ def experiment_trial(experiment: str, setup: Setup) -> TrialSpec:
 @dataclass(frozen=True)
 class Record:
     """The recorded columns the fits read (SI, one sample per cycle), the cycle rate [Hz],
-    the controller's kind, the plant named in the recording and the position's resolution
-    [m per count] as the drive reports it (:func:`encoder_resolution`; None when unknown)."""
+    the controller's kind, the plant named in the recording, the position's resolution
+    [m per count] as the drive reports it (:func:`encoder_resolution`; None when unknown) and
+    the trial's excitation and reference kinds ("" when the recording does not say)."""
 
     t: FloatArray
     position: FloatArray
@@ -299,6 +300,8 @@ class Record:
     plant: str
     path: Path
     resolution: float | None = None
+    excitation: str = ""
+    reference: str = ""
 
 
 def read_record(path: Path) -> Record:
@@ -329,6 +332,7 @@ def read_record(path: Path) -> Record:
         str(resolved.get("controller_kind", "")),
         str(rec.metadata.get("plant", {}).get("preset", "")), path,
         encoder_resolution(rec.metadata.get("plant", {})),
+        str(resolved.get("excitation_kind", "")), str(resolved.get("reference_kind", "")),
     )  # fmt: skip
 
 
@@ -614,8 +618,40 @@ def fit_rigid_body_arrays(
     return Identified("rigid-body", plant, values, intervals, residual, {}, notes, plot, [source])
 
 
+RECORDED_AS: dict[str, tuple[str, str | None]] = {
+    "friction-map": ("none", "constant-velocity"),
+    "breakaway": ("ramps", None),
+    "hysteresis": ("presliding", None),
+    "frf": ("chirp", None),
+}
+"""The excitation kind and the reference kind (None: any) of a recording each experiment's fit
+reads (rigid-body reads any record)."""
+
+
+def check_record(experiment: str, record: Record) -> None:
+    """Refuse a recording of another experiment (its trial's excitation or reference kind is
+    not the one ``experiment`` runs); a recording that does not say is let through.
+
+    :raises IdentificationError: naming the file, the kinds expected and those recorded.
+    """
+    if experiment not in RECORDED_AS or not record.excitation:
+        return
+    excitation, reference = RECORDED_AS[experiment]
+    if record.excitation == excitation and reference in (None, record.reference):
+        return
+    wanted = "no excitation" if excitation == "none" else f"excitation {excitation!r}"
+    if reference is not None:
+        wanted += f" and reference {reference!r}"
+    raise IdentificationError(
+        str(record.path), f"a recording of the {experiment} experiment ({wanted}), got one with "
+        f"excitation {record.excitation!r} and reference {record.reference!r}",
+    )  # fmt: skip
+
+
 def fit_record(experiment: str, record: Record, plant: str) -> Identified:
-    """Fit ``experiment`` on a recording's columns."""
+    """Fit ``experiment`` on a recording's columns (refused for another experiment's
+    recording: :func:`check_record`)."""
+    check_record(experiment, record)
     if experiment == "friction-map":
         return fit_friction_map_record(record, plant)
     if experiment == "breakaway":
