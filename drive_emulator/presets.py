@@ -34,7 +34,7 @@ from drive_emulator.params import (
 from drive_emulator.preset_files import PRESETS, preset_names, preset_path
 from friction.config import read_gms, read_lugre, read_stribeck_curve
 from kernel.errors import ConfigError
-from kernel.tables import Table, read_toml
+from kernel.tables import Table, deep_merge, read_toml
 
 __all__ = ["PRESETS", "PlantPreset", "load_preset", "parse_preset", "preset_names", "preset_path"]
 
@@ -144,19 +144,9 @@ def _inherited(
             f"axes.{axis_name}.inherit",
             f"expected the name of another axis, got {parent_name!r}",
         )
-    merged = _deep_merge(_inherited(raw_axes, parent_name, source, depth + 1), own)
+    merged = deep_merge(_inherited(raw_axes, parent_name, source, depth + 1), own)
     merged.pop("inherit", None)
     return merged
-
-
-def _deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in override.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _deep_merge(out[key], value)
-        else:
-            out[key] = value
-    return out
 
 
 def _axis(t: Table, name: str, description: str, cycle_rate: float) -> AxisParams:

@@ -57,6 +57,18 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(str(path), "-", f"not valid TOML ({err})") from err
 
 
+def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``override``'s values in, tables merged recursively (key by key), any
+    other value replaced; neither argument is changed."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 class Table:
     """A view of one TOML table with typed, range-checked getters.
 
