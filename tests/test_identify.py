@@ -261,3 +261,21 @@ def test_rigid_body_from_a_csv_and_from_a_recording(
     assert result.exit_code == 0, result.output  # rigid-body reads any experiment's record
     assert f"rigid-body on hapticmaster-z ({record})" in result.output
     assert "residual rigid_body_rms_n" in result.output
+
+
+def test_a_refused_out_is_said_before_the_experiment_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hil.identify.experiments as experiments
+
+    def must_not_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the experiment ran before --out was checked")
+
+    monkeypatch.setattr(experiments, "identify", must_not_run)
+    other = tmp_path / "ballscrew.toml"
+    other.write_text('plant = "ballscrew-x"\n[kinds.static]\n', encoding="utf-8")
+    result = CliRunner().invoke(cli, ["identify", "friction-map", "--engine", "direct", "--out",
+                                      str(other)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert f"{other}" in result.output and "plant 'ballscrew-x'" in result.output
+    assert other.read_text(encoding="utf-8") == 'plant = "ballscrew-x"\n[kinds.static]\n'

@@ -111,6 +111,10 @@ def identify_command(
         result = fit_record(experiment, record_, plant or record_.plant or "unknown")
     else:
         setup = _setup(trial, plant, overrides, seed, velocities, positions, level, amplitude)
+        if out is not None:  # a refused --out said before the trials, not after them
+            from hil.identify.params_file import check_target
+
+            check_target(out, setup.plant, overwrite=overwrite)
         result = _run(experiment, setup, engine, real_drive, record, overwrite, bus)
     _report(result, as_json)
     if out is not None:

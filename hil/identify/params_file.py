@@ -17,8 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from kernel.errors import ConfigError
+from kernel.tables import deep_merge
 
-__all__ = ["merge_parameters", "to_toml", "write_parameters"]
+__all__ = ["check_target", "merge_parameters", "to_toml", "write_parameters"]
 
 HEADER = "# Compensator parameters identified by `hil identify` (hil/compensation/presets format)\n"
 
@@ -64,13 +65,34 @@ def to_toml(data: Mapping[str, Any], prefix: str = "") -> str:
 
 def merge_parameters(old: Mapping[str, Any], new: Mapping[str, Any]) -> dict[str, Any]:
     """``old`` with ``new``'s tables merged in (recursively; values replaced)."""
-    out: dict[str, Any] = dict(old)
-    for k, v in new.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = merge_parameters(out[k], v)
-        else:
-            out[k] = v
-    return out
+    return deep_merge(old, new)
+
+
+def check_target(path: Path, plant: str, *, overwrite: bool = False) -> tuple[dict[str, Any], str]:
+    """What writing ``plant``'s parameters to ``path`` would do: the file's tables to merge
+    into and "merged into", or nothing and "wrote" / "replaced". Called before an experiment
+    runs too, so that a refused ``--out`` is said at once, not after the trials.
+
+    :raises ConfigError: naming the file: not a compensator-parameter file of ``plant`` and no
+        ``overwrite``.
+    """
+    if not path.exists():
+        return {}, "wrote"
+    try:
+        old = tomllib.loads(path.read_text(encoding="utf-8"))
+        kind = "other" if old.get("plant") != plant or "kinds" not in old else "ours"
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        old, kind = {}, "not"
+    if kind == "ours":
+        return old, "merged into"
+    if overwrite:
+        return {}, "replaced"
+    what = (
+        f"a compensator-parameter file of plant {old.get('plant')!r}"
+        if kind == "other" and "kinds" in old
+        else "not a compensator-parameter file (plant, [kinds])"
+    )
+    raise ConfigError(str(path), "-", f"exists and is {what}; give --overwrite to replace it")
 
 
 def write_parameters(
@@ -80,29 +102,10 @@ def write_parameters(
     was done ("wrote", "merged into" or "replaced").
 
     :raises ConfigError: naming the file: not a compensator-parameter file of ``plant`` and no
-        ``overwrite``.
+        ``overwrite`` (:func:`check_target`).
     """
-    data: dict[str, Any] = {"plant": plant, **sections}
-    action = "wrote"
-    if path.exists():
-        try:
-            old = tomllib.loads(path.read_text(encoding="utf-8"))
-            kind = "other" if old.get("plant") != plant or "kinds" not in old else "ours"
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            old, kind = {}, "not"
-        if kind == "ours":
-            data, action = merge_parameters(old, data), "merged into"
-        elif not overwrite:
-            what = (
-                f"a compensator-parameter file of plant {old.get('plant')!r}"
-                if kind == "other" and "kinds" in old
-                else "not a compensator-parameter file (plant, [kinds])"
-            )
-            raise ConfigError(
-                str(path), "-", f"exists and is {what}; give --overwrite to replace it"
-            )
-        else:
-            action = "replaced"
+    old, action = check_target(path, plant, overwrite=overwrite)
+    data = merge_parameters(old, {"plant": plant, **sections})
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(path.name + ".tmp")
     temporary.write_text(HEADER + to_toml(data), encoding="utf-8")
