@@ -312,6 +312,10 @@ def _refusals(tmp_path: Path) -> list[tuple[Callable[[], object], str]]:
     header.write_text("time,position\n0,0\n")
     word = tmp_path / "word.csv"
     word.write_text("time,position,force\n0,0,1\n0.001,0,x\n")
+    latin = tmp_path / "latin.csv"  # a header and a data row not in UTF-8
+    latin.write_bytes(b"time,position,force\n0,0,1\n0.001,0,1\xb5\n")
+    latin_header = tmp_path / "latin-header.csv"
+    latin_header.write_bytes(b"time,position,force \xb5N\n0,0,1\n")
     return [
         (lambda: fit_maxwell_slip(np.zeros(50), np.zeros(50)), "no motion"),
         (lambda: fit_maxwell_slip(x[:6], x[:6]), "expected more than the 8 parameters"),
@@ -342,6 +346,8 @@ def _refusals(tmp_path: Path) -> list[tuple[Callable[[], object], str]]:
         (lambda: read_record_csv(header), "columns present: time, position"),
         (lambda: read_record_csv(word), "word.csv:3: column 'force': 'x' is not a number"),
         (lambda: read_record_csv(tmp_path / "none.csv"), "cannot be read"),
+        (lambda: read_record_csv(latin), "latin.csv: UTF-8 text, got byte 0xb5"),
+        (lambda: read_record_csv(latin_header), "latin-header.csv: UTF-8 text, got byte 0xb5"),
     ]
 
 

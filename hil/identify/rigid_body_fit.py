@@ -305,7 +305,18 @@ def read_record_csv(
     """
     p = Path(path)
     try:
-        with p.open(newline="") as stream:
+        return _read_columns(p, (time, position, force))
+    except UnicodeDecodeError as err:
+        raise IdentificationError(
+            f"{p}", f"UTF-8 text, got byte 0x{err.object[err.start]:02x} at offset {err.start}"
+        ) from err
+
+
+def _read_columns(
+    p: Path, wanted: tuple[str, str, str]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    try:
+        with p.open(newline="", encoding="utf-8") as stream:
             header = next(csv.reader(stream), None)
     except OSError as err:
         raise IdentificationError(f"{p}", f"cannot be read ({err.strerror})") from err
@@ -313,14 +324,18 @@ def read_record_csv(
         raise IdentificationError(f"{p}", "is empty: expected a header row and data rows")
     names = [h.strip() for h in header]
     columns: list[int] = []
-    for name in (time, position, force):
+    for name in wanted:
         if name not in names:
             raise IdentificationError(
                 f"{p}: column {name!r}", f"not in the header; columns present: {', '.join(names)}"
             )
         columns.append(names.index(name))
     try:
-        data = np.loadtxt(p, delimiter=",", skiprows=1, usecols=columns, ndmin=2, dtype=float)
+        data = np.loadtxt(
+            p, delimiter=",", skiprows=1, usecols=columns, ndmin=2, dtype=float, encoding="utf-8"
+        )
+    except UnicodeDecodeError:
+        raise
     except ValueError as err:
         raise _bad_value(p, columns, names) from err
     if data.shape[0] == 0:
@@ -330,7 +345,7 @@ def read_record_csv(
 
 def _bad_value(path: Path, columns: list[int], names: list[str]) -> IdentificationError:
     """The first line with a value that is not a number (read again, slowly, only on error)."""
-    with path.open(newline="") as stream:
+    with path.open(newline="", encoding="utf-8") as stream:
         reader = csv.reader(stream)
         next(reader)
         for line, row in enumerate(reader, start=2):
