@@ -19,6 +19,7 @@ from hil.control.excitation import ForceRamps
 from hil.control.open_loop import GatedController
 from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
+from hil.identify.experiments import fit_record, read_record
 from hil.identify.friction_map_fit import fit_friction_map, fit_stribeck, stribeck_force
 from hil.identify.params_file import write_parameters
 from hil.reference.constant_velocity import RunsReference, velocity_sweep
@@ -206,12 +207,16 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     breakaway: tuple[Path, dict[str, object]],
 ) -> None:
     record, _ = breakaway
-    for experiment in ("friction-map", "hysteresis", "frf"):  # another experiment's recording
-        result = CliRunner().invoke(cli, ["identify", experiment, "--from", str(record)])
-        assert result.exit_code == 1
-        assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
-        assert f"{record}: a recording of the {experiment} experiment" in result.output
-        assert "got one with excitation 'ramps'" in result.output
+    result = CliRunner().invoke(cli, ["identify", "frf", "--from", str(record)])
+    assert result.exit_code == 1  # another experiment's recording, refused in one line
+    assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
+    assert f"{record}: a recording of the frf experiment" in result.output
+    assert "got one with excitation 'ramps'" in result.output
+    recorded = read_record(record)
+    for experiment in ("friction-map", "hysteresis"):
+        with pytest.raises(IdentificationError, match=f"a recording of the {experiment} "):
+            fit_record(experiment, recorded, "hapticmaster-z")
+    fit_record("breakaway", recorded, "hapticmaster-z")  # its own experiment's fit reads it
     before = record.stat().st_size, record.stat().st_mtime_ns
     result = CliRunner().invoke(cli, ["identify", "hysteresis", "--from", str(record), "--out",
                                       str(record), "--overwrite"])  # fmt: skip
