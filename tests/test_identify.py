@@ -19,6 +19,7 @@ from hil.control.excitation import ForceRamps
 from hil.control.open_loop import GatedController
 from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
+from hil.identify.experiments import fit_record, read_record
 from hil.identify.friction_map_fit import fit_friction_map, fit_stribeck, stribeck_force
 from hil.identify.params_file import write_parameters
 from hil.reference.constant_velocity import RunsReference, velocity_sweep
@@ -206,11 +207,21 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     breakaway: tuple[Path, dict[str, object]],
 ) -> None:
     record, _ = breakaway
-    result = CliRunner().invoke(cli, ["identify", "friction-map", "--from", str(record)])
-    assert result.exit_code == 1
-    assert result.output.strip().count("\n") == 0
-    # its only constant-velocity part is the move up to the rest: one direction only
-    assert "both directions" in result.output and "Traceback" not in result.output
+    result = CliRunner().invoke(cli, ["identify", "frf", "--from", str(record)])
+    assert result.exit_code == 1  # another experiment's recording, refused in one line
+    assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
+    assert f"{record}: a recording of the frf experiment" in result.output
+    assert "got one with excitation 'ramps'" in result.output
+    recorded = read_record(record)
+    for experiment in ("friction-map", "hysteresis"):
+        with pytest.raises(IdentificationError, match=f"a recording of the {experiment} "):
+            fit_record(experiment, recorded, "hapticmaster-z")
+    fit_record("breakaway", recorded, "hapticmaster-z")  # its own experiment's fit reads it
+    before = record.stat().st_size, record.stat().st_mtime_ns
+    result = CliRunner().invoke(cli, ["identify", "hysteresis", "--from", str(record), "--out",
+                                      str(record), "--overwrite"])  # fmt: skip
+    assert result.exit_code == 2 and "a .toml file" in result.output
+    assert (record.stat().st_size, record.stat().st_mtime_ns) == before  # the recording kept
     result = CliRunner().invoke(cli, ["identify", "breakaway", "--from", str(record), "--out",
                                       str(record.parent / "p.toml")])  # fmt: skip
     assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
@@ -252,5 +263,24 @@ def test_rigid_body_from_a_csv_and_from_a_recording(
     assert result.exit_code == 2 and "--time, --position and --force" in result.output
     record, _ = breakaway
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(record)])
-    assert "residual rigid_body_rms_n" in result.output or result.exit_code == 1
-    assert result.output.strip() and "Traceback" not in result.output
+    assert result.exit_code == 0, result.output  # rigid-body reads any experiment's record
+    assert f"rigid-body on hapticmaster-z ({record})" in result.output
+    assert "residual rigid_body_rms_n" in result.output
+
+
+def test_a_refused_out_is_said_before_the_experiment_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hil.identify.experiments as experiments
+
+    def must_not_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the experiment ran before --out was checked")
+
+    monkeypatch.setattr(experiments, "identify", must_not_run)
+    other = tmp_path / "ballscrew.toml"
+    other.write_text('plant = "ballscrew-x"\n[kinds.static]\n', encoding="utf-8")
+    result = CliRunner().invoke(cli, ["identify", "friction-map", "--engine", "direct", "--out",
+                                      str(other)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert f"{other}" in result.output and "plant 'ballscrew-x'" in result.output
+    assert other.read_text(encoding="utf-8") == 'plant = "ballscrew-x"\n[kinds.static]\n'

@@ -95,6 +95,10 @@ def identify_command(
             f"{experiment} identifies no compensator parameter (the file format has none)",
             param_hint="--out",
         )
+    if out is not None and out.suffix.lower() != ".toml":
+        raise click.BadParameter(
+            f"a .toml file (compensator parameters), got {str(out)!r}", param_hint="--out"
+        )  # so that --overwrite never puts parameters over a recording or a CSV
     columns = (time_column, position_column, force_column)
     if source is not None and source.suffix.lower() == ".csv":
         result = _from_csv(experiment, source, columns, plant)
@@ -109,6 +113,10 @@ def identify_command(
         result = fit_record(experiment, record_, plant or record_.plant or "unknown")
     else:
         setup = _setup(trial, plant, overrides, seed, velocities, positions, level, amplitude)
+        if out is not None:  # a refused --out said before the trials, not after them
+            from hil.identify.params_file import check_target
+
+            check_target(out, setup.plant, overwrite=overwrite)
         result = _run(experiment, setup, engine, real_drive, record, overwrite, bus)
     _report(result, as_json)
     if out is not None:
