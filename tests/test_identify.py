@@ -157,6 +157,11 @@ def test_a_trial_takes_its_compensator_parameters_from_a_file(tmp_path: Path) ->
     prepared = prepare_trial(spec, output=tmp_path / "x.mcap")
     assert prepared.spec.compensator["gms"]["stiffnesses"] == [2.0e7, 1.0e6, 3.0e5, 6.0e4]
     assert prepared.spec.compensator["positive"] == shipped["curve"]["positive"]
+    sections = {k: v for k, v in shipped.items() if k != "plant"}
+    write_parameters(tmp_path / "worn.toml", "hapticmaster-z-worn", sections)
+    spec = parse_trial(_gms_trial(tmp_path, "worn.toml"), str(tmp_path / "trial.toml"))
+    with pytest.warns(UserWarning, match=r"identified on plant 'hapticmaster-z-worn'.*"):
+        prepare_trial(spec, output=tmp_path / "w.mcap")  # allowed, as on the worn plant
     (tmp_path / "q.toml").write_text('plant = "x"\n[kinds.static]\n', encoding="utf-8")
     spec = parse_trial(_gms_trial(tmp_path, "q.toml"), str(tmp_path / "trial.toml"))
     with pytest.raises(ConfigError, match=r"q\.toml.*kinds.*\[kinds\.gms\]"):
@@ -263,9 +268,11 @@ def test_rigid_body_from_a_csv_and_from_a_recording(
     assert result.exit_code == 2 and "--time, --position and --force" in result.output
     record, _ = breakaway
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(record)])
-    assert result.exit_code == 0, result.output  # rigid-body reads any experiment's record
-    assert f"rigid-body on hapticmaster-z ({record})" in result.output
-    assert "residual rigid_body_rms_n" in result.output
+    # rigid-body reads any experiment's record; the break-away's ramps and slips do not excite
+    # a rigid body (its least squares gives a negative viscous friction): refused, in one line
+    assert result.exit_code == 1, result.output
+    assert "viscous -" in result.output and "a record that excites them" in result.output
+    assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
 
 
 def test_a_refused_out_is_said_before_the_experiment_runs(

@@ -287,6 +287,16 @@ def test_rigid_body_recovers_mass_viscous_and_coulomb() -> None:
     assert fit.samples_used > 1000
 
 
+def test_rigid_body_refuses_a_mass_or_damping_no_body_has() -> None:
+    """A record whose force does not follow its acceleration (here: the opposite of inertia)
+    gives a negative mass: the record does not identify the body, and the fit says so."""
+    t, q, force = _rigid_record()
+    v = np.gradient(q, t)
+    a = np.gradient(v, t)
+    with pytest.raises(IdentificationError, match=r"fitted mass -.*a positive mass"):
+        fit_rigid_body(t, q, force - 2.0 * MASS * a)
+
+
 def test_read_record_csv_reads_the_named_columns(tmp_path: Path) -> None:
     t, q, force = _rigid_record(10.0)  # 25k rows
     path = tmp_path / "record.csv"

@@ -70,6 +70,14 @@ def parameters_in(path: Path, kind: str, *, plant: str | None = None) -> dict[st
     return params
 
 
+def parameter_file_plant(path: Path) -> str:
+    """The ``plant`` a compensator-parameter file was identified on.
+
+    :raises ConfigError: naming the file (not there, bad TOML, no ``plant``).
+    """
+    return Table(read_toml(path), str(path)).string("plant")
+
+
 def preset_source(plant: str) -> str:
     """The file the identified parameters of ``plant`` come from (for error messages)."""
     return str(COMPENSATOR_PRESETS.path(plant)) if plant in COMPENSATOR_PRESETS.names() else plant

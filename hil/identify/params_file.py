@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -107,7 +108,12 @@ def write_parameters(
     old, action = check_target(path, plant, overwrite=overwrite)
     data = merge_parameters(old, {"plant": plant, **sections})
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(HEADER + to_toml(data), encoding="utf-8")
-    os.replace(temporary, path)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    temporary = Path(name)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as stream:
+            stream.write(HEADER + to_toml(data))
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
     return action

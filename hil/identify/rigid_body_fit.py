@@ -268,6 +268,13 @@ def fit_rigid_body(
     std = np.sqrt(np.diag(covariance))
     half = float(stats.t.ppf(0.975, dof)) * std
     ci = [(float(p - h), float(p + h)) for p, h in zip(theta, half, strict=True)]
+    if ci[0][1] <= 0.0 or ci[1][1] < 0.0:  # a mass or damping no body has: not excited
+        raise IdentificationError(
+            f"{owner}: fitted mass {theta[0]:.4g} kg (95 % {ci[0][0]:.4g} .. {ci[0][1]:.4g}), "
+            f"viscous {theta[1]:.4g} N s/m (95 % {ci[1][0]:.4g} .. {ci[1][1]:.4g})",
+            "a record that excites them: accelerations and velocities over a range (a positive "
+            "mass and a non-negative viscous friction are the only physical values)",
+        )
     return RigidBodyFit(
         float(theta[0]),
         float(theta[1]),

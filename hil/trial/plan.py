@@ -5,11 +5,17 @@ link), so that :mod:`hil.trial.check` checks a trial at once."""
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hil.compensation.presets import identified_parameters, parameters_in, preset_source
+from hil.compensation.presets import (
+    identified_parameters,
+    parameter_file_plant,
+    parameters_in,
+    preset_source,
+)
 from hil.reference.base import Reference
 from hil.trial.spec import TrialSpec
 from kernel.errors import ConfigError
@@ -64,6 +70,13 @@ def compensator_parameters(spec: TrialSpec) -> tuple[dict[str, Any], str]:
     if spec.compensator_parameters is not None:
         path = spec.compensator_parameters
         found = parameters_in(path, spec.compensator_kind)
+        plant = parameter_file_plant(path)
+        if found is not None and plant != spec.plant:  # allowed: e.g. 002's on a worn plant
+            warnings.warn(
+                f"{path}: parameters identified on plant {plant!r}, the trial's plant is "
+                f"{spec.plant!r}",
+                stacklevel=2,
+            )
         if found is None:
             raise ConfigError(
                 str(path), "kinds", f"a [kinds.{spec.compensator_kind}] table for the trial's "
