@@ -314,6 +314,19 @@ class Recorder:
                 raise RecordMismatchError(
                     self.path, f"log time must be an integer in ns, got {log_time_ns!r}"
                 ) from err
+        return self._enqueue(channel, log_time_ns, record)
+
+    def log(self, entry: LogEntry) -> bool:
+        """Queue one event for ``/log`` (log time: its ``time_ns``); never waits.
+
+        :returns: True if queued, False if dropped because the queue was full.
+        :raises RecordMismatchError: for a time outside 0 .. 2**63 - 1 ns.
+        :raises RecorderClosedError: after :meth:`close`.
+        """
+        return self._enqueue(self._channels[LOG_TOPIC], entry.time_ns, entry)
+
+    def _enqueue(self, channel: _Channel, log_time_ns: int, record: Record | LogEntry) -> bool:
+        """Queue ``record`` for ``channel`` unless the queue is full (then count a drop)."""
         if not 0 <= log_time_ns <= _MAX_LOG_TIME:
             raise RecordMismatchError(
                 self.path, f"log time must be in 0..2**63-1 ns, got {log_time_ns}"
@@ -325,24 +338,6 @@ class Recorder:
                 self._dropped += 1
             return False
         self._queue.append((channel, log_time_ns, record))
-        return True
-
-    def log(self, entry: LogEntry) -> bool:
-        """Queue one event for ``/log`` (log time: its ``time_ns``); never waits.
-
-        :returns: True if queued, False if dropped because the queue was full.
-        :raises RecordMismatchError: for a time outside 0 .. 2**63 - 1 ns.
-        :raises RecorderClosedError: after :meth:`close`.
-        """
-        if not 0 <= entry.time_ns <= _MAX_LOG_TIME:
-            raise RecordMismatchError(self.path, f"log time must be in 0..2**63-1 ns, got {entry}")
-        if self._closing:
-            raise RecorderClosedError(self.path, "the recorder is closed; no more records")
-        if len(self._queue) >= self._queue_size:
-            with self._drop_lock:
-                self._dropped += 1
-            return False
-        self._queue.append((self._channels[LOG_TOPIC], entry.time_ns, entry))
         return True
 
     def decode_frames(self, decoder: FrameDecoder) -> None:
