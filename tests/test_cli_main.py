@@ -147,3 +147,34 @@ def test_a_report_is_never_written_over_a_recording_or_an_export(tmp_path: Path,
         "--out" in result.stderr and ".html" in result.stderr and "Traceback" not in result.output
     )
     assert kept.read_bytes() == b"recorded bytes"
+
+
+def test_another_kind_on_the_command_line_drops_the_files_table_for_the_old_kind(
+    tmp_path: Path,
+) -> None:
+    """A trial file with a full GMS table run with --compensator static takes the plant's
+    static parameters (the GMS table is not the static kind's), and --controller pd asks for
+    the pd kind's own keys instead of blaming the file's hapticmaster-pd keys."""
+    from hil.recording import read_recording
+
+    trial = tmp_path / "t.toml"
+    trial.write_text(
+        'name = "t"\nplant = "hapticmaster-z"\n[controller]\nkind = "hapticmaster-pd"\n'
+        'k = 316000.0\n[reference]\nkind = "reversal"\n[compensator]\nkind = "gms"\n'
+        "[compensator.positive]\ncoulomb = 33.0\nstatic = 43.0\nviscous = 150.0\n"
+        "stribeck_velocity = 0.0025\nshape = 0.7\n[compensator.gms]\n"
+        "stiffnesses = [1.1e7]\nsaturation_forces = [40.0]\nattraction = 1.0e4\n",
+        encoding="utf-8",
+    )
+    out = tmp_path / "s.mcap"
+    args = ["run", str(trial), "--compensator", "static", "--engine", "direct",
+            "--duration", "0.05", "--out", str(out)]  # fmt: skip
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    resolved = read_recording(out).metadata["trial"]["resolved"]
+    assert '"compensator_kind": "static"' in resolved and '"gms"' not in resolved
+    args = ["run", str(trial), "--controller", "pd", "--engine", "direct", "--duration", "0.05",
+            "--out", str(tmp_path / "p.mcap")]  # fmt: skip
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1 and "with --controller pd" in result.output
+    assert "'k'" not in result.output and "kp" in result.output

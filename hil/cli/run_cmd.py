@@ -97,7 +97,8 @@ def run_command(
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
     with GMS feedforward) and record it; prints a summary of the recording."""
-    spec = load_trial(trial).with_overrides(
+    base = load_trial(trial)
+    spec = base.with_overrides(
         plant=plant,
         controller_kind=controller_kind,
         compensator_kind=compensator_kind,
@@ -107,8 +108,13 @@ def run_command(
         duration=duration,
         seed=seed,
     )
-    if compensator_kind is not None and compensator_kind != spec.compensator_kind:
+    # another kind than the file's: the file's table was written for its own kind
+    if compensator_kind is not None and compensator_kind != base.compensator_kind:
         spec = spec.with_overrides(compensator={})  # the plant's identified parameters
+    if controller_kind is not None and controller_kind != base.controller_kind:
+        spec = replace(spec, controller={})
+    if reference_kind is not None and reference_kind != base.reference_kind:
+        spec = replace(spec, reference={})
     if parameters is not None:
         spec = replace(spec, compensator={}, compensator_parameters=parameters)
     if dob_bandwidth is not None:
