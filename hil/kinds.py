@@ -29,7 +29,8 @@ CONTROLLERS: Final = (
         "PD with a first-order derivative filter",
     ),
     KindInfo(
-        "pid", "kp, ki [N/(m s)], kd, derivative_filter_hz; integral_limit [N] (inf), prewarp_hz",
+        "pid", "kp, ki [N/(m s)], kd, derivative_filter_hz; integral_limit [N] (inf), prewarp_hz, "
+        "amplifier_gain [N/V] (1: gains in N; else in V, 001's)",
         "PID with a derivative filter and a clamped integrator",
     ),
     KindInfo(
@@ -75,6 +76,11 @@ REFERENCES: Final = (
         "irregular", "duration [s], peak_velocity [m/s], acceleration [m/s^2]; seed (0), "
         "min_hold (0.05 s), max_hold (0.5 s), offset (0 m)",
         "000's irregular motion, random velocity levels",
+    ),
+    KindInfo(
+        "circle", "radius [m], feed [m/s]; revolutions (1), start_angle_deg (0), ramp (0 s); "
+        "two axes: X cosine, Y sine",
+        "001's circle at a constant feed, smooth start and stop",
     ),
 )  # fmt: skip
 """Position references (:func:`hil.reference.factory.build_reference`)."""

@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any, Final, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hil.analysis.contour import axis_tables
 from hil.analysis.metrics import (
     DEFAULT_REVERSAL_WINDOW_S,
     DEFAULT_VELOCITY_DEADBAND,
@@ -48,7 +50,7 @@ from hil.analysis.text import format_report  # here too: callers import both fro
 from hil.recording.reader import LOG_TIME, NO_CYCLE, Recording, Table
 from hil.recording.writer import RECORDER_METADATA
 
-__all__ = ["SYNC_ID", "AnalysisResult", "analyze", "format_report"]
+__all__ = ["SYNC_ID", "AnalysisResult", "analyze", "analyze_axes", "format_report"]
 
 #: CANopen SYNC identifier (COB-ID 0x080), whose frames give the SYNC jitter.
 SYNC_ID: Final = 0x080
@@ -242,6 +244,15 @@ def _recorder(recording: Recording) -> RecorderCounts:
     )
 
 
+def analyze_axes(recording: Recording, bitrate: int = 1_000_000) -> dict[int, AnalysisResult]:
+    """The metrics of each axis of a recording (by node id, in order): :func:`analyze` of the
+    recording with only that axis' controller cycles."""
+    return {
+        node: analyze(replace(recording, cycles=cycles), bitrate)
+        for node, cycles in axis_tables(recording.cycles).items()
+    }
+
+
 def analyze(
     recording: Recording,
     bitrate: int = 1_000_000,
@@ -269,21 +280,24 @@ def analyze(
     median|) when there are fewer than two cycles; SYNC jitter from the log times of the SYNC
     frames (id 0x080; the tx ones when there are any). Bus load counts every recorded frame
     over the span of the frames' log times (first to last frame); for a lockstep trial, the
-    frames of the cycles over the simulated time (cycles times the period).
+    frames of the cycles over the simulated time (cycles times the period). A recording with
+    several axes (a ``node_id`` column) gives its first axis' errors here (the lowest node id;
+    :func:`analyze_axes` gives each axis').
     """
     trial = recording.metadata.get("trial", {})
     rate = _rate(trial)
     if nominal_period_s is None and rate is not None:
         nominal_period_s = 1.0 / rate
+    cycles = next(iter(axis_tables(recording.cycles).values()))  # a multi-axis one's first
     return AnalysisResult(
         file=str(recording.path),
         mode=trial.get("mode"),
         engine=trial.get("engine"),
         rate_hz=rate,
         integrity=_integrity(recording),
-        tracking=_tracking(recording.cycles),
-        reversals=_reversals(recording.cycles, reversal_window_s, velocity_deadband),
-        zero_velocity=_zero_velocity(recording.cycles, zero_velocity_window_s),
+        tracking=_tracking(cycles),
+        reversals=_reversals(cycles, reversal_window_s, velocity_deadband),
+        zero_velocity=_zero_velocity(cycles, zero_velocity_window_s),
         timing=_timing(recording, nominal_period_s),
         bus=_bus(recording, bitrate, nominal_period_s),
         recorder=_recorder(recording),

@@ -8,7 +8,8 @@ loop's -3 dB bandwidth is ``bandwidth_hz``): 000 states the bandwidth, not the g
 
 Keys with a value in the source documents (002's frequencies) are optional; gains are required
 (002's k is not in N/m: see :mod:`hil.control.hapticmaster`). Ranges: kp, k > 0; ki, kd >= 0;
-integral_limit > 0 (inf allowed); every frequency in (0, 1 / (2 h)) Hz. Unknown keys, missing
+integral_limit > 0 (inf allowed); a pid's amplifier_gain [N/V] > 0 (its gains are then in volts
+per metre, 001's: the force is the gain times the controller's voltage); every frequency in (0, 1 / (2 h)) Hz. Unknown keys, missing
 keys, wrong types and out-of-range values raise :class:`~kernel.errors.ConfigError` naming
 ``source``, the key and the allowed range.
 """
@@ -31,7 +32,10 @@ KINDS = kind_names(CONTROLLERS)
 
 _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "pd": (("kp", "kd", "derivative_filter_hz"), ("prewarp_hz",)),
-    "pid": (("kp", "ki", "kd", "derivative_filter_hz"), ("integral_limit", "prewarp_hz")),
+    "pid": (
+        ("kp", "ki", "kd", "derivative_filter_hz"),
+        ("integral_limit", "prewarp_hz", "amplifier_gain"),
+    ),
     "hapticmaster-pd": (("k",), ("f_zero", "f_pole", "prewarp_hz", "derivative")),
     "hapticmaster-pid": (
         ("k",),
@@ -43,6 +47,15 @@ _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     ),
 }
 _OWNERS = ("PD", "PID", "HapticMasterController", "DiscreteLTI", "RigidBody", "pid_for_bandwidth")
+
+
+def _amplifier_gain(source: str, v: Mapping[str, float]) -> float:
+    """A PID's ``amplifier_gain`` [N/V] (> 0, finite): its gains are then in volts (kp
+    [V/m], ki [V/(m s)], kd [V s/m], 001's), the force the gain times the voltage; 1 without."""
+    gain = v.get("amplifier_gain", 1.0)
+    if not 0.0 < gain < math.inf:
+        raise ConfigError(source, "amplifier_gain", f"a gain in N/V > 0 and finite, got {gain!r}")
+    return gain
 
 
 def build_controller(
@@ -77,10 +90,11 @@ def build_controller(
             )  # fmt: skip
             return gains.controller(h, v.get("integral_limit", math.inf))
         if kind == "pid":
+            gain = _amplifier_gain(source, v)
             return PID(
-                v["kp"],
-                v["ki"],
-                v["kd"],
+                gain * v["kp"],
+                gain * v["ki"],
+                gain * v["kd"],
                 v["derivative_filter_hz"],
                 v.get("integral_limit", math.inf),
                 h=h,

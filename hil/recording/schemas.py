@@ -146,6 +146,11 @@ class ControllerCycle:
         "s", "time left to the cycle's deadline, negative when missed; null in lockstep",
         default=math.nan,
     )  # fmt: skip
+    node_id: int | None = integer(
+        "CANopen node id of the drive this cycle's axis commands (a trial with several axes "
+        "records one cycle per axis); null in recordings made before it: the trial's node id",
+        minimum=1, maximum=127, optional=True, default=None,
+    )  # fmt: skip
 
 
 Record = CanFrame | ControllerCycle | DriveTruth
@@ -371,7 +376,7 @@ TOPICS: Final[Mapping[str, TopicSpec]] = {
             "hil.ControllerCycle",
             ControllerCycle,
             "One controller cycle: reference, feedback, force terms and the force sent (SI).",
-            added=("u_sent", "pattern"),  # before u_sent: torque [N m], now at the nut
+            added=("u_sent", "pattern", "node_id"),  # before u_sent: torque [N m], now at the nut
         ),
         TopicSpec(
             TRUTH_TOPIC,

@@ -10,12 +10,14 @@ the CSV file and its row instead.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
 
 from hil.kinds import REFERENCES, kind_names
 from hil.reference.base import Reference
+from hil.reference.circle import CirclePath
 from hil.reference.csv_reference import ENDS, CsvReference
 from hil.reference.irregular import IrregularReference
 from hil.reference.reversal import ReversalTrajectory
@@ -32,6 +34,7 @@ _OWNERS = (
     "CsvReference",
     "StopsReference",
     "IrregularReference",
+    "CirclePath",
 )
 """The constructors whose errors are re-raised with the trial file as the source."""
 
@@ -98,6 +101,8 @@ def build_reference(
                     path = Path(base_dir) / path
                 return CsvReference(path, ends=ends)
             raise ConfigError(source, "ends", f"one of {', '.join(ENDS)}, got {ends!r}")
+        if kind == "circle":
+            return _circle(params, source).axis(0)
         if kind == "stops":
             return _stops(params, source)
         if kind == "irregular":
@@ -107,6 +112,21 @@ def build_reference(
             raise with_source(err, source) from err
         raise
     raise ConfigError(source, "kind", f"one of {', '.join(KINDS)}, got {kind!r}")
+
+
+def _circle(params: Mapping[str, object], source: str) -> CirclePath:
+    """001's circle; the trial's first axis is X (its reference is the factory's result), the
+    second Y (:meth:`CirclePath.axis`)."""
+    keys = ("radius", "feed", "revolutions", "start_angle_deg", "ramp")
+    check_keys(source, "circle", params, keys[:2], keys[2:])
+    values = {k: _number(source, params, k) for k in keys if k in params}
+    return CirclePath(
+        radius=values["radius"],
+        feed=values["feed"],
+        revolutions=values.get("revolutions", 1.0),
+        start_angle=math.radians(values.get("start_angle_deg", 0.0)),
+        ramp=values.get("ramp", 0.0),
+    )
 
 
 def _stops(params: Mapping[str, object], source: str) -> StopsReference:

@@ -25,7 +25,7 @@ from hil.reference.base import ReferenceSample
 from hil.reference.patterns import PatternClassifier, VelocityPattern, default_epsilon
 from hil.trial.prepare import PreparedTrial
 
-__all__ = ["TrialController", "pattern_epsilon"]
+__all__ = ["AxesController", "TrialController", "pattern_epsilon"]
 
 #: A pattern's recorded label.
 _LABELS: Final[dict[VelocityPattern | None, str]] = {p: p.name for p in VelocityPattern}
@@ -40,10 +40,13 @@ def pattern_epsilon(trial: PreparedTrial) -> float:
 
 
 class TrialController:
-    """The reference and control law of ``trial``, one cycle at a time."""
+    """The reference and control law of ``trial`` (one axis), one cycle at a time; ``slot`` is
+    the place of its drive in the cycle's feedback and forces."""
 
-    def __init__(self, trial: PreparedTrial) -> None:
+    def __init__(self, trial: PreparedTrial, slot: int = 0) -> None:
         self.trial = trial
+        self.slot = slot
+        self.node_id = trial.spec.node_id
         self.h = 1.0 / trial.plan.rate
         self.terms: ControlTerms | None = None  # of the last cycle
         self.ref: ReferenceSample = trial.reference.sample(0.0)
@@ -53,7 +56,7 @@ class TrialController:
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
         """Cycle ``k``'s force command [N at the nut] from its feedback (and the reference's
         pattern: call once a cycle, in order)."""
-        fb = feedback[0]
+        fb = feedback[self.slot]
         self.ref = ref = self.trial.reference.sample(k * self.h)
         self.pattern = _LABELS[self.patterns.update(ref.velocity, ref.acceleration)]
         self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
@@ -62,7 +65,7 @@ class TrialController:
     def record(self, record: CycleRecord) -> ControllerCycle:
         """The recorded cycle (the last one :meth:`control` computed): reference and its
         pattern, feedback, the law's terms, what was sent."""
-        out, ref, fb = self.terms, self.ref, record.feedback[0]
+        out, ref, fb = self.terms, self.ref, record.feedback[self.slot]
         assert out is not None
         return ControllerCycle(
             cycle=record.index,
@@ -80,7 +83,25 @@ class TrialController:
             u_feedback=out.feedback,
             u_extra=sum(out.extra),
             u_total=out.total,
-            u_sent=record.forces[0],
+            u_sent=record.forces[self.slot],
             fresh=fb.fresh,
             slack=record.slack,
+            node_id=self.node_id,
         )
+
+
+class AxesController:
+    """The controllers of every axis of ``trial`` (one for a one-axis trial), in the order
+    of the cycle's drives: one cycle computes every axis' force, and records one
+    :class:`~hil.recording.schemas.ControllerCycle` per axis."""
+
+    def __init__(self, trial: PreparedTrial) -> None:
+        self.axes = [TrialController(t, i) for i, t in enumerate(trial.axis_trials())]
+
+    def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
+        """Cycle ``k``'s force command of each axis [N at the nut], in drive order."""
+        return [c.control(k, feedback)[0] for c in self.axes]
+
+    def records(self, record: CycleRecord) -> list[ControllerCycle]:
+        """The recorded cycle of each axis (the last one :meth:`control` computed)."""
+        return [c.record(record) for c in self.axes]

@@ -1,6 +1,6 @@
 """The direct engine: a trial stepped in one process, without a bus.
 
-The same controller and compensator (:class:`~hil.trial.controller.TrialController`), the same
+The same controller and compensator (:class:`~hil.trial.controller.AxesController`), the same
 drive application (:class:`~drive_emulator.direct_drive.DirectDrive`: the emulated drive's
 cycle on its own object store, with its per-mille torque and counts conversions and its
 monitors) and the same plant with the same seed (command latency, quantization, jitter, ripple)
@@ -28,11 +28,11 @@ from drive_emulator.presets import load_preset
 from hil.link.cyclic import CycleRecord, StopSignal
 from hil.link.direct import DirectLink
 from hil.link.mode import Mode
-from hil.recording import ControllerCycle, Recorder, Recording
+from hil.recording import Recorder, Recording
 from hil.recording.in_memory import recording_of
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
-from hil.trial.controller import TrialController
+from hil.trial.controller import AxesController
 from hil.trial.prepare import PreparedTrial, recording_metadata
 from hil.trial.runner import Progress, TrialResult
 from kernel.errors import ConfigError
@@ -63,20 +63,27 @@ class _Records:
     truth: list[tuple[int, Record]] = field(default_factory=list)
 
 
-def _drives(trial: PreparedTrial) -> tuple[DirectDrive, list[DirectDrive]]:
+def _drives(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
     """The emulated drives the lockstep engine would start for ``trial``: one per axis of the
     preset (with the trial's plant overrides), numbered from the trial's node id, each seeded
     as the drive process seeds it; the one at the trial's node id, and the others (they get
-    every SYNC and no command, as the nodes the trial does not enable on the bus)."""
+    every SYNC and no command, as the nodes the trial does not enable on the bus); a
+    multi-axis trial controls the drive of each of its axes, in node-id order."""
     spec = trial.spec
     axes = build_axes(load_preset(spec.plant, spec.plant_overrides), spec.node_id, spec.seed)
     if axes[-1].node_id > 127:
         raise ConfigError(
             spec.source, "node_id", f"{len(axes)} axes do not fit from node id {spec.node_id}"
         )
-    drives = [DirectDrive(a.node_id, a.axis) for a in axes]
-    controlled = next(d for d in drives if d.node_id == spec.node_id)
-    return controlled, [d for d in drives if d is not controlled]
+    drives = {a.node_id: DirectDrive(a.node_id, a.axis) for a in axes}
+    wanted = [a.spec.node_id for a in trial.axis_trials()]
+    missing = [n for n in wanted if n not in drives]
+    if missing:
+        raise ConfigError(
+            spec.source, "node_id", f"node ids of plant {spec.plant}'s drives "
+            f"({', '.join(map(str, drives))}), got {', '.join(map(str, missing))}",
+        )  # fmt: skip
+    return [drives[n] for n in wanted], [d for n, d in drives.items() if n not in wanted]
 
 
 def _check(trial: PreparedTrial) -> None:
@@ -106,11 +113,13 @@ def run_direct(
     if truth is None:
         truth = record
     spec, plan = trial.spec, trial.plan
-    drive, others = _drives(trial)
-    link = DirectLink(drive, plan=trial.pdo)
-    link.connect()
-    link.configure(1.0 / plan.rate, spec.position_limits)
-    link.enable()
+    drives, others = _drives(trial)
+    links = [DirectLink(drive, plan=trial.pdo) for drive in drives]
+    for link in links:
+        link.connect()
+        link.configure(1.0 / plan.rate, spec.position_limits)
+    for link in links:
+        link.enable()
     records = _Records()
     # as the lockstep master does: the young generations are still collected, but a full
     # pass no longer walks every object of the set-up (or of the worker process hosting it)
@@ -119,13 +128,14 @@ def run_direct(
         gc.freeze()
     started = time.perf_counter()
     try:
-        cycles, aborted = _loop(trial, drive, others, link, records, truth, stop, progress)
+        cycles, aborted = _loop(trial, drives, others, links, records, truth, stop, progress)
     finally:
         wall_time = time.perf_counter() - started
         if freezing:
             gc.unfreeze()
-        link.send_force(0.0)
-        link.disable()
+        for link in links:
+            link.send_force(0.0)
+            link.disable()
     result = TrialResult(
         output=plan.output,
         cycles=cycles,
@@ -151,42 +161,47 @@ def run_direct(
 
 def _loop(
     trial: PreparedTrial,
-    drive: DirectDrive,
+    drives: list[DirectDrive],
     others: list[DirectDrive],
-    link: DirectLink,
+    links: list[DirectLink],
     records: _Records,
     truth: bool,
     stop: StopSignal | None,
     progress: Progress | None,
 ) -> tuple[int, str]:
-    """The cycles; returns how many ran and why they ended early (empty if they did not)."""
-    controller = TrialController(trial)
-    control, record_of = controller.control, controller.record
-    node_id = link.node_id
+    """The cycles; returns how many ran and why they ended early (empty if they did not).
+    Each cycle: every controlled drive's SYNC (in node-id order), then the idle ones', then
+    every axis' control, as the lockstep master and the drive process order them."""
+    controller = AxesController(trial)
+    control, records_of = controller.control, controller.records
     cycles = trial.plan.cycles
     every = max(1, cycles // 200)
     cycle_list, truth_list = records.cycles, records.truth
     clock, wall_ns = time.perf_counter, time.time_ns
+    pairs = list(zip(drives, links, strict=True))
     start = clock()
     for k in range(cycles):
         if stop is not None and stop.is_set():
             return k, ""
         sync_time = clock() - start
-        link.sync()
+        for _, link in pairs:
+            link.sync()
         now = wall_ns()
         if truth:
-            truth_list.append((now, drive_truth(drive.truth(), node_id)))
-            for other in others:  # nothing of theirs reaches the controlled axis
+            for drive, link in pairs:
+                truth_list.append((now, drive_truth(drive.truth(), link.node_id)))
+            for other in others:  # nothing of theirs reaches the controlled axes
                 other.sync(0)
                 truth_list.append((now, drive_truth(other.truth(), other.node_id)))
-        feedback = (link.feedback(),)
-        fault = link.fault()
-        if fault is not None:
-            return k, fault
+        feedback = tuple([link.feedback() for link in links])
+        for link in links:
+            fault = link.fault()
+            if fault is not None:
+                return k, fault
         forces = control(k, feedback)
-        sent = (link.send_force(forces[0]),)
-        cycle: ControllerCycle = record_of(CycleRecord(k, sync_time, feedback, sent, math.nan))
-        cycle_list.append((now, cycle))
+        sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
+        for cycle in records_of(CycleRecord(k, sync_time, feedback, sent, math.nan)):
+            cycle_list.append((now, cycle))
         if progress is not None and (k % every == 0 or k == cycles - 1):
             progress(k + 1, cycles)
     return cycles, ""
@@ -213,8 +228,11 @@ def _write(
         for i, (log_time, topic, record) in enumerate(in_time_order, start=1):
             recorder.record(topic, log_time, record)
             if i % _WRITE_BATCH == 0:
-                while recorder.write_some(_WRITE_BATCH):
-                    pass
+                # the writer thread may hold the file (write_some then writes nothing): wait
+                # for the queue to come down rather than let the next batch overflow it
+                while recorder.stats.queued > _WRITE_BATCH:
+                    if not recorder.write_some(_WRITE_BATCH):
+                        time.sleep(0.001)
         recorder.add_metadata(RUN_METADATA, run)
     metadata[RUN_METADATA] = run
     return replace(result, dropped_records=recorder.stats.dropped)

@@ -34,10 +34,12 @@ from hil.control.rigid_body import RigidBody
 from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
 from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
+from hil.reference.circle import CircleAxis
 from hil.reference.factory import build_reference
 from hil.reference.patterns import default_epsilon
 from hil.trial.spec import DobSpec, TrialSpec
 from kernel.errors import ConfigError
+from kernel.params import with_source
 
 __all__ = [
     "PreparedTrial",
@@ -73,7 +75,11 @@ def _plant_rate(spec: TrialSpec) -> float:
         raise ConfigError(spec.source, "rate", "a cycle rate in Hz for a drive on a given bus")
     from drive_emulator.presets import load_preset  # the emulated plant's own rate
 
-    return load_preset(spec.plant).axis(spec.axis).cycle_rate
+    return load_preset(spec.plant).axis(spec.axis or _first_axis(spec)).cycle_rate
+
+
+def _first_axis(spec: TrialSpec) -> str | None:
+    return spec.axes[0].name if spec.axes else None
 
 
 def check_plant_overrides(spec: TrialSpec) -> None:
@@ -169,6 +175,13 @@ class PreparedTrial:
     bus: BusConfig
     emulated: bool
     force: bool
+    axes: tuple[PreparedTrial, ...] = ()
+    """A multi-axis trial's axes, each one axis' trial (its node id, reference and law), in
+    node-id order; () for a one-axis trial (then :meth:`axis_trials` is the trial itself)."""
+
+    def axis_trials(self) -> tuple[PreparedTrial, ...]:
+        """The trial of each controlled axis, in the order of the cycle's drives."""
+        return self.axes or (self,)
 
 
 def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
@@ -203,7 +216,7 @@ def _peak_force(spec: TrialSpec) -> float:
         return math.inf
     from drive_emulator.presets import load_preset
 
-    axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis)
+    axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis or _first_axis(spec))
     return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
 
 
@@ -240,6 +253,26 @@ def prepare_trial(
     if plan.output.exists() and not force:
         raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
     h = 1.0 / plan.rate
+    law, spec = _law(spec, reference, h)
+    pdo = PLANS[spec.pdo]
+    emulated = spec.bus is None
+    if bus_config is not None:
+        config = bus_config
+    elif spec.bus is None:
+        config = BusConfig.for_trial()
+    else:
+        b = spec.bus
+        config = BusConfig.resolve(b.interface, b.channel, b.bitrate, port=b.port)
+    trial = PreparedTrial(spec, plan, reference, law, pdo, config, emulated, force)
+    if spec.axes:
+        trial = _with_axes(trial, h, base_dir)
+    check_plans([pdo] * len(trial.axis_trials()), plan.rate, config.bitrate, source=spec.source)
+    return trial
+
+
+def _law(spec: TrialSpec, reference: Reference, h: float) -> tuple[ControlLaw, TrialSpec]:
+    """The control law of one axis (``spec``'s controller, compensator, feedforward, DOB and
+    force limit), and the spec with the compensator parameters it got."""
     controller = build_controller(spec.controller_kind, spec.controller, h, spec.source)
     compensator, spec = _compensator(spec, h)
     if isinstance(compensator, SincCompensator):
@@ -254,14 +287,56 @@ def prepare_trial(
         ptc=_ptc(spec, reference, h),
         force_limit=_peak_force(spec),
     )
-    pdo = PLANS[spec.pdo]
-    emulated = spec.bus is None
-    if bus_config is not None:
-        config = bus_config
-    elif spec.bus is None:
-        config = BusConfig.for_trial()
-    else:
-        b = spec.bus
-        config = BusConfig.resolve(b.interface, b.channel, b.bitrate, port=b.port)
-    check_plans([pdo], plan.rate, config.bitrate, source=spec.source)
-    return PreparedTrial(spec, plan, reference, law, pdo, config, emulated, force)
+    return law, spec
+
+
+def _axis_node_ids(spec: TrialSpec) -> list[int]:
+    """The node id of each ``[axes.NAME]``: its own, else the trial's node id plus the axis'
+    index in the emulated plant preset (a real drive: in the file's order)."""
+    order = [a.name for a in spec.axes]
+    if spec.bus is None:
+        from drive_emulator.presets import load_preset
+
+        order = list(load_preset(spec.plant).axes)
+        for axis in spec.axes:
+            if axis.name not in order:
+                raise ConfigError(
+                    spec.source, f"axes.{axis.name}", f"an axis of plant {spec.plant}: "
+                    f"one of {', '.join(order)}",
+                )  # fmt: skip
+    ids = [a.node_id or spec.node_id + order.index(a.name) for a in spec.axes]
+    if len(set(ids)) != len(ids):
+        raise ConfigError(spec.source, "axes", f"one node id per axis, got {ids}")
+    return ids
+
+
+def _with_axes(trial: PreparedTrial, h: float, base_dir: Path | None) -> PreparedTrial:
+    """``trial`` with the trial of each ``[axes.NAME]``: its node id, its reference (its own
+    table, else the trial's, a circle's component by the axis' place in the file) and law."""
+    spec = trial.spec
+    axes = []
+    for index, (axis, node_id) in enumerate(zip(spec.axes, _axis_node_ids(spec), strict=True)):
+        one = replace(
+            spec, axis=axis.name, node_id=node_id, axes=(),
+            controller_kind=axis.controller_kind, controller=axis.controller,
+            compensator_kind=axis.compensator_kind, compensator=axis.compensator,
+            feedforward_kind="inertia", feedforward_mass=axis.feedforward_mass,
+        )  # fmt: skip
+        reference = trial.reference
+        if axis.reference_kind is not None:
+            reference = build_reference(axis.reference_kind, axis.reference, spec.source, base_dir)
+        elif isinstance(reference, CircleAxis):
+            try:
+                reference = reference.path.axis(index)
+            except ConfigError as err:
+                raise with_source(err, spec.source) from err
+        law, one = _law(one, reference, h)
+        axes.append(replace(trial, spec=one, reference=reference, law=law))
+    # the parameters each compensator got (the identified ones, for a kind alone), recorded
+    resolved = tuple(
+        replace(a, compensator=t.spec.compensator) for a, t in zip(spec.axes, axes, strict=True)
+    )
+    first = axes[0]
+    spec = replace(spec, axes=resolved, compensator=first.spec.compensator)
+    axes.sort(key=lambda a: a.spec.node_id)
+    return replace(trial, spec=spec, law=first.law, reference=first.reference, axes=tuple(axes))

@@ -26,7 +26,7 @@ from hil.link.port import FramePort
 from hil.recording import Recorder
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.trial_taps import TrialTaps
-from hil.trial.controller import TrialController
+from hil.trial.controller import AxesController
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
@@ -154,13 +154,16 @@ def _run(
             stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
             stack.enter_context(emulator)
         started = True
-        link = CiA402Link(port, spec.node_id, plan=trial.pdo)
-        master = CyclicMaster(port, [link], period=1.0 / plan.rate, mode=spec.mode)
-        link.sync_loss_cycles = master.watchdog_cycles()
-        stack.callback(_stop, link, port, taps, problems)
-        link.connect()
-        link.configure(1.0 / plan.rate, spec.position_limits)
-        link.enable()
+        links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
+        master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
+        stack.callback(_stop, links, port, taps, problems)
+        for link in links:
+            link.sync_loss_cycles = master.watchdog_cycles()
+            link.connect()
+        for link in links:
+            link.configure(1.0 / plan.rate, spec.position_limits)
+        for link in links:  # enabled last, one after the other: a few SDOs apart
+            link.enable()
         stats = _Cycles(trial, taps).run(master, stop, progress)
     aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
     return TrialResult(
@@ -181,9 +184,9 @@ def _run(
     )
 
 
-def _stop(link: CiA402Link, port: FramePort, taps: TrialTaps, problems: list[str]) -> None:
-    """Zero torque and disable the drive, then record the frames of that."""
-    problems += stop_drives([link])
+def _stop(links: list[CiA402Link], port: FramePort, taps: TrialTaps, problems: list[str]) -> None:
+    """Zero torque and disable every drive, then record the frames of that."""
+    problems += stop_drives(links)
     port.drain()
     taps.record_frames()
 
@@ -203,17 +206,18 @@ class _Cycles:
     def __init__(self, trial: PreparedTrial, taps: TrialTaps) -> None:
         self.trial = trial
         self.taps = taps
-        self.controller = TrialController(trial)
+        self.controller = AxesController(trial)
 
     def run(
         self, master: CyclicMaster, stop: StopSignal | None, progress: Progress | None
     ) -> CycleStats:
         cycles = self.trial.plan.cycles
         every = max(1, cycles // 200)
-        record_of = self.controller.record
+        records_of, record_cycle = self.controller.records, self.taps.record_cycle
 
         def observe(record: CycleRecord) -> None:
-            self.taps.record_cycle(record_of(record))
+            for cycle in records_of(record):
+                record_cycle(cycle)
             if progress is not None and (record.index % every == 0 or record.index == cycles - 1):
                 progress(record.index + 1, cycles)
 
@@ -225,6 +229,6 @@ class _Cycles:
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
         """Cycle ``k``'s force command [N at the nut] from its feedback."""
-        if feedback[0].fresh:
+        if all(fb.fresh for fb in feedback):
             self.taps.feedback_arrived()
         return self.controller.control(k, feedback)

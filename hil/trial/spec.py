@@ -51,6 +51,24 @@ class DobSpec:
 
 
 @dataclass(frozen=True)
+class AxisSpec:
+    """One axis of a multi-axis trial (``[axes.NAME]``): its own controller, compensator,
+    inertia feedforward mass [kg] and, optionally, reference (None: the trial's ``[reference]``,
+    or its component for a ``circle``). ``node_id`` None: the trial's node id plus the axis'
+    index in the plant preset (the emulated drive numbers its axes so)."""
+
+    name: str
+    controller_kind: str
+    controller: Mapping[str, Any]
+    compensator_kind: str = "none"
+    compensator: Mapping[str, Any] = field(default_factory=dict)
+    feedforward_mass: float = 0.0
+    reference_kind: str | None = None
+    reference: Mapping[str, Any] = field(default_factory=dict)
+    node_id: int | None = None
+
+
+@dataclass(frozen=True)
 class TrialSpec:
     """One trial, all SI. ``text`` is the file as written (it goes into the recording)."""
 
@@ -80,6 +98,7 @@ class TrialSpec:
     feedforward_kind: str = "inertia"  # or "ptc" (000's perfect tracking)
     feedforward_viscous: float = 0.0  # N s/m: the nominal plant's b (ptc)
     plant_overrides: PlantOverrides | None = None  # the emulated plant's, unseen by the controller
+    axes: tuple[AxisSpec, ...] = ()  # a multi-axis trial's ``[axes.NAME]``; () for one axis
 
     def with_overrides(self, **changes: Any) -> TrialSpec:
         """A copy with command-line overrides (None values are ignored)."""
@@ -208,6 +227,48 @@ def _plant_overrides(root: Table, source: str, bus: BusSpec | None) -> PlantOver
     return parse_overrides(raw, source, "plant_overrides")
 
 
+
+
+
+def _axis(axes: Table, name: str) -> AxisSpec:
+    """One ``[axes.NAME]`` table: controller (required), compensator, feedforward (inertia
+    mass only), reference, node_id."""
+    t = axes.table(name)
+    assert t is not None
+    controller_kind, controller = _kind_and_params(t.table("controller"))
+    compensator_kind, compensator = _kind_and_params(t.table("compensator", required=False))
+    mass = 0.0
+    ff = t.table("feedforward", required=False)
+    if ff is not None:
+        ff.string("kind", "inertia", choices=("inertia",))
+        mass = ff.number("mass", 0.0, at_least=0.0, at_most=1e6, unit="kg")
+        ff.finish()
+    ref = t.table("reference", required=False)
+    reference_kind, reference = _kind_and_params(ref) if ref is not None else (None, {})
+    node_id = t.integer("node_id", 0, at_least=1, at_most=127) if t.has("node_id") else None
+    t.finish()
+    return AxisSpec(
+        name, controller_kind, controller, compensator_kind, compensator, mass,
+        reference_kind, reference, node_id,
+    )  # fmt: skip
+
+
+def _axes(root: Table) -> tuple[AxisSpec, ...]:
+    """The ``[axes.NAME]`` tables of a multi-axis trial, in the file's order (at least two);
+    such a trial has no top-level ``axis``, ``[controller]``, ``[compensator]``, ``[dob]`` or
+    ptc ``[feedforward]``: each axis has its own."""
+    table = root.table("axes", required=False)
+    if table is None:
+        return ()
+    names = table.names()
+    if len(names) < 2:
+        raise root.error("axes", f"two or more [axes.NAME] tables, got {len(names)}")
+    for key in ("axis", "controller", "compensator", "dob", "feedforward"):
+        if root.has(key):
+            raise root.error(key, "no top-level key with [axes]: give it per axis in [axes.NAME]")
+    return tuple(_axis(table, name) for name in names)
+
+
 def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSpec:
     """Build a :class:`TrialSpec` from parsed TOML ``data``; ``source`` names the file. Keys
     are read (and refused) in the order the file format lists them."""
@@ -222,10 +283,17 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     node_id = root.integer("node_id", 1, at_least=1, at_most=127)
     output = root.string("output", "")
     limits = _position_limits(root)
-    controller_kind, controller = _kind_and_params(root.table("controller"))
+    axes = _axes(root)
     reference_kind, reference = _kind_and_params(root.table("reference"))
-    feedforward, mass, viscous = _feedforward(root)
-    compensator_kind, compensator = _kind_and_params(root.table("compensator", required=False))
+    if axes:  # the first axis stands for the trial where one axis is asked for
+        first = axes[0]
+        controller_kind, controller = first.controller_kind, first.controller
+        feedforward, mass, viscous = "inertia", first.feedforward_mass, 0.0
+        compensator_kind, compensator = first.compensator_kind, first.compensator
+    else:
+        controller_kind, controller = _kind_and_params(root.table("controller"))
+        feedforward, mass, viscous = _feedforward(root)
+        compensator_kind, compensator = _kind_and_params(root.table("compensator", required=False))
     dob, bus = _dob(root), _bus(root)
     spec = TrialSpec(
         name=name, description=description, source=source, text=text, plant=plant, axis=axis,
@@ -235,7 +303,7 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
         feedforward_kind=feedforward, feedforward_viscous=viscous,
         compensator_kind=compensator_kind, compensator=compensator,
         dob=dob, bus=bus, output=Path(output) if output else None, position_limits=limits,
-        plant_overrides=_plant_overrides(root, source, bus),
+        plant_overrides=_plant_overrides(root, source, bus), axes=axes,
     )  # fmt: skip
     root.finish()
     return spec
