@@ -8,10 +8,10 @@ loop's -3 dB bandwidth is ``bandwidth_hz``): 000 states the bandwidth, not the g
 
 Keys with a value in the source documents (002's frequencies) are optional; gains are required
 (002's k is not in N/m: see :mod:`hil.control.hapticmaster`). Ranges: kp, k > 0; ki, kd >= 0;
-integral_limit > 0 (inf allowed); a pid's amplifier_gain [N/V] > 0 (its gains are then in volts
-per metre, 001's: the force is the gain times the controller's voltage); every frequency in (0, 1 / (2 h)) Hz. Unknown keys, missing
-keys, wrong types and out-of-range values raise :class:`~kernel.errors.ConfigError` naming
-``source``, the key and the allowed range.
+integral_limit > 0 (inf allowed); a pid's amplifier_gain [N/V] > 0 (its gains are then in
+volts per metre, 001's: the force is the gain times the controller's voltage); every frequency
+in (0, 1 / (2 h)) Hz. Unknown keys, missing keys, wrong types and out-of-range values raise
+:class:`~kernel.errors.ConfigError` naming ``source``, the key and the allowed range.
 """
 
 from __future__ import annotations

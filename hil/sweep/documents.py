@@ -20,6 +20,7 @@ from hil.sweep.matrix import (
     matrix_table,
     table_7_1_json,
 )
+from hil.sweep.xy_matrix import XY_ROWS, check_xy, xy_json, xy_table
 
 __all__ = ["MATRICES", "Matrix"]
 
@@ -48,5 +49,6 @@ MATRICES: dict[str, Matrix] = {
             "ballscrew", "000 section 4", BALLSCREW_EXPERIMENTS, check_ballscrew,
             ballscrew_table, ballscrew_json,
         ),
+        Matrix("xy", "001 Tables 5 and 6", XY_ROWS, check_xy, xy_table, xy_json),
     )
 }  # fmt: skip

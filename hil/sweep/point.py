@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Literal
 
 from hil.analysis.compare import ComparisonRow, comparison_row
+from hil.analysis.contour import recording_contour
 from hil.analysis.flat import JsonValue
 from hil.analysis.report import analyze
 from hil.link.cyclic import StopSignal
@@ -108,7 +109,10 @@ def _run(task: PointTask, stop: StopSignal | None, started: float) -> PointOutco
             recording = read_recording(output)
         report = analyze(recording, bitrate=bus.bitrate)
         comparison = comparison_row(recording, report)
+        contour = recording_contour(recording)
     metrics = report.as_dict()
+    if contour is not None:  # a two-axis circle: its contour figures (hil reproduce xy)
+        metrics["contour"] = contour.as_dict()
     if task.output is None:
         metrics["file"] = ""  # a scratch file, gone
     error = result.aborted or (

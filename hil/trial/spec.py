@@ -227,9 +227,6 @@ def _plant_overrides(root: Table, source: str, bus: BusSpec | None) -> PlantOver
     return parse_overrides(raw, source, "plant_overrides")
 
 
-
-
-
 def _axis(axes: Table, name: str) -> AxisSpec:
     """One ``[axes.NAME]`` table: controller (required), compensator, feedforward (inertia
     mass only), reference, node_id."""
