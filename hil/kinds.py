@@ -48,6 +48,7 @@ CONTROLLERS: Final = (
         "derivative_filter_hz (10 bandwidths, at most 0.4 / h), integral_limit (inf)",
         "a PID designed for the rigid body m x'' + b x' = u to a closed-loop bandwidth (000)",
     ),
+    KindInfo("open-loop", "-", "no feedback (C = 0): identification's open-loop forces"),
 )  # fmt: skip
 """Feedback controllers (:func:`hil.control.factory.build_controller`)."""
 
@@ -81,6 +82,17 @@ REFERENCES: Final = (
         "circle", "radius [m], feed [m/s]; revolutions (1), start_angle_deg (0), ramp (0 s); "
         "two axes: X cosine, Y sine",
         "001's circle at a constant feed, smooth start and stop",
+    ),
+    KindInfo(
+        "constant-velocity", "velocities [m/s], stroke [low, high] m; acceleration (2 m/s^2), "
+        "settle_time (0.25 s), settle_distance (1 mm), measure_time (0.5 s), "
+        "measure_distance (0.3 mm), map_velocity (0: none), offset (0 m)",
+        "002 5.1's constant-velocity runs up and down, and a run over the stroke",
+    ),
+    KindInfo(
+        "positions", "positions [m], rest [s]; velocity (0.02 m/s), acceleration (0.5 m/s^2), "
+        "offset (0 m)",
+        "rests at positions joined by runs (002 5.2's break-away ramps)",
     ),
 )  # fmt: skip
 """Position references (:func:`hil.reference.factory.build_reference`)."""

@@ -25,6 +25,7 @@ from kernel.errors import ConfigError
 
 if TYPE_CHECKING:
     from hil.bus import BusConfig
+    from hil.recording.writer import LiveSink
     from hil.trial.prepare import PreparedTrial
     from hil.trial.runner import TrialResult
 
@@ -32,6 +33,11 @@ if TYPE_CHECKING:
 @click.command("run")
 @click.argument("trial", required=False, default=DEFAULT_TRIAL)
 @kind_options
+@click.option(
+    "--parameters", "parameters", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    metavar="FILE", help="the compensator's parameters from this file (the format of "
+    "hil/compensation/presets, as hil identify --out writes it) instead of the shipped ones",
+)  # fmt: skip
 @click.option(
     "--dob", "dob_bandwidth", type=click.FloatRange(min=0.0), default=None, metavar="HZ",
     help="disturbance observer (000) with this low-pass bandwidth in Hz, 0 for none",
@@ -57,6 +63,15 @@ if TYPE_CHECKING:
     "--real-drive", is_flag=True,
     help="reach an existing drive through the bus options instead of starting an emulated one",
 )  # fmt: skip
+@click.option(
+    "--live", is_flag=True,
+    help="serve the recording's topics live over the Foxglove WebSocket protocol while the "
+    "trial runs (bus engine; needs the extra 'live')",
+)  # fmt: skip
+@click.option(
+    "--live-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+    help="port of --live (0: any free one)",
+)  # fmt: skip
 @bus_options
 @friendly_errors
 def run_command(
@@ -65,6 +80,7 @@ def run_command(
     controller_kind: str | None,
     reference_kind: str | None,
     compensator_kind: str | None,
+    parameters: Path | None,
     dob_bandwidth: float | None,
     mode: str | None,
     engine: str,
@@ -75,6 +91,8 @@ def run_command(
     force: bool,
     spin_window: float | None,
     real_drive: bool,
+    live: bool,
+    live_port: int,
     bus: BusOptions,
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
@@ -91,6 +109,8 @@ def run_command(
     )
     if compensator_kind is not None and compensator_kind != spec.compensator_kind:
         spec = spec.with_overrides(compensator={})  # the plant's identified parameters
+    if parameters is not None:
+        spec = replace(spec, compensator={}, compensator_parameters=parameters)
     if dob_bandwidth is not None:
         dob = replace(spec.dob or DobSpec(dob_bandwidth), bandwidth=dob_bandwidth)
         spec = replace(spec, dob=dob if dob_bandwidth > 0.0 else None)
@@ -99,6 +119,11 @@ def run_command(
             f"direct steps an emulated drive in lockstep (not with --real-drive or mode "
             f"{spec.mode.value!r})",
             param_hint="--engine",
+        )
+    if live and engine == "direct":
+        raise click.BadParameter(
+            "the direct engine writes its recording after the run; use --engine bus",
+            param_hint="--live",
         )
     if real_drive:
         config = _bus(bus, real_drive, spin_window)
@@ -111,7 +136,16 @@ def run_command(
     from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
 
     prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
-    result = _execute(prepared, spec, direct=engine == "direct")
+    if live:
+        from hil.recording.live import FOXGLOVE_LAYOUT, LiveServer
+
+        with LiveServer(live_port) as server:
+            click.echo(
+                f"live view: {server.url} (Foxglove: Open connection; layout {FOXGLOVE_LAYOUT})"
+            )
+            result = _execute(prepared, spec, direct=False, live=server)
+    else:
+        result = _execute(prepared, spec, direct=engine == "direct")
     _summary(prepared, result)
 
 
@@ -151,7 +185,9 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
     return config if spin_window is None else config.with_extra(spin_window=spin_window)
 
 
-def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> TrialResult:
+def _execute(
+    prepared: PreparedTrial, spec: TrialSpec, *, direct: bool, live: LiveSink | None = None
+) -> TrialResult:
     """Run the trial with a progress line; Ctrl-C and SIGTERM stop it at a cycle boundary."""
     from hil.trial.direct import run_direct
     from hil.trial.runner import execute_trial
@@ -162,15 +198,13 @@ def _execute(prepared: PreparedTrial, spec: TrialSpec, *, direct: bool) -> Trial
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    line = ProgressLine(spec.name, prepared.plan.cycles, "cycles")
     try:
-        line = ProgressLine(spec.name, prepared.plan.cycles, "cycles")
         if direct:
-            result = run_direct(prepared, record=True, stop=stop, progress=line.update).result
-        else:
-            result = execute_trial(prepared, stop=stop, progress=line.update)
+            return run_direct(prepared, record=True, stop=stop, progress=line.update).result
+        return execute_trial(prepared, stop=stop, progress=line.update, live=live)
+    finally:  # also when the trial fails: the line is ended before the error is shown
         line.finish(always=True)
-        return result
-    finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 

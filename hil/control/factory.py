@@ -1,5 +1,23 @@
 """Build a feedback controller from a kind and a parameter table (a trial file's controller).
 
+kind               required keys                          optional keys (default)
+=================  =====================================  =====================================
+pd                 kp [N/m], kd [N s/m],                  prewarp_hz (none)
+                   derivative_filter_hz [Hz]
+pid                kp, ki [N/(m s)], kd,                  integral_limit [N] (inf),
+                   derivative_filter_hz                   prewarp_hz (none)
+hapticmaster-pd    k [N/m]                                f_zero (8 Hz), f_pole (500 Hz),
+                                                          prewarp_hz (none), derivative
+                                                          ("position" or "tacho")
+hapticmaster-pid   k [N/m]                                f_zero (8 Hz), f_pole (500 Hz),
+                                                          f_int (5 Hz), integral_limit (inf),
+                                                          prewarp_hz (none), derivative
+pid-bandwidth      bandwidth_hz [Hz], mass [kg]           viscous (0 N s/m), damping (0.7),
+                   (the nominal plant m x'' + b x' = u)   derivative_filter_hz (10 bandwidths,
+                                                          at most 0.4 / h), integral_limit (inf)
+open-loop          (none)                                 (none): no feedback, C = 0
+=================  =====================================  =====================================
+=======
 The kinds and their keys are listed in :data:`hil.kinds.CONTROLLERS` (and by ``hil presets``).
 
 ``pid-bandwidth`` is a PID designed for the nominal plant by :func:`hil.control.design.
@@ -22,6 +40,7 @@ from collections.abc import Mapping
 from hil.control.base import FeedbackController
 from hil.control.design import pid_for_bandwidth
 from hil.control.hapticmaster import HapticMasterController
+from hil.control.open_loop import OpenLoop
 from hil.control.pid import PD, PID
 from hil.control.rigid_body import RigidBody
 from hil.kinds import CONTROLLERS, kind_names
@@ -41,6 +60,7 @@ _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ("k",),
         ("f_zero", "f_pole", "f_int", "integral_limit", "prewarp_hz", "derivative"),
     ),
+    "open-loop": ((), ()),
     "pid-bandwidth": (
         ("bandwidth_hz", "mass"),
         ("viscous", "damping", "derivative_filter_hz", "integral_limit"),
@@ -80,6 +100,8 @@ def build_controller(
     v = {key: check_number(source, key, value, "", allow_inf=True) for key, value in params.items()}
     prewarp = v.get("prewarp_hz")
     try:
+        if kind == "open-loop":
+            return OpenLoop(h)
         if kind == "pd":
             return PD(v["kp"], v["kd"], v["derivative_filter_hz"], h=h, prewarp_hz=prewarp)
         if kind == "pid-bandwidth":

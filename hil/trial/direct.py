@@ -9,7 +9,9 @@ in cycle ``k - 1``, advances the plant one period 0x1006 and hands its feedback 
 controller. The results equal the lockstep engine's for the same trial and seed, bit for bit
 (tested), at a fraction of the cost; nothing is sent, so there are no CAN frames: the
 recording (when asked for) holds the controller cycles, the drive's truth and the metadata
-(``engine = "direct"``), and its frames topic is empty.
+(``engine = "direct"``) and the log of its events (start, power-state changes of the drive's
+statusword, the EMCY of a fault as the drive would send it, end), and its frames and PDO topics
+are empty.
 """
 
 from __future__ import annotations
@@ -30,12 +32,16 @@ from hil.link.direct import DirectLink
 from hil.link.mode import Mode
 from hil.recording import Recorder, Recording
 from hil.recording.in_memory import recording_of
+from hil.recording.log_topic import LogEntry, emcy_entry, power_state, state_change_entry
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
 from hil.trial.controller import AxesController
 from hil.trial.prepare import PreparedTrial, recording_metadata
 from hil.trial.runner import Progress, TrialResult
+from hil.trial.story import end_entries, logged_warnings, start_entry
 from kernel.errors import ConfigError
+from protocols import codec
+from protocols.cia402 import PowerState
 from protocols.truth import drive_truth
 
 __all__ = ["DirectRun", "run_direct"]
@@ -61,6 +67,7 @@ class _Records:
 
     cycles: list[tuple[int, Record]] = field(default_factory=list)
     truth: list[tuple[int, Record]] = field(default_factory=list)
+    log: list[LogEntry] = field(default_factory=list)
 
 
 def _drives(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
@@ -121,6 +128,7 @@ def run_direct(
     for link in links:
         link.enable()
     records = _Records()
+    records.log.append(start_entry(trial, ENGINE))
     # as the lockstep master does: the young generations are still collected, but a full
     # pass no longer walks every object of the set-up (or of the worker process hosting it)
     freezing = gc.isenabled() and gc.get_freeze_count() == 0
@@ -128,7 +136,8 @@ def run_direct(
         gc.freeze()
     started = time.perf_counter()
     try:
-        cycles, aborted = _loop(trial, drives, others, links, records, truth, stop, progress)
+        with logged_warnings(records.log.append):
+            cycles, aborted = _loop(trial, drives, others, links, records, truth, stop, progress)
     finally:
         wall_time = time.perf_counter() - started
         if freezing:
@@ -154,9 +163,10 @@ def run_direct(
     metadata = recording_metadata(spec, plan, engine=ENGINE)
     metadata[RUN_METADATA] = result.metadata()
     topics = {CYCLE_TOPIC: records.cycles, TRUTH_TOPIC: records.truth}
+    records.log += end_entries(result)
     if record:
-        result = _write(trial, metadata, topics, result)
-    return DirectRun(result, recording_of(plan.output, metadata, topics))
+        result = _write(trial, metadata, topics, records.log, result)
+    return DirectRun(result, recording_of(plan.output, metadata, topics, records.log))
 
 
 def _loop(
@@ -179,6 +189,7 @@ def _loop(
     cycle_list, truth_list = records.cycles, records.truth
     clock, wall_ns = time.perf_counter, time.time_ns
     pairs = list(zip(drives, links, strict=True))
+    states: dict[int, tuple[int, PowerState | None]] = {}  # node -> last statusword, state
     start = clock()
     for k in range(cycles):
         if stop is not None and stop.is_set():
@@ -194,9 +205,17 @@ def _loop(
                 other.sync(0)
                 truth_list.append((now, drive_truth(other.truth(), other.node_id)))
         feedback = tuple([link.feedback() for link in links])
-        for link in links:
+        for (drive, link), seen in zip(pairs, feedback, strict=True):
+            last, state = states.get(link.node_id, (-1, None))
+            if seen.statusword != last:  # the power state may have changed
+                entry = state_change_entry(now, link.node_id, state, seen.statusword)
+                if entry is not None:
+                    records.log.append(entry)
+                    state = power_state(seen.statusword)
+                states[link.node_id] = (seen.statusword, state)
             fault = link.fault()
             if fault is not None:
+                _log_fault(records.log, now, drive)
                 return k, fault
         forces = control(k, feedback)
         sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
@@ -207,10 +226,22 @@ def _loop(
     return cycles, ""
 
 
+def _log_fault(log: list[LogEntry], now: int, drive: DirectDrive) -> None:
+    """The EMCY a drive on the bus would send for its fault."""
+    fault = drive.fault
+    if fault is None:
+        return
+    data = codec.encode_emcy(codec.Emcy(int(fault.code), int(fault.register), fault.manufacturer))
+    entry = emcy_entry(now, drive.node_id, data)
+    if entry is not None:
+        log.append(entry)
+
+
 def _write(
     trial: PreparedTrial,
     metadata: dict[str, dict[str, str]],
     topics: dict[str, list[tuple[int, Record]]],
+    log: list[LogEntry],
     result: TrialResult,
 ) -> TrialResult:
     """The recording file of a direct run (no frames), written in this thread."""
@@ -221,6 +252,8 @@ def _write(
     with Recorder(
         plan.output, metadata=metadata, attachments=attachments, overwrite=trial.force
     ) as recorder:
+        for entry in log:
+            recorder.log(entry)
         in_time_order = heapq.merge(
             *([(t, topic, r) for t, r in records] for topic, records in topics.items()),
             key=operator.itemgetter(0),
@@ -228,11 +261,14 @@ def _write(
         for i, (log_time, topic, record) in enumerate(in_time_order, start=1):
             recorder.record(topic, log_time, record)
             if i % _WRITE_BATCH == 0:
-                # the writer thread may hold the file (write_some then writes nothing): wait
-                # for the queue to come down rather than let the next batch overflow it
+                # write_some returns 0 while the writer thread holds the file: wait for it
+                # then instead of queueing on (a full queue drops records; nothing here is a
+                # control loop that must not wait)
                 while recorder.stats.queued > _WRITE_BATCH:
                     if not recorder.write_some(_WRITE_BATCH):
                         time.sleep(0.001)
+                while recorder.write_some(_WRITE_BATCH):
+                    pass
         recorder.add_metadata(RUN_METADATA, run)
     metadata[RUN_METADATA] = run
     return replace(result, dropped_records=recorder.stats.dropped)

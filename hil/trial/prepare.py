@@ -18,17 +18,21 @@ import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any, cast
 
 import can
 
 import hil
 from hil.bus import BusConfig
 from hil.compensation import Compensator, build_compensator
-from hil.compensation.presets import identified_parameters, preset_source
+from hil.compensation.presets import identified_parameters, parameters_in, preset_source
 from hil.compensation.sinc import SincCompensator
+from hil.control.base import FeedbackController
 from hil.control.dob import DisturbanceObserver
+from hil.control.excitation import Excitation, build_excitation
 from hil.control.factory import build_controller
-from hil.control.law import ControlLaw
+from hil.control.law import ControlLaw, ExtraTerm
+from hil.control.open_loop import GatedController
 from hil.control.ptc import PerfectTracking
 from hil.control.rigid_body import RigidBody
 from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
@@ -45,6 +49,7 @@ __all__ = [
     "PreparedTrial",
     "TrialPlan",
     "check_plant_overrides",
+    "compensator_parameters",
     "default_output",
     "plan_trial",
     "prepare_trial",
@@ -121,20 +126,27 @@ def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> Tr
     return TrialPlan(rate, cycles, output or spec.output or default_output(spec))
 
 
+def resolved_spec(spec: TrialSpec) -> dict[str, Any]:
+    """The trial as its recording's ``trial.resolved`` JSON object holds it (read back with
+    :func:`hil.analysis.compare.resolved_trial`): every field but the file's text."""
+    resolved = asdict(spec)
+    resolved.pop("text")
+    overrides = spec.plant_overrides
+    resolved["plant_overrides"] = dict(overrides) if overrides is not None else None
+    return cast(dict[str, Any], json.loads(json.dumps(resolved, default=str, sort_keys=True)))
+
+
 def recording_metadata(
     spec: TrialSpec, plan: TrialPlan, engine: str = "bus"
 ) -> dict[str, dict[str, str]]:
     """The metadata records a trial's recording starts with: the trial (resolved, and the
     engine that ran it: ``bus`` or ``direct``), the plant (an emulated plant's preset text,
     untouched, and the overrides as JSON, ``{}`` for none), the software and the host."""
-    resolved = asdict(spec)
-    resolved.pop("text")
     overrides = spec.plant_overrides
-    resolved["plant_overrides"] = dict(overrides) if overrides is not None else None
     trial = {
         "name": spec.name,
         "source": spec.source,
-        "resolved": json.dumps(resolved, default=str, sort_keys=True),
+        "resolved": json.dumps(resolved_spec(spec), default=str, sort_keys=True),
         "rate_hz": repr(plan.rate),
         "cycles": str(plan.cycles),
         "mode": spec.mode.value,
@@ -184,18 +196,56 @@ class PreparedTrial:
         return self.axes or (self,)
 
 
-def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
-    """The trial's compensator, and the trial with the parameters it got: a ``[compensator]``
-    table with only the kind takes those identified for the plant (``hil/compensation/
-    presets``; errors then name that file), and the recording says which they were. Never
-    from the plant preset: the plant overrides stay unseen by the compensator."""
+def compensator_parameters(spec: TrialSpec) -> tuple[dict[str, Any], str]:
+    """The trial's compensator parameters and the file they come from: a ``parameters`` file
+    (``[compensator] parameters`` or ``hil run --parameters``), the ``[compensator]`` table,
+    or, for a table with only the kind, those identified for the plant (``hil/compensation/
+    presets``). Never from the plant preset: the plant overrides stay unseen by the
+    compensator.
+
+    :raises ConfigError: naming the parameter file, when it has no table of the kind.
+    """
+    if spec.compensator_parameters is not None:
+        path = spec.compensator_parameters
+        found = parameters_in(path, spec.compensator_kind)
+        if found is None:
+            raise ConfigError(
+                str(path), "kinds", f"a [kinds.{spec.compensator_kind}] table for the trial's "
+                f"{spec.compensator_kind} compensator",
+            )  # fmt: skip
+        return found, str(path)
     if spec.compensator:
-        params, source = dict(spec.compensator), spec.source
-    else:
-        params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
-        source = preset_source(spec.plant) if params else spec.source
+        return dict(spec.compensator), spec.source
+    params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
+    return params, preset_source(spec.plant) if params else spec.source
+
+
+def _compensator(spec: TrialSpec, h: float) -> tuple[Compensator | None, TrialSpec]:
+    """The trial's compensator (:func:`compensator_parameters`), and the trial with the
+    parameters it got, so that the recording says which they were."""
+    params, source = compensator_parameters(spec)
     compensator = build_compensator(spec.compensator_kind, params, source, h)
     return compensator, replace(spec, compensator=params)
+
+
+def _excitation(spec: TrialSpec) -> Excitation | None:
+    """The trial's identification excitation (``[excitation]``), or None. It is the cycle's
+    only extra term, so that ``u_extra`` records exactly it: a DOB beside it is refused."""
+    if spec.excitation_kind == "none":
+        return None
+    if spec.dob is not None:
+        raise ConfigError(
+            spec.source, "excitation",
+            "no [dob] beside it (u_extra records the excitation alone)",
+        )  # fmt: skip
+    return build_excitation(spec.excitation_kind, spec.excitation, spec.source)
+
+
+def _gated(controller: FeedbackController, excitation: Excitation | None) -> FeedbackController:
+    """The controller, switched off in the excitation's open-loop windows."""
+    if excitation is None or not excitation.open_windows:
+        return controller
+    return GatedController(controller, excitation.open_windows)
 
 
 def _ptc(spec: TrialSpec, reference: Reference, h: float) -> PerfectTracking | None:
@@ -218,6 +268,12 @@ def _peak_force(spec: TrialSpec) -> float:
 
     axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis or _first_axis(spec))
     return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
+
+
+def _extra_terms(spec: TrialSpec, excitation: Excitation | None, h: float) -> list[ExtraTerm]:
+    if excitation is not None:
+        return [excitation]
+    return [] if spec.dob is None else [_observer(spec, spec.dob, h)]
 
 
 def _observer(spec: TrialSpec, dob: DobSpec, h: float) -> DisturbanceObserver:
@@ -273,7 +329,9 @@ def prepare_trial(
 def _law(spec: TrialSpec, reference: Reference, h: float) -> tuple[ControlLaw, TrialSpec]:
     """The control law of one axis (``spec``'s controller, compensator, feedforward, DOB and
     force limit), and the spec with the compensator parameters it got."""
+    excitation = _excitation(spec)
     controller = build_controller(spec.controller_kind, spec.controller, h, spec.source)
+    controller = _gated(controller, excitation)
     compensator, spec = _compensator(spec, h)
     if isinstance(compensator, SincCompensator):
         compensator.widen_epsilon(default_epsilon(reference, h))
@@ -283,7 +341,7 @@ def _law(spec: TrialSpec, reference: Reference, h: float) -> tuple[ControlLaw, T
         use_velocity_error=controller.uses_velocity_error,
         mass=spec.feedforward_mass if spec.feedforward_kind == "inertia" else 0.0,
         compensator=compensator,
-        extra_terms=[] if spec.dob is None else [_observer(spec, spec.dob, h)],
+        extra_terms=_extra_terms(spec, excitation, h),
         ptc=_ptc(spec, reference, h),
         force_limit=_peak_force(spec),
     )

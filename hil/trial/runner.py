@@ -24,12 +24,16 @@ from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
 from hil.recording import Recorder
+from hil.recording.pdo_decoder import FrameDecoder, FrameDecoders
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.trial_taps import TrialTaps
+from hil.recording.writer import LiveSink
 from hil.trial.controller import AxesController
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
+from hil.trial.story import end_entries, logged_warnings, start_entry
+from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
 
@@ -105,10 +109,15 @@ def run_trial(
 
 
 def execute_trial(
-    trial: PreparedTrial, *, stop: StopSignal | None = None, progress: Progress | None = None
+    trial: PreparedTrial,
+    *,
+    stop: StopSignal | None = None,
+    progress: Progress | None = None,
+    live: LiveSink | None = None,
 ) -> TrialResult:
     """Start the emulated drive (if any), connect, enable, run the cycles and record them;
-    whatever happens, the drive ends disabled and the recording finished."""
+    whatever happens, the drive ends disabled and the recording finished. ``live`` gets every
+    message the recorder writes (:mod:`hil.recording.live`)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
     plan.output.parent.mkdir(parents=True, exist_ok=True)
@@ -120,8 +129,13 @@ def execute_trial(
         overwrite=trial.force,
         poll_s=0.05 if lockstep else 0.002,  # lockstep: the loop writes (see TrialTaps.idle)
         thread_backlog=LOCKSTEP_THREAD_BACKLOG if lockstep else 0,
+        live=live,
     ) as recorder:
-        result = _run(trial, recorder, stop, progress)
+        recorder.log(start_entry(trial, "bus"))
+        with logged_warnings(recorder.log):
+            result = _run(trial, recorder, stop, progress)
+        for entry in end_entries(result):
+            recorder.log(entry)
         recorder.add_metadata(RUN_METADATA, result.metadata())
         return result
 
@@ -157,9 +171,14 @@ def _run(
         links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
         master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
         stack.callback(_stop, links, port, taps, problems)
+        decoders = []
         for link in links:
             link.sync_loss_cycles = master.watchdog_cycles()
-            link.connect()
+            info = link.connect()
+            scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
+            mappings = trial.pdo.mappings(link.node_id, link.dictionary)
+            decoders.append(FrameDecoder(link.node_id, mappings, scaling))
+        recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
         for link in links:
             link.configure(1.0 / plan.rate, spec.position_limits)
         for link in links:  # enabled last, one after the other: a few SDOs apart
