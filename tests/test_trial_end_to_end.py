@@ -295,15 +295,17 @@ def test_a_dob_table_in_a_trial_file_is_read_strictly() -> None:
 def test_every_shipped_trial_prepares_and_an_override_takes_the_plants_parameters(
     tmp_path: Path,
 ) -> None:
-    from friction import GMSFriction, LuGreFriction
+    from friction import GMSFriction, LuGreFriction, StaticFriction
     from friction.arctan import OneSidedArctanFriction
     from hil.compensation import ClassicCompensator, ModelFeedforward, SincCompensator
+    from hil.compensation.base import CompensatorSum
     from hil.trial.prepare import prepare_trial
     from hil.trial.spec import trial_names
 
     expected = {"none": type(None), "classic": ClassicCompensator, "gms": GMSFriction,
                 "lugre": LuGreFriction, "one-sided-arctan": OneSidedArctanFriction,
-                "sinc": SincCompensator}  # fmt: skip
+                "sinc": SincCompensator, "static": StaticFriction,
+                "static+gms": CompensatorSum}  # fmt: skip
     for name in trial_names():
         spec = load_trial(name)
         law = prepare_trial(spec, output=tmp_path / f"{name}.mcap").law
