@@ -28,7 +28,10 @@ DURATION = 0.6
 """[s] long enough for the compensators' state and the tacho offset estimate to matter, short
 enough for eight lockstep trials in the suite: what equal means does not depend on length."""
 
-TRIALS = [row.trial for row in HAPTICMASTER_TABLE_7_1] + ["ballscrew-x-pid-sinc"]
+TRIALS = [row.trial for row in HAPTICMASTER_TABLE_7_1] + [
+    "ballscrew-x-pid-sinc",
+    "xy-circle-2mmps-static-gms",  # two axes: both drives in one cycle, a compensator each
+]
 
 
 def _assert_tables_equal(a: Table, b: Table) -> None:

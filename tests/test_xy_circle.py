@@ -12,13 +12,19 @@ import pytest
 
 from drive_emulator.presets import load_preset
 from hil.analysis.contour import contour_metrics, recording_contour
+from hil.bus.load import BusLoadWarning
+from hil.recording import read_recording
 from hil.recording.in_memory import recording_of
+from hil.recording.reader import Recording
 from hil.recording.schemas import CYCLE_TOPIC, ControllerCycle
 from hil.sweep.matrix import MatrixResult
 from hil.sweep.xy_matrix import XY_ROWS, check_xy, xy_table
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
+from hil.trial.runner import run_trial
 from hil.trial.spec import TrialSpec, load_trial
+from protocols import codec
+from protocols.cia402 import PowerState
 
 FRICTIONLESS = """name = "xy-frictionless"
 plant = "xy-stage"
@@ -158,3 +164,100 @@ def test_the_matrix_on_the_direct_engine_keeps_the_orderings_001_reports() -> No
     assert checks["without feedforward the mean glitch grows with feed"]
     magnitude = [h for s, h in checks.items() if s.startswith("2 mm/s no feedforward, 90°")]
     assert magnitude == [True]
+
+
+class _StopAfter:
+    """A stop request (Ctrl-C: the CLI's :class:`hil.stop.StopFlag`) that is set once the
+    cycle loop has asked ``cycles`` times, i.e. after that many cycles."""
+
+    def __init__(self, cycles: int) -> None:
+        self.left = cycles
+
+    def is_set(self) -> bool:
+        self.left -= 1
+        return self.left < 0
+
+
+def _after_the_cycles(rec: Recording, can_id: int) -> list[bytes]:
+    """The data of the frames with ``can_id`` recorded after the cycles (cycle index -1)."""
+    frames = rec.frames
+    ends = np.flatnonzero(frames["id"] == 0x080)[-1]  # the last SYNC
+    return [
+        bytes(d)
+        for i, (d, c) in enumerate(zip(frames["data"], frames["id"], strict=True))
+        if c == can_id and i > ends
+    ]
+
+
+def _statusword(rec: Recording, node: int) -> PowerState:
+    """The power state of the last statusword ``node`` sent (compact plan: event TPDO2)."""
+    data = [bytes(d) for d, c in zip(rec.frames["data"], rec.frames["id"], strict=True)]
+    last = [d for d, c in zip(data, rec.frames["id"], strict=True) if c == 0x280 + node][-1]
+    return PowerState.from_statusword(int.from_bytes(last[:2], "little"))
+
+
+def _assert_disabled(rec: Recording, node: int, state: PowerState) -> None:
+    """On the way out ``node`` got zero torque (RPDO1), the controlword shutdown 0x6040 :=
+    0x0006 by SDO (confirmed) and NMT pre-operational, and its last statusword says ``state``
+    (ready to switch on: the power stage off; a faulted drive stays in FAULT)."""
+    assert b"\x00\x00" in _after_the_cycles(rec, 0x200 + node), node
+    shutdown = bytes.fromhex("2b 40 60 00 06 00 00 00")
+    requests = _after_the_cycles(rec, 0x600 + node)
+    assert shutdown in requests, node
+    assert bytes.fromhex("60 40 60 00 00 00 00 00") in _after_the_cycles(rec, 0x580 + node)
+    nmt = [codec.decode_nmt(d) for d in _after_the_cycles(rec, 0x000)]
+    assert (codec.NmtCommand.ENTER_PRE_OPERATIONAL, node) in nmt
+    assert _statusword(rec, node) is state, node
+
+
+BOTH_NODES_LOAD = r"475 bit a cycle .* at 2000 Hz is 95\.00%"
+"""The compact plan's two nodes (SYNC, 2 x RPDO1 of 2 bytes, 2 x TPDO1 of 8 bytes, with
+worst-case stuffing) at 001's 2000 Hz: it fits, with the warning above 80 %."""
+
+
+def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path) -> None:
+    """001's circle on the bus, both drives of the xy-stage in one emulated drive process:
+    each cycle puts one SYNC, both RPDOs and both TPDOs on the record; both drives' truths are
+    recorded and each is its own axis; a stop request (Ctrl-C) after 240 cycles, and a
+    position-limit fault of node 2 (Y climbs past +20 um; X moves away from its limits), each
+    end with both drives at zero torque and disabled."""
+    spec = load_trial("xy-circle-4mmps-none").with_overrides(duration=0.3)
+    with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
+        stopped = run_trial(spec, output=tmp_path / "stop.mcap", stop=_StopAfter(240))
+    assert (stopped.cycles, stopped.aborted, stopped.lost_feedback) == (240, "", 0)
+    rec = read_recording(tmp_path / "stop.mcap")
+    ids, direction, cycle_of = rec.frames["id"], rec.frames["direction"], rec.frames["cycle"]
+    every = list(range(240))
+    for can_id, way in ((0x080, "tx"), (0x201, "tx"), (0x202, "tx"), (0x181, "rx"), (0x182, "rx")):
+        mine = (ids == can_id) & (cycle_of >= 0)
+        assert set(direction[mine].tolist()) == {way}
+        assert sorted(cycle_of[mine].tolist()) == every, hex(can_id)
+    assert int(np.sum((ids == 0x080) & (cycle_of < 0))) == 0  # no SYNC after the stop
+    truth, cycles = rec.truth, rec.cycles
+    count = {"x": 0.0, "y": 0.0}
+    for node, axis in ((1, "x"), (2, "y")):
+        a = load_preset("xy-stage").axis(axis)
+        count[axis] = a.transmission.lead / a.encoder.counts_per_rev
+        mine, ours = truth["node_id"] == node, cycles["node_id"] == node
+        assert truth["cycle"][mine].tolist() == cycles["cycle"][ours].tolist() == every
+        error = truth["motor_position"][mine] - cycles["position"][ours]
+        assert float(np.max(np.abs(error))) < 3 * count[axis], axis
+        _assert_disabled(rec, node, PowerState.READY_TO_SWITCH_ON)
+    x, y = (cycles["position"][cycles["node_id"] == n][-1] for n in (1, 2))
+    assert x < -20 * count["x"] and y > 20 * count["y"]  # from 45 deg: X back, Y forward
+
+    limits = (-0.01, 20e-6)
+    with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
+        faulted = run_trial(
+            spec.with_overrides(duration=0.5, position_limits=limits),
+            output=tmp_path / "fault.mcap",
+        )
+    assert faulted.aborted.startswith("node 2: drive faulted") and "EMCY 0x8612" in faulted.aborted
+    assert 0 < faulted.cycles < faulted.planned_cycles
+    rec = read_recording(tmp_path / "fault.mcap")
+    _assert_disabled(rec, 1, PowerState.READY_TO_SWITCH_ON)
+    _assert_disabled(rec, 2, PowerState.FAULT)
+    y_truth = rec.truth["node_id"] == 2
+    last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
+    assert rec.truth["commanded_torque"][y_truth][last].tolist() == [0.0]  # the fault reaction
+    assert float(np.max(rec.truth["load_position"][y_truth])) > limits[1] - 1e-6
