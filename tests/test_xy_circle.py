@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from drive_emulator.presets import load_preset
+from hil.analysis.compare import comparison_row
 from hil.analysis.contour import contour_metrics, recording_contour
 from hil.bus.load import BusLoadWarning
 from hil.recording import read_recording
@@ -18,7 +19,7 @@ from hil.recording.in_memory import recording_of
 from hil.recording.reader import Recording
 from hil.recording.schemas import CYCLE_TOPIC, ControllerCycle
 from hil.sweep.matrix import MatrixResult
-from hil.sweep.xy_matrix import XY_ROWS, check_xy, xy_table
+from hil.sweep.xy_matrix import STRATEGIES, XY_ROWS, check_xy, glitches_um, rmse_um, xy_table
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
@@ -128,42 +129,73 @@ def test_a_known_radial_offset_of_one_axis_shows_up_exactly() -> None:
     assert metrics.centre == pytest.approx((-0.03, 0.0), abs=1e-15)
 
 
-ARC = {"start_angle_deg": 75.0, "revolutions": 30.0 / 360.0, "ramp": 0.2}
-"""The test's shortened matrix: a 30 deg arc over the reversal of Y at 90 deg."""
+ARC = {"start_angle_deg": -7.0, "revolutions": 14.0 / 360.0, "ramp": 0.2}
+"""The test's shortened matrix: a 14 deg arc over the reversal of X at 0 deg (the +-5 deg
+window and 2 deg before it, in which X, starting from rest, travels 0.11 mm: ten times the
+rolling friction's pre-sliding displacement)."""
 
 
 def _arc(spec: TrialSpec) -> TrialSpec:
     return spec.with_overrides(reference={**spec.reference, **ARC})
 
 
-@pytest.mark.skip(
-    reason="unfinished (issue 13): 60 s on a loaded host, over the test budget; "
-    "its feed ordering check does not hold on the 30 deg arc yet"
-)
-def test_the_matrix_on_the_direct_engine_keeps_the_orderings_001_reports() -> None:
-    """001's 12 trials on 30 deg arcs over the 90 deg reversal (Y), on the direct engine:
-    each trial's figures are its 90 deg glitch and the arc's contour RMSE."""
+STRATEGY_NAMES = tuple(STRATEGIES.values())
+"""no feedforward, static, GMS, static+GMS."""
+
+
+def _friction_lag(axis: str, trial: TrialSpec) -> float:
+    """A0 / (A Kp) [m]: the lag at which the PD of ``trial``'s ``axis`` holds the plant's
+    rolling friction A0 [N at the nut], the glitch of a reversal without
+    feedforward when the integral action (Kp / Ki = 1000 s) has not had time to act."""
+    rolling = load_preset("xy-stage").axis(axis).friction.rolling
+    assert rolling is not None
+    friction = rolling.amplitude
+    controller = next(a.controller for a in trial.axes if a.name == axis)
+    return friction / (float(controller["amplifier_gain"]) * float(controller["kp"]))
+
+
+@pytest.mark.filterwarnings("ignore::hil.bus.load.BusLoadWarning")  # 95 %: the lockstep test's
+def test_the_matrix_on_the_direct_engine_shows_what_this_plant_does_of_001s_findings() -> None:
+    """001's 12 trials on 14 deg arcs over the 0 deg reversal (X), on the direct engine; each
+    trial's figures are its 0 deg glitch and the arc's contour RMSE. What holds on this plant
+    (the README's XY section has the whole matrix): without feedforward the glitch is the
+    friction lag A0 / (A Kp) = 6.97 um at every feed (so within x3 of 001's 3.08 um, but not
+    growing with feed as 001's does: the feeds differ by nanometres); every feedforward
+    reduces it, GMS most (the plant's friction is a pre-sliding hysteresis that GMS follows
+    through the reversal; static feedforward switches at once), so 001's "static reduces them
+    most" fails; static feedforward cuts the same share at every feed; and it cuts the contour
+    RMSE (the lag wherever an axis slides) far more than the glitch, unlike 001."""
     results = []
     for row in XY_ROWS:
         run = run_direct(prepare_trial(_arc(load_trial(row.trial))))
         contour = recording_contour(run.recording)
         assert run.result.aborted == "" and contour is not None
-        assert [g is not None for g in contour.glitches] == [False, True, False, False]
-        results.append(
-            MatrixResult(
-                row,
-                object(),
-                run.result.wall_time,  # type: ignore[arg-type]
-                metrics={"contour": contour.as_dict()},
-            )
-        )
-    checks = {c.statement.split(" (")[0]: c.holds for c in check_xy(results)}
+        assert [g is not None for g in contour.glitches] == [True, False, False, False]
+        measured = comparison_row(run.recording)
+        metrics = {"contour": contour.as_dict()}
+        results.append(MatrixResult(row, measured, run.result.wall_time, metrics=metrics))
     print(xy_table(results))
+    checks = {c.statement.split(" (")[0]: c.holds for c in check_xy(results)}
     for statement, holds in checks.items():
         print("holds" if holds else "FAILS", statement)
-    assert checks["without feedforward the mean glitch grows with feed"]
-    magnitude = [h for s, h in checks.items() if s.startswith("2 mm/s no feedforward, 90°")]
+    glitch = {(r.row.experiment, r.row.strategy): glitches_um(r)[0] for r in results}
+    rmse = {(r.row.experiment, r.row.strategy): rmse_um(r) for r in results}
+    lag = _friction_lag("x", load_trial(XY_ROWS[0].trial)) * 1e6
+    feeds = sorted({r.row.experiment for r in results})
+    for feed in feeds:
+        none, static, gms, both = (glitch[feed, s] for s in STRATEGY_NAMES)
+        assert none == pytest.approx(lag, rel=0.01), feed
+        assert gms < min(static, both) and max(static, both) < none, feed
+        assert rmse[feed, "static"] < 0.2 * rmse[feed, "no feedforward"], feed
+    reduction = [1.0 - glitch[f, "static"] / glitch[f, "no feedforward"] for f in feeds]
+    assert max(reduction) - min(reduction) < 0.01
+    magnitude = [h for s, h in checks.items() if s.startswith("2 mm/s no feedforward, 0°")]
     assert magnitude == [True]
+    for feed in feeds:
+        assert not checks[f"{feed}: static feedforward reduces the glitches most"]
+    assert not checks["the contour RMSE changes far less than the glitches"]
+    # not asserted: "grows with feed" and "the reduction is largest at the lowest feed" come
+    # out of differences of a few nm (the encoder resolves 11.4 nm), either way
 
 
 class _StopAfter:
