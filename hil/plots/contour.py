@@ -101,7 +101,8 @@ def xy_path_figure(
     title: str = "",
 ) -> Figure:
     """The measured XY path [mm] with its radial error magnified ``scale`` times (by default
-    :func:`magnification`) around the circle, beside the reference path magnified alike."""
+    :func:`magnification`) around the circle, beside the reference path magnified alike; the
+    title (``title``, default "XY path") ends with the factor."""
     theta, radial = radial_error(x, y, circle)
     theta_ref, radial_ref = radial_error(x_ref, y_ref, circle)
     factor = magnification(radial, circle.radius) if scale is None else float(scale)
@@ -123,7 +124,7 @@ def xy_path_figure(
     ax.set_ylabel("y [mm]")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize="small")
-    ax.set_title(title or f"XY path, radial error x{factor:g}")
+    ax.set_title(f"{title or 'XY path'}, radial error x{factor:g}", fontsize="medium")
     return fig
 
 

@@ -83,7 +83,7 @@ def _contour(series: RecordingSeries, stem: str) -> Iterator[Named]:
             x_ref,
             y_ref,
             circle,
-            title=f"{series.label}: {where} path, radial error magnified",
+            title=f"{series.label}: {where} path",
         ),
     )
     yield (
