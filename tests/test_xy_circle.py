@@ -19,7 +19,15 @@ from hil.recording.in_memory import recording_of
 from hil.recording.reader import Recording
 from hil.recording.schemas import CYCLE_TOPIC, ControllerCycle
 from hil.sweep.matrix import MatrixResult
-from hil.sweep.xy_matrix import STRATEGIES, XY_ROWS, check_xy, glitches_um, rmse_um, xy_table
+from hil.sweep.xy_matrix import (
+    STRATEGIES,
+    XY_ROWS,
+    check_xy,
+    glitches_um,
+    rmse_um,
+    xy_json,
+    xy_table,
+)
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
@@ -69,6 +77,7 @@ def _reflected_mass(axis: str) -> float:
     return a.motor.rotor_inertia / r**2 + a.transmission.load_mass
 
 
+@pytest.mark.filterwarnings("ignore::hil.bus.load.BusLoadWarning")  # 95 %: see below
 def test_a_pure_circle_on_frictionless_axes_is_round_to_the_encoder_resolution(
     tmp_path: Path,
 ) -> None:
@@ -191,6 +200,10 @@ def test_the_matrix_on_the_direct_engine_shows_what_this_plant_does_of_001s_find
     assert max(reduction) - min(reduction) < 0.01
     magnitude = [h for s, h in checks.items() if s.startswith("2 mm/s no feedforward, 0°")]
     assert magnitude == [True]
+    ours, theirs = xy_json(results[0])  # hil reproduce xy --json: SI, None off the arc
+    assert ours["glitch_0_deg_m"] == pytest.approx(glitch["2 mm/s", "no feedforward"] * 1e-6)
+    assert ours["glitch_90_deg_m"] is None and theirs["glitch_90_deg_m"] == 1.81e-6
+    assert ours["contour_rmse_m"] == pytest.approx(rmse["2 mm/s", "no feedforward"] * 1e-6)
     for feed in feeds:
         assert not checks[f"{feed}: static feedforward reduces the glitches most"]
     assert not checks["the contour RMSE changes far less than the glitches"]
@@ -289,6 +302,12 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path
     rec = read_recording(tmp_path / "fault.mcap")
     _assert_disabled(rec, 1, PowerState.READY_TO_SWITCH_ON)
     _assert_disabled(rec, 2, PowerState.FAULT)
+    with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
+        direct = run_direct(
+            prepare_trial(spec.with_overrides(duration=0.5, position_limits=limits))
+        )
+    assert direct.result.aborted.startswith("node 2: drive faulted")
+    assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2
     last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
     assert rec.truth["commanded_torque"][y_truth][last].tolist() == [0.0]  # the fault reaction
