@@ -9,11 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 from drive_emulator.presets import load_preset
 from hil.analysis.compare import comparison_row
 from hil.analysis.contour import contour_metrics, recording_contour
 from hil.bus.load import BusLoadWarning
+from hil.cli.main import cli
 from hil.recording import read_recording
 from hil.recording.in_memory import recording_of
 from hil.recording.reader import Recording
@@ -31,7 +33,8 @@ from hil.sweep.xy_matrix import (
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
-from hil.trial.spec import TrialSpec, load_trial
+from hil.trial.spec import DobSpec, TrialSpec, load_trial
+from kernel.errors import ConfigError
 from protocols import codec
 from protocols.cia402 import PowerState
 
@@ -312,3 +315,22 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path
     last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
     assert rec.truth["commanded_torque"][y_truth][last].tolist() == [0.0]  # the fault reaction
     assert float(np.max(rec.truth["load_position"][y_truth])) > limits[1] - 1e-6
+
+
+def test_a_two_axis_trial_refuses_what_would_apply_to_no_axis() -> None:
+    """hil run's --controller, --compensator, --parameters and --dob set the top level, which
+    a trial of [axes.NAME] tables only shows its first axis under: refused, one line each."""
+    spec = load_trial("xy-circle-2mmps-static")
+    for changes, key in (
+        ({"controller_kind": "pd"}, "controller"),
+        ({"compensator_kind": "gms"}, "compensator"),
+        ({"compensator_parameters": Path("identified.toml")}, "compensator"),
+        ({"dob": DobSpec(100.0)}, "dob"),
+    ):
+        with pytest.raises(ConfigError, match=rf"'{key}': (one per axis|no disturbance)"):
+            prepare_trial(spec.with_overrides(**changes))
+    args = ["run", "xy-circle-2mmps-static", "--engine", "direct", "--compensator", "none"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code != 0
+    assert "with --compensator none: 'compensator': one per axis" in result.output
+    assert len(result.output.strip().splitlines()) == 1

@@ -13,7 +13,7 @@ from hil.control.dob import DisturbanceObserver
 from hil.control.excitation import build_excitation
 from hil.control.factory import build_controller
 from hil.reference.factory import build_reference
-from hil.trial.prepare import compensator_parameters, plan_trial
+from hil.trial.prepare import check_stand_in, compensator_parameters, plan_trial
 from hil.trial.spec import TrialSpec, check_plant
 from kernel.errors import ConfigError
 
@@ -34,6 +34,8 @@ def check_trial(spec: TrialSpec) -> None:
         from drive_emulator.presets import check_override_keys
 
         check_override_keys(spec.plant, spec.plant_overrides)  # their values: in the row
+    if spec.axes:
+        check_stand_in(spec)
     base_dir = Path(spec.source).parent if spec.source.endswith(".toml") else None
     with _keyed("reference"):
         reference = build_reference(spec.reference_kind, spec.reference, spec.source, base_dir)

@@ -49,6 +49,7 @@ __all__ = [
     "PreparedTrial",
     "TrialPlan",
     "check_plant_overrides",
+    "check_stand_in",
     "compensator_parameters",
     "default_output",
     "plan_trial",
@@ -309,6 +310,8 @@ def prepare_trial(
     if plan.output.exists() and not force:
         raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
     h = 1.0 / plan.rate
+    if spec.axes:
+        check_stand_in(spec)
     law, spec = _law(spec, reference, h)
     pdo = PLANS[spec.pdo]
     emulated = spec.bus is None
@@ -346,6 +349,28 @@ def _law(spec: TrialSpec, reference: Reference, h: float) -> tuple[ControlLaw, T
         force_limit=_peak_force(spec),
     )
     return law, spec
+
+
+def check_stand_in(spec: TrialSpec) -> None:
+    """A multi-axis trial's top-level controller and compensator stand for its first axis
+    (:func:`hil.trial.spec.parse_trial`) and it has no disturbance observer; one set after
+    parsing (``hil run --controller``, ``--compensator``, ``--parameters``, ``--dob``) would
+    apply to no axis: refuse it.
+
+    :raises ConfigError: naming the key.
+    """
+    first, n = spec.axes[0], len(spec.axes)
+    if (spec.controller_kind, spec.controller) != (first.controller_kind, first.controller):
+        raise ConfigError(
+            spec.source, "controller", f"one per axis, in its [axes.NAME] table ({n} axes)"
+        )
+    stand_in = (first.compensator_kind, first.compensator, None)
+    if (spec.compensator_kind, spec.compensator, spec.compensator_parameters) != stand_in:
+        raise ConfigError(
+            spec.source, "compensator", f"one per axis, in its [axes.NAME] table ({n} axes)"
+        )
+    if spec.dob is not None:
+        raise ConfigError(spec.source, "dob", f"no disturbance observer with {n} axes")
 
 
 def _axis_node_ids(spec: TrialSpec) -> list[int]:
