@@ -161,15 +161,16 @@ def test_round_trip_gives_every_record_back(tmp_path: Path) -> None:
 
 
 def test_a_recording_from_before_u_sent_is_read_with_it_null(tmp_path: Path) -> None:
-    """Cycles recorded before the link took force (``torque`` [N m], no ``u_sent``) and before
-    the cycles had a ``pattern`` read back with ``u_sent`` NaN, ``pattern`` empty and
-    everything else as recorded."""
+    """Cycles recorded before the link took force (``torque`` [N m], no ``u_sent``), before
+    the cycles had a ``pattern`` and before they named their drive (``node_id``) read back
+    with ``u_sent`` NaN, ``pattern`` empty, ``node_id`` null (-1) and everything else as
+    recorded."""
     import json
 
     from mcap.writer import Writer
 
     old = {name: float(i) for i, name in enumerate(f.name for f in TOPICS[CYCLE_TOPIC].fields)}
-    del old["u_sent"], old["pattern"]
+    del old["u_sent"], old["pattern"], old["node_id"]
     old.update(cycle=0, fresh=True, torque=0.25)
     path = tmp_path / "old.mcap"
     with path.open("wb") as stream:
@@ -185,6 +186,7 @@ def test_a_recording_from_before_u_sent_is_read_with_it_null(tmp_path: Path) -> 
     cycles = read_recording(path).cycles
     assert list(cycles["cycle"]) == [0, 1, 2] and np.all(np.isnan(cycles["u_sent"]))
     assert list(cycles["pattern"]) == ["", "", ""]
+    assert list(cycles["node_id"]) == [-1, -1, -1]
     assert np.all(cycles["u_total"] == old["u_total"])
     assert "torque" not in cycles
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Final
 
 from hil.recording.log_topic import (
@@ -40,7 +40,7 @@ from protocols.errors import DecodeError, UnitRangeError
 from protocols.od import Index
 from protocols.units import DriveScaling
 
-__all__ = ["SYNC_ID", "Derived", "FrameDecoder"]
+__all__ = ["SYNC_ID", "Derived", "FrameDecoder", "FrameDecoders"]
 
 SYNC_ID: Final = 0x080
 Derived = tuple[str, int, PdoSignals | LogEntry]
@@ -209,6 +209,27 @@ def _layout(mapping: PdoMapping) -> tuple[struct.Struct, tuple[str, ...], int]:
     names = tuple(_SIGNALS.get(o.index, "") for o in mapping)
     at_statusword = names.index("statusword") if "statusword" in names else -1
     return codec.pdo_struct(mapping), names, at_statusword
+
+
+class FrameDecoders:
+    """The decoders of several drives on one bus as one: each frame goes to every decoder
+    (each takes its own node's frames and every SYNC), their records in decoder order."""
+
+    def __init__(self, decoders: Sequence[FrameDecoder]) -> None:
+        self.decoders = tuple(decoders)
+
+    def frame(self, log_time: int, frame: CanFrame) -> list[Derived] | None:
+        """The records this frame completes (None if none)."""
+        out: list[Derived] | None = None
+        for decoder in self.decoders:
+            got = decoder.frame(log_time, frame)
+            if got:
+                out = got if out is None else out + got
+        return out
+
+    def finish(self) -> list[Derived]:
+        """What every decoder still has pending."""
+        return [d for decoder in self.decoders for d in decoder.finish()]
 
 
 def scaling_from_sdo(values: Mapping[tuple[int, int], int]) -> DriveScaling | None:

@@ -72,7 +72,7 @@ from hil.recording.log_topic import (
     encode_log,
     log_json_schema,
 )
-from hil.recording.pdo_decoder import Derived, FrameDecoder
+from hil.recording.pdo_decoder import Derived, FrameDecoder, FrameDecoders
 from hil.recording.schemas import (
     FRAMES_TOPIC,
     MESSAGE_ENCODING,
@@ -216,7 +216,7 @@ class Recorder:
 
         self._queue: deque[tuple[_Channel, int, Record | LogEntry]] = deque()
         self._live = live
-        self._decoder: FrameDecoder | None = None
+        self._decoder: FrameDecoder | FrameDecoders | None = None
         self._queue_size = queue_size
         self._max_chunk_age_s = float(max_chunk_age_s)
         self._poll_s = float(poll_s)
@@ -340,7 +340,7 @@ class Recorder:
         self._queue.append((channel, log_time_ns, record))
         return True
 
-    def decode_frames(self, decoder: FrameDecoder) -> None:
+    def decode_frames(self, decoder: FrameDecoder | FrameDecoders) -> None:
         """Decode the frames written from now on with ``decoder`` and record what they give
         (``/can/pdo``, ``/log``; see the module docstring)."""
         self._decoder = decoder

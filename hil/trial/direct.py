@@ -1,6 +1,6 @@
 """The direct engine: a trial stepped in one process, without a bus.
 
-The same controller and compensator (:class:`~hil.trial.controller.TrialController`), the same
+The same controller and compensator (:class:`~hil.trial.controller.AxesController`), the same
 drive application (:class:`~drive_emulator.direct_drive.DirectDrive`: the emulated drive's
 cycle on its own object store, with its per-mille torque and counts conversions and its
 monitors) and the same plant with the same seed (command latency, quantization, jitter, ripple)
@@ -30,17 +30,18 @@ from drive_emulator.presets import load_preset
 from hil.link.cyclic import CycleRecord, StopSignal
 from hil.link.direct import DirectLink
 from hil.link.mode import Mode
-from hil.recording import ControllerCycle, Recorder, Recording
+from hil.recording import Recorder, Recording
 from hil.recording.in_memory import recording_of
 from hil.recording.log_topic import LogEntry, emcy_entry, power_state, state_change_entry
 from hil.recording.run_summary import RUN_METADATA
 from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
-from hil.trial.controller import TrialController
+from hil.trial.controller import AxesController
 from hil.trial.prepare import PreparedTrial, recording_metadata
 from hil.trial.runner import Progress, TrialResult
 from hil.trial.story import end_entries, logged_warnings, start_entry
 from kernel.errors import ConfigError
 from protocols import codec
+from protocols.cia402 import PowerState
 from protocols.truth import drive_truth
 
 __all__ = ["DirectRun", "run_direct"]
@@ -69,20 +70,27 @@ class _Records:
     log: list[LogEntry] = field(default_factory=list)
 
 
-def _drives(trial: PreparedTrial) -> tuple[DirectDrive, list[DirectDrive]]:
+def _drives(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
     """The emulated drives the lockstep engine would start for ``trial``: one per axis of the
     preset (with the trial's plant overrides), numbered from the trial's node id, each seeded
     as the drive process seeds it; the one at the trial's node id, and the others (they get
-    every SYNC and no command, as the nodes the trial does not enable on the bus)."""
+    every SYNC and no command, as the nodes the trial does not enable on the bus); a
+    multi-axis trial controls the drive of each of its axes, in node-id order."""
     spec = trial.spec
     axes = build_axes(load_preset(spec.plant, spec.plant_overrides), spec.node_id, spec.seed)
     if axes[-1].node_id > 127:
         raise ConfigError(
             spec.source, "node_id", f"{len(axes)} axes do not fit from node id {spec.node_id}"
         )
-    drives = [DirectDrive(a.node_id, a.axis) for a in axes]
-    controlled = next(d for d in drives if d.node_id == spec.node_id)
-    return controlled, [d for d in drives if d is not controlled]
+    drives = {a.node_id: DirectDrive(a.node_id, a.axis) for a in axes}
+    wanted = [a.spec.node_id for a in trial.axis_trials()]
+    missing = [n for n in wanted if n not in drives]
+    if missing:
+        raise ConfigError(
+            spec.source, "node_id", f"node ids of plant {spec.plant}'s drives "
+            f"({', '.join(map(str, drives))}), got {', '.join(map(str, missing))}",
+        )  # fmt: skip
+    return [drives[n] for n in wanted], [d for n, d in drives.items() if n not in wanted]
 
 
 def _check(trial: PreparedTrial) -> None:
@@ -112,11 +120,13 @@ def run_direct(
     if truth is None:
         truth = record
     spec, plan = trial.spec, trial.plan
-    drive, others = _drives(trial)
-    link = DirectLink(drive, plan=trial.pdo)
-    link.connect()
-    link.configure(1.0 / plan.rate, spec.position_limits)
-    link.enable()
+    drives, others = _drives(trial)
+    links = [DirectLink(drive, plan=trial.pdo) for drive in drives]
+    for link in links:
+        link.connect()
+        link.configure(1.0 / plan.rate, spec.position_limits)
+    for link in links:
+        link.enable()
     records = _Records()
     records.log.append(start_entry(trial, ENGINE))
     # as the lockstep master does: the young generations are still collected, but a full
@@ -127,13 +137,14 @@ def run_direct(
     started = time.perf_counter()
     try:
         with logged_warnings(records.log.append):
-            cycles, aborted = _loop(trial, drive, others, link, records, truth, stop, progress)
+            cycles, aborted = _loop(trial, drives, others, links, records, truth, stop, progress)
     finally:
         wall_time = time.perf_counter() - started
         if freezing:
             gc.unfreeze()
-        link.send_force(0.0)
-        link.disable()
+        for link in links:
+            link.send_force(0.0)
+            link.disable()
     result = TrialResult(
         output=plan.output,
         cycles=cycles,
@@ -160,50 +171,56 @@ def run_direct(
 
 def _loop(
     trial: PreparedTrial,
-    drive: DirectDrive,
+    drives: list[DirectDrive],
     others: list[DirectDrive],
-    link: DirectLink,
+    links: list[DirectLink],
     records: _Records,
     truth: bool,
     stop: StopSignal | None,
     progress: Progress | None,
 ) -> tuple[int, str]:
-    """The cycles; returns how many ran and why they ended early (empty if they did not)."""
-    controller = TrialController(trial)
-    control, record_of = controller.control, controller.record
-    node_id = link.node_id
+    """The cycles; returns how many ran and why they ended early (empty if they did not).
+    Each cycle: every controlled drive's SYNC (in node-id order), then the idle ones', then
+    every axis' control, as the lockstep master and the drive process order them."""
+    controller = AxesController(trial)
+    control, records_of = controller.control, controller.records
     cycles = trial.plan.cycles
     every = max(1, cycles // 200)
     cycle_list, truth_list = records.cycles, records.truth
     clock, wall_ns = time.perf_counter, time.time_ns
-    statusword, state = -1, None  # the last ones seen
+    pairs = list(zip(drives, links, strict=True))
+    states: dict[int, tuple[int, PowerState | None]] = {}  # node -> last statusword, state
     start = clock()
     for k in range(cycles):
         if stop is not None and stop.is_set():
             return k, ""
         sync_time = clock() - start
-        link.sync()
+        for _, link in pairs:
+            link.sync()
         now = wall_ns()
         if truth:
-            truth_list.append((now, drive_truth(drive.truth(), node_id)))
-            for other in others:  # nothing of theirs reaches the controlled axis
+            for drive, link in pairs:
+                truth_list.append((now, drive_truth(drive.truth(), link.node_id)))
+            for other in others:  # nothing of theirs reaches the controlled axes
                 other.sync(0)
                 truth_list.append((now, drive_truth(other.truth(), other.node_id)))
-        feedback = (link.feedback(),)
-        if feedback[0].statusword != statusword:  # the power state may have changed
-            statusword = feedback[0].statusword
-            entry = state_change_entry(now, node_id, state, statusword)
-            if entry is not None:
-                records.log.append(entry)
-                state = power_state(statusword)
-        fault = link.fault()
-        if fault is not None:
-            _log_fault(records.log, now, drive)
-            return k, fault
+        feedback = tuple([link.feedback() for link in links])
+        for (drive, link), seen in zip(pairs, feedback, strict=True):
+            last, state = states.get(link.node_id, (-1, None))
+            if seen.statusword != last:  # the power state may have changed
+                entry = state_change_entry(now, link.node_id, state, seen.statusword)
+                if entry is not None:
+                    records.log.append(entry)
+                    state = power_state(seen.statusword)
+                states[link.node_id] = (seen.statusword, state)
+            fault = link.fault()
+            if fault is not None:
+                _log_fault(records.log, now, drive)
+                return k, fault
         forces = control(k, feedback)
-        sent = (link.send_force(forces[0]),)
-        cycle: ControllerCycle = record_of(CycleRecord(k, sync_time, feedback, sent, math.nan))
-        cycle_list.append((now, cycle))
+        sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
+        for cycle in records_of(CycleRecord(k, sync_time, feedback, sent, math.nan)):
+            cycle_list.append((now, cycle))
         if progress is not None and (k % every == 0 or k == cycles - 1):
             progress(k + 1, cycles)
     return cycles, ""

@@ -20,7 +20,14 @@ from hil.reference.base import Reference
 from hil.trial.spec import TrialSpec
 from kernel.errors import ConfigError
 
-__all__ = ["TrialPlan", "compensator_parameters", "default_output", "plan_trial"]
+__all__ = [
+    "TrialPlan",
+    "check_stand_in",
+    "compensator_parameters",
+    "default_output",
+    "first_axis",
+    "plan_trial",
+]
 
 
 @dataclass(frozen=True)
@@ -46,7 +53,12 @@ def _plant_rate(spec: TrialSpec) -> float:
         raise ConfigError(spec.source, "rate", "a cycle rate in Hz for a drive on a given bus")
     from drive_emulator.presets import load_preset  # the emulated plant's own rate
 
-    return load_preset(spec.plant).axis(spec.axis).cycle_rate
+    return load_preset(spec.plant).axis(spec.axis or first_axis(spec)).cycle_rate
+
+
+def first_axis(spec: TrialSpec) -> str | None:
+    """The first ``[axes.NAME]`` of a multi-axis trial (None for one axis)."""
+    return spec.axes[0].name if spec.axes else None
 
 
 def plan_trial(spec: TrialSpec, reference: Reference, output: Path | None) -> TrialPlan:
@@ -87,3 +99,25 @@ def compensator_parameters(spec: TrialSpec) -> tuple[dict[str, Any], str]:
         return dict(spec.compensator), spec.source
     params = identified_parameters(spec.plant, spec.compensator_kind, spec.source)
     return params, preset_source(spec.plant) if params else spec.source
+
+
+def check_stand_in(spec: TrialSpec) -> None:
+    """A multi-axis trial's top-level controller and compensator stand for its first axis
+    (:func:`hil.trial.spec.parse_trial`) and it has no disturbance observer; one set after
+    parsing (``hil run --controller``, ``--compensator``, ``--parameters``, ``--dob``) would
+    apply to no axis: refuse it.
+
+    :raises ConfigError: naming the key.
+    """
+    first, n = spec.axes[0], len(spec.axes)
+    if (spec.controller_kind, spec.controller) != (first.controller_kind, first.controller):
+        raise ConfigError(
+            spec.source, "controller", f"one per axis, in its [axes.NAME] table ({n} axes)"
+        )
+    stand_in = (first.compensator_kind, first.compensator, None)
+    if (spec.compensator_kind, spec.compensator, spec.compensator_parameters) != stand_in:
+        raise ConfigError(
+            spec.source, "compensator", f"one per axis, in its [axes.NAME] table ({n} axes)"
+        )
+    if spec.dob is not None:
+        raise ConfigError(spec.source, "dob", f"no disturbance observer with {n} axes")
