@@ -268,7 +268,9 @@ def test_a_recording_without_patterns_has_no_zero_velocity_regions(tmp_path: Pat
     from hil.recording import TOPICS
 
     path = tmp_path / "old.mcap"
-    names = [f.name for f in TOPICS[CYCLE_TOPIC].fields if f.name not in ("pattern", "u_sent")]
+    names = [
+        f.name for f in TOPICS[CYCLE_TOPIC].fields if f.name not in ("pattern", "u_sent", "node_id")
+    ]
     with path.open("wb") as stream:
         writer = Writer(stream)
         writer.start()
