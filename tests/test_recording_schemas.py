@@ -34,7 +34,7 @@ def _cycle(**changes: object) -> ControllerCycle:
     values: dict[str, object] = {
         name: float(i) for i, name in enumerate(f.name for f in TOPICS[CYCLE_TOPIC].fields)
     }
-    values.update(cycle=3, fresh=True, pattern="P2P")
+    values.update(cycle=3, fresh=True, pattern="P2P", node_id=1)
     values.update(changes)
     return ControllerCycle(**values)  # type: ignore[arg-type]
 
@@ -58,9 +58,9 @@ def test_the_exact_field_names_per_topic() -> None:
     assert [f.name for f in TOPICS[CYCLE_TOPIC].fields] == [
         "cycle", "t", "ref_position", "ref_velocity", "ref_acceleration", "pattern",
         "position", "velocity", "error", "velocity_error", "u_inertia", "u_friction",
-        "u_feedback", "u_extra", "u_total", "u_sent", "fresh", "slack",
+        "u_feedback", "u_extra", "u_total", "u_sent", "fresh", "slack", "node_id",
     ]  # fmt: skip
-    assert TOPICS[CYCLE_TOPIC].added == ("u_sent", "pattern")
+    assert TOPICS[CYCLE_TOPIC].added == ("u_sent", "pattern", "node_id")
     assert [f.name for f in TOPICS[TRUTH_TOPIC].fields] == [
         "cycle", "t", "motor_position", "motor_velocity", "load_position", "load_velocity",
         "friction_force", "applied_force", "commanded_torque", "node_id",
