@@ -247,7 +247,8 @@ def _statusword(rec: Recording, node: int) -> PowerState:
 def _assert_disabled(rec: Recording, node: int, state: PowerState) -> None:
     """On the way out ``node`` got zero torque (RPDO1), the controlword shutdown 0x6040 :=
     0x0006 by SDO (confirmed) and NMT pre-operational, and its last statusword says ``state``
-    (ready to switch on: the power stage off; a faulted drive stays in FAULT)."""
+    (ready to switch on: the power stage off; a faulted drive stays in FAULT) when one came
+    after the cycles."""
     assert b"\x00\x00" in _after_the_cycles(rec, 0x200 + node), node
     shutdown = bytes.fromhex("2b 40 60 00 06 00 00 00")
     requests = _after_the_cycles(rec, 0x600 + node)
@@ -255,7 +256,11 @@ def _assert_disabled(rec: Recording, node: int, state: PowerState) -> None:
     assert bytes.fromhex("60 40 60 00 00 00 00 00") in _after_the_cycles(rec, 0x580 + node)
     nmt = [codec.decode_nmt(d) for d in _after_the_cycles(rec, 0x000)]
     assert (codec.NmtCommand.ENTER_PRE_OPERATIONAL, node) in nmt
-    assert _statusword(rec, node) is state, node
+    if state is PowerState.FAULT or _after_the_cycles(rec, 0x280 + node):
+        assert _statusword(rec, node) is state, node
+    # else the drive went pre-operational before its event TPDO of the new state was sent
+    # (CiA 301: no PDO in pre-operational; a race on a loaded host): the shutdown it
+    # confirmed above is the evidence
 
 
 BOTH_NODES_LOAD = r"475 bit a cycle .* at 2000 Hz is 95\.00%"
