@@ -14,6 +14,7 @@ from click.testing import CliRunner
 from drive_emulator.presets import load_preset
 from hil.analysis.compare import comparison_row
 from hil.analysis.contour import contour_metrics, recording_contour
+from hil.analysis.report import analyze, analyze_axes
 from hil.bus.load import BusLoadWarning
 from hil.cli.main import cli
 from hil.recording import read_recording
@@ -334,3 +335,18 @@ def test_a_two_axis_trial_refuses_what_would_apply_to_no_axis() -> None:
     assert result.exit_code != 0
     assert "with --compensator none: 'compensator': one per axis" in result.output
     assert len(result.output.strip().splitlines()) == 1
+
+
+@pytest.mark.filterwarnings("ignore::hil.bus.load.BusLoadWarning")  # 95 %: see above
+def test_the_report_of_a_two_axis_recording_counts_each_cycle_once() -> None:
+    """Two axes record two controller cycles a cycle: the report (its first axis') counts
+    the cycles the trial ran, and a lockstep trial's bus load is over their simulated time
+    (cycles x period), the same figures as the first axis' own report."""
+    spec = load_trial("xy-circle-4mmps-none").with_overrides(duration=0.05)
+    run = run_direct(prepare_trial(spec))
+    assert len(run.recording.cycles) == 2 * run.result.cycles
+    report = analyze(run.recording)
+    assert report.integrity.cycles == run.result.cycles
+    assert report.bus.duration_s == pytest.approx(run.result.cycles / run.result.rate)
+    first = analyze_axes(run.recording)[1]
+    assert report.as_dict() == first.as_dict()

@@ -281,14 +281,17 @@ def analyze(
     frames (id 0x080; the tx ones when there are any). Bus load counts every recorded frame
     over the span of the frames' log times (first to last frame); for a lockstep trial, the
     frames of the cycles over the simulated time (cycles times the period). A recording with
-    several axes (a ``node_id`` column) gives its first axis' errors here (the lowest node id;
-    :func:`analyze_axes` gives each axis').
+    several axes (a ``node_id`` column: one record per axis and cycle) gives its first axis'
+    figures here (the lowest node id; its cycles count the cycles, their slack and times the
+    timing, the simulated time of the bus load); :func:`analyze_axes` gives each axis'.
     """
     trial = recording.metadata.get("trial", {})
     rate = _rate(trial)
     if nominal_period_s is None and rate is not None:
         nominal_period_s = 1.0 / rate
     cycles = next(iter(axis_tables(recording.cycles).values()))  # a multi-axis one's first
+    if len(cycles) != len(recording.cycles):  # each cycle once, not once per axis
+        recording = replace(recording, cycles=cycles)
     return AnalysisResult(
         file=str(recording.path),
         mode=trial.get("mode"),
