@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import shutil
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -150,6 +151,22 @@ def test_without_drive_truth_the_force_picture_says_so(recordings: list[Path]) -
     fig = force_figure(axis)
     for ax in (fig.axes[0], fig.axes[2]):  # the applied force's and the friction's panels
         assert NO_TRUTH in [t.get_text() for t in ax.texts]
+
+
+def test_a_recording_from_before_node_id_is_drawn_as_the_trials_node(
+    recordings: list[Path],
+) -> None:
+    """Cycles recorded before they named their drive read back with node_id -1: they are the
+    trial's node, whose drive truth they are drawn against, as a recording of today's."""
+    recording = read_recording(recordings[0])
+    columns = dict(recording.cycles.columns)
+    columns["node_id"] = np.full(len(recording.cycles), -1, dtype=columns["node_id"].dtype)
+    old = replace(recording, cycles=Table(recording.cycles.topic, columns))
+    (axis,) = recording_series(old, analyze(old)).axes
+    (today,) = recording_series(recording, analyze(recording)).axes
+    assert (axis.name, axis.node_id) == (today.name, today.node_id)
+    assert axis.truth is not None and today.truth is not None
+    assert len(axis.truth) == len(today.truth) > 0
 
 
 # -- circular tests on synthetic circles ---------------------------------------------------

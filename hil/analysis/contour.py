@@ -27,6 +27,7 @@ from hil.recording.reader import Recording, Table
 
 __all__ = [
     "DEFAULT_GLITCH_WINDOW_DEG",
+    "NODE_COLUMN",
     "QUADRANT_ANGLES_DEG",
     "ContourMetrics",
     "axis_tables",

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hil.analysis.compare import comparison_row, compensation_label, resolved_trial
+from hil.analysis.contour import NODE_COLUMN, axis_tables
 from hil.analysis.metrics import Reversal, ZeroVelocityRegion, reversal_errors
 from hil.analysis.metrics import zero_velocity_regions as find_zero_velocity_regions
 from hil.analysis.report import AnalysisResult, analyze
@@ -27,10 +28,6 @@ from hil.recording.reader import Recording, Table, read_recording
 from hil.recording.schemas import CYCLE_TOPIC
 
 __all__ = ["AxisSeries", "RecordingSeries", "read_series", "recording_series", "unique_stems"]
-
-NODE_COLUMN = "node_id"
-"""Column of the controller cycles naming the drive of a multi-axis recording."""
-
 
 @dataclass(frozen=True)
 class AxisSeries:
@@ -116,10 +113,8 @@ def recording_series(
     first = trial_node if isinstance(trial_node, int) else 1
     names = _axis_names(recording, first)
     truth_nodes = recording.truth[NODE_COLUMN] if len(recording.truth) else None
-    nodes = sorted({int(n) for n in cycles[NODE_COLUMN]}) if NODE_COLUMN in cycles else [first]
     axes: list[AxisSeries] = []
-    for node in nodes:
-        own = cycles if NODE_COLUMN not in cycles else _rows(cycles, cycles[NODE_COLUMN] == node)
+    for node, own in axis_tables(cycles, first).items():  # an older recording's: node -1
         truth = None
         if truth_nodes is not None and (truth_nodes == node).any():
             truth = _rows(recording.truth, truth_nodes == node)
