@@ -29,6 +29,7 @@ from hil.recording.schemas import CYCLE_TOPIC
 
 __all__ = ["AxisSeries", "RecordingSeries", "read_series", "recording_series", "unique_stems"]
 
+
 @dataclass(frozen=True)
 class AxisSeries:
     """One controlled axis of a recording, SI.
