@@ -350,3 +350,27 @@ def test_the_report_of_a_two_axis_recording_counts_each_cycle_once() -> None:
     assert report.bus.duration_s == pytest.approx(run.result.cycles / run.result.rate)
     first = analyze_axes(run.recording)[1]
     assert report.as_dict() == first.as_dict()
+
+
+def test_the_circles_velocity_and_acceleration_are_the_derivatives_of_its_position() -> None:
+    """Through both ramps and the cruise, each axis' velocity and acceleration are the
+    central differences of its position and velocity (to the step's h^2), at rest at both
+    ends, and the path stays on the circle about its centre."""
+    from hil.reference.circle import CirclePath
+
+    path = CirclePath(0.002, 0.004, revolutions=0.6, start_angle=math.radians(30.0), ramp=0.2)
+    h = 1e-5
+    for axis in (path.axis(0), path.axis(1)):
+        for t in np.linspace(0.0, path.duration, 97)[1:-1]:
+            before, now, after = (axis.sample(float(t) + d) for d in (-h, 0.0, h))
+            assert now.velocity == pytest.approx(
+                (after.position - before.position) / (2 * h), abs=1e-9
+            ), t
+            assert now.acceleration == pytest.approx(
+                (after.velocity - before.velocity) / (2 * h), abs=1e-7
+            ), t
+        for t in (0.0, path.duration):
+            assert (axis.sample(t).velocity, axis.sample(t).acceleration) == (0.0, 0.0)
+    for t in np.linspace(0.0, path.duration, 31):
+        x, y = path.axis(0).sample(float(t)).position, path.axis(1).sample(float(t)).position
+        assert math.hypot(x - path.centre[0], y - path.centre[1]) == pytest.approx(0.002)
