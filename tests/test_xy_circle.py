@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from drive_emulator.direct_drive import DirectDrive
 from drive_emulator.presets import load_preset
 from hil.analysis.compare import comparison_row
 from hil.analysis.contour import contour_metrics, recording_contour
@@ -32,7 +33,7 @@ from hil.sweep.xy_matrix import (
     xy_table,
 )
 from hil.trial.direct import run_direct
-from hil.trial.prepare import prepare_trial
+from hil.trial.prepare import PreparedTrial, prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import DobSpec, TrialSpec, load_trial
 from kernel.errors import ConfigError
@@ -264,7 +265,9 @@ BOTH_NODES_LOAD = r"475 bit a cycle .* at 2000 Hz is 95\.00%"
 worst-case stuffing) at 001's 2000 Hz: it fits, with the warning above 80 %."""
 
 
-def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path) -> None:
+def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """001's circle on the bus, both drives of the xy-stage in one emulated drive process:
     each cycle puts one SYNC, both RPDOs and both TPDOs on the record; both drives' truths are
     recorded and each is its own axis; a stop request (Ctrl-C) after 240 cycles, and a
@@ -306,11 +309,25 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path
     rec = read_recording(tmp_path / "fault.mcap")
     _assert_disabled(rec, 1, PowerState.READY_TO_SWITCH_ON)
     _assert_disabled(rec, 2, PowerState.FAULT)
+    import hil.trial.direct as direct_engine
+
+    controlled: list[DirectDrive] = []
+    drives_of = direct_engine._drives
+
+    def kept(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
+        ours, others = drives_of(trial)
+        controlled.extend(ours)
+        return ours, others
+
+    monkeypatch.setattr(direct_engine, "_drives", kept)
     with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
         direct = run_direct(
             prepare_trial(spec.with_overrides(duration=0.5, position_limits=limits))
         )
     assert direct.result.aborted.startswith("node 2: drive faulted")
+    states = [(d.node_id, d.power_state) for d in controlled]  # the direct engine's way out
+    # node 2 in its fault reaction (torque removed): FAULT would come at a next SYNC
+    assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT_REACTION_ACTIVE)]
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2
     last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
