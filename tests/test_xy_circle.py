@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from drive_emulator.direct_drive import DirectDrive
 from drive_emulator.presets import load_preset
 from hil.analysis.compare import comparison_row
 from hil.analysis.contour import contour_metrics, recording_contour
+from hil.analysis.report import analyze, analyze_axes
 from hil.bus.load import BusLoadWarning
 from hil.cli.main import cli
 from hil.recording import read_recording
@@ -31,7 +33,7 @@ from hil.sweep.xy_matrix import (
     xy_table,
 )
 from hil.trial.direct import run_direct
-from hil.trial.prepare import prepare_trial
+from hil.trial.prepare import PreparedTrial, prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import DobSpec, TrialSpec, load_trial
 from kernel.errors import ConfigError
@@ -268,7 +270,9 @@ BOTH_NODES_LOAD = r"475 bit a cycle .* at 2000 Hz is 95\.00%"
 worst-case stuffing) at 001's 2000 Hz: it fits, with the warning above 80 %."""
 
 
-def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path) -> None:
+def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """001's circle on the bus, both drives of the xy-stage in one emulated drive process:
     each cycle puts one SYNC, both RPDOs and both TPDOs on the record; both drives' truths are
     recorded and each is its own axis; a stop request (Ctrl-C) after 240 cycles, and a
@@ -310,11 +314,25 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(tmp_path: Path
     rec = read_recording(tmp_path / "fault.mcap")
     _assert_disabled(rec, 1, PowerState.READY_TO_SWITCH_ON)
     _assert_disabled(rec, 2, PowerState.FAULT)
+    import hil.trial.direct as direct_engine
+
+    controlled: list[DirectDrive] = []
+    drives_of = direct_engine._drives
+
+    def kept(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
+        ours, others = drives_of(trial)
+        controlled.extend(ours)
+        return ours, others
+
+    monkeypatch.setattr(direct_engine, "_drives", kept)
     with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
         direct = run_direct(
             prepare_trial(spec.with_overrides(duration=0.5, position_limits=limits))
         )
     assert direct.result.aborted.startswith("node 2: drive faulted")
+    states = [(d.node_id, d.power_state) for d in controlled]  # the direct engine's way out
+    # node 2 in its fault reaction (torque removed): FAULT would come at a next SYNC
+    assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT_REACTION_ACTIVE)]
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2
     last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
@@ -339,3 +357,42 @@ def test_a_two_axis_trial_refuses_what_would_apply_to_no_axis() -> None:
     assert result.exit_code != 0
     assert "with --compensator none: 'compensator': one per axis" in result.output
     assert len(result.output.strip().splitlines()) == 1
+
+
+@pytest.mark.filterwarnings("ignore::hil.bus.load.BusLoadWarning")  # 95 %: see above
+def test_the_report_of_a_two_axis_recording_counts_each_cycle_once() -> None:
+    """Two axes record two controller cycles a cycle: the report (its first axis') counts
+    the cycles the trial ran, and a lockstep trial's bus load is over their simulated time
+    (cycles x period), the same figures as the first axis' own report."""
+    spec = load_trial("xy-circle-4mmps-none").with_overrides(duration=0.05)
+    run = run_direct(prepare_trial(spec))
+    assert len(run.recording.cycles) == 2 * run.result.cycles
+    report = analyze(run.recording)
+    assert report.integrity.cycles == run.result.cycles
+    assert report.bus.duration_s == pytest.approx(run.result.cycles / run.result.rate)
+    first = analyze_axes(run.recording)[1]
+    assert report.as_dict() == first.as_dict()
+
+
+def test_the_circles_velocity_and_acceleration_are_the_derivatives_of_its_position() -> None:
+    """Through both ramps and the cruise, each axis' velocity and acceleration are the
+    central differences of its position and velocity (to the step's h^2), at rest at both
+    ends, and the path stays on the circle about its centre."""
+    from hil.reference.circle import CirclePath
+
+    path = CirclePath(0.002, 0.004, revolutions=0.6, start_angle=math.radians(30.0), ramp=0.2)
+    h = 1e-5
+    for axis in (path.axis(0), path.axis(1)):
+        for t in np.linspace(0.0, path.duration, 97)[1:-1]:
+            before, now, after = (axis.sample(float(t) + d) for d in (-h, 0.0, h))
+            assert now.velocity == pytest.approx(
+                (after.position - before.position) / (2 * h), abs=1e-9
+            ), t
+            assert now.acceleration == pytest.approx(
+                (after.velocity - before.velocity) / (2 * h), abs=1e-7
+            ), t
+        for t in (0.0, path.duration):
+            assert (axis.sample(t).velocity, axis.sample(t).acceleration) == (0.0, 0.0)
+    for t in np.linspace(0.0, path.duration, 31):
+        x, y = path.axis(0).sample(float(t)).position, path.axis(1).sample(float(t)).position
+        assert math.hypot(x - path.centre[0], y - path.centre[1]) == pytest.approx(0.002)
