@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.projections.polar import PolarAxes
 from numpy.typing import ArrayLike, NDArray
 
+from hil.analysis.contour import least_squares_circle
 from hil.plots import style
 from kernel.errors import ConfigError
 
@@ -51,24 +52,24 @@ def _xy(x: ArrayLike, y: ArrayLike, what: str) -> tuple[FloatArray, FloatArray]:
 
 
 def fit_circle(x: ArrayLike, y: ArrayLike) -> Circle:
-    """The least-squares circle through the points (the algebraic fit: x^2 + y^2 + D x + E y +
-    F = 0 solved linearly), m; NaN samples are left out.
+    """The least-squares circle through the points (the algebraic fit of
+    :func:`hil.analysis.contour.least_squares_circle`), m; NaN samples are left out.
 
     :raises ConfigError: fewer than three finite points, or all on one line.
     """
     xs, ys = _xy(x, y, "path")
     if xs.size < 3:
         raise ConfigError("contour", "path", f"three points or more to fit a circle, got {xs.size}")
-    # centred for conditioning: positions of 30 mm with µm errors
-    mx, my = float(xs.mean()), float(ys.mean())
-    u, v = xs - mx, ys - my
-    a = np.column_stack((u, v, np.ones_like(u)))
-    b = -(u * u + v * v)
-    (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
-    r2 = (d * d + e * e) / 4.0 - f
-    if not (np.isfinite(r2) and r2 > 0) or np.linalg.matrix_rank(a) < 3:
+    centred = np.column_stack((xs - xs.mean(), ys - ys.mean(), np.ones_like(xs)))
+    if np.linalg.matrix_rank(centred) < 3:
         raise ConfigError("contour", "path", "points on a circle, got points on a line")
-    return Circle(mx - d / 2.0, my - e / 2.0, math.sqrt(r2))
+    try:
+        cx, cy, radius = least_squares_circle(xs, ys)
+    except ValueError as err:  # no real radius: the points are no circle's
+        raise ConfigError("contour", "path", "points on a circle, got points on a line") from err
+    if not (math.isfinite(radius) and radius > 0.0):
+        raise ConfigError("contour", "path", "points on a circle, got points on a line")
+    return Circle(cx, cy, radius)
 
 
 def radial_error(x: ArrayLike, y: ArrayLike, circle: Circle) -> tuple[FloatArray, FloatArray]:

@@ -27,7 +27,7 @@ from pathlib import Path
 from drive_emulator.direct_drive import DirectDrive
 from drive_emulator.host import build_axes
 from drive_emulator.presets import load_preset
-from hil.link.cyclic import CycleRecord, StopSignal
+from hil.link.cyclic import CycleRecord, StopSignal, stop_drives
 from hil.link.direct import DirectLink
 from hil.link.mode import Mode
 from hil.recording import Recorder, Recording
@@ -125,26 +125,26 @@ def run_direct(
     for link in links:
         link.connect()
         link.configure(1.0 / plan.rate, spec.position_limits)
-    for link in links:
-        link.enable()
     records = _Records()
     records.log.append(start_entry(trial, ENGINE))
     # as the lockstep master does: the young generations are still collected, but a full
     # pass no longer walks every object of the set-up (or of the worker process hosting it)
     freezing = gc.isenabled() and gc.get_freeze_count() == 0
-    if freezing:
-        gc.freeze()
     started = time.perf_counter()
     try:
+        for link in links:  # inside: a drive enabled before another's enable failed is stopped
+            link.enable()
+        if freezing:
+            gc.freeze()
+        started = time.perf_counter()
         with logged_warnings(records.log.append):
             cycles, aborted = _loop(trial, drives, others, links, records, truth, stop, progress)
     finally:
         wall_time = time.perf_counter() - started
-        if freezing:
+        if freezing and gc.get_freeze_count():
             gc.unfreeze()
-        for link in links:
-            link.send_force(0.0)
-            link.disable()
+        problems = stop_drives(links)  # every drive its zero torque and disable, each its own try
+    aborted = "; ".join(p for p in (aborted, *problems) if p)
     result = TrialResult(
         output=plan.output,
         cycles=cycles,
