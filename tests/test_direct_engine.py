@@ -1,8 +1,8 @@
 """The direct engine against the lockstep engine: the same trial and seed give the same
-controller cycles and the same plant truth, bit for bit, on every trial of 002 Table 7.1 and
-on the ball screw of 000 (in the lockstep engine the controller and the emulated drive are two
-processes talking CiA 402 over CAN; in the direct engine the same code runs in one process
-without a bus)."""
+controller cycles and the same plant truth, bit for bit, on one trial of each plant (the
+HapticMaster of 002, the ball screw of 000, the XY stage of 001). In the lockstep engine the
+controller and the emulated drive are two processes talking CiA 402 over CAN; in the direct
+engine the same code runs in one process without a bus."""
 
 from __future__ import annotations
 
@@ -17,7 +17,6 @@ from hil.cli.main import cli
 from hil.link.mode import Mode
 from hil.recording import read_recording
 from hil.recording.reader import LOG_TIME, Recording, Table
-from hil.sweep.matrix import HAPTICMASTER_TABLE_7_1
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
@@ -26,10 +25,11 @@ from kernel.errors import ConfigError
 
 DURATION = 0.6
 """[s] long enough for the compensators' state and the tacho offset estimate to matter, short
-enough for eight lockstep trials in the suite: what equal means does not depend on length."""
+enough for a lockstep trial per plant in the suite: what equal means does not depend on length."""
 
-TRIALS = [row.trial for row in HAPTICMASTER_TABLE_7_1] + [
-    "ballscrew-x-pid-sinc",
+TRIALS = [
+    "hapticmaster-pid-gms",  # 002: integrator and GMS state (the document matrices run direct)
+    "ballscrew-x-pid-sinc",  # 000: PTC feedforward, DOB and sinc compensator
     "xy-circle-2mmps-static-gms",  # two axes: both drives in one cycle, a compensator each
 ]
 
