@@ -19,9 +19,15 @@ from hil.control.excitation import ForceRamps
 from hil.control.open_loop import GatedController
 from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
-from hil.identify.experiments import fit_record, read_record
+from hil.identify.experiments import (
+    encoder_resolution,
+    fit_record,
+    read_record,
+    resolution_from_frames,
+)
 from hil.identify.friction_map_fit import fit_friction_map, fit_stribeck, stribeck_force
 from hil.identify.params_file import write_parameters
+from hil.recording import read_recording
 from hil.reference.constant_velocity import RunsReference, velocity_sweep
 from hil.reference.factory import build_reference
 from hil.trial.prepare import prepare_trial
@@ -206,6 +212,11 @@ def test_breakaway_on_the_bus_gives_both_directions_in_the_document_band(
         assert 35.0 <= values[side]["mean"] <= 48.0
     picture = record.parent / "plots" / "breakaway.png"
     assert _variance(picture) > 1e-3
+    # the resolution as a real drive gives it: its link's SDO uploads in the recorded frames
+    rec = read_recording(record)
+    from_frames = resolution_from_frames(rec.frames, 1)
+    assert from_frames == pytest.approx(encoder_resolution(rec.metadata["plant"]), rel=1e-9)
+    assert resolution_from_frames(rec.frames, 2) is None  # no other node on that bus
 
 
 def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(

@@ -24,13 +24,16 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hil.identify.errors import IdentificationError
 from hil.trial.spec import TrialSpec, parse_trial
+
+if TYPE_CHECKING:
+    from hil.recording.reader import Table
 
 __all__ = [
     "EXPERIMENTS",
@@ -331,7 +334,8 @@ def read_record(path: Path) -> Record:
         total, sent, np.asarray(c["u_extra"], dtype=float), rate,
         str(resolved.get("controller_kind", "")),
         str(rec.metadata.get("plant", {}).get("preset", "")), path,
-        encoder_resolution(rec.metadata.get("plant", {})),
+        encoder_resolution(rec.metadata.get("plant", {}))
+        or resolution_from_frames(rec.frames, int(resolved.get("node_id", 1) or 1)),
         str(resolved.get("excitation_kind", "")), str(resolved.get("reference_kind", "")),
     )  # fmt: skip
 
@@ -359,6 +363,26 @@ def encoder_resolution(plant: Mapping[str, str]) -> float | None:
     if counts is None or lead is None:
         return None
     return DriveScaling(int(counts), 1.0, float(lead)).feedback_factors()[0]
+
+
+def resolution_from_frames(frames: Table, node_id: int) -> float | None:
+    """The position's resolution [m per count] the drive ``node_id`` gave its link by SDO in
+    the recorded frames (0x608F, 0x6076, 0x6092 uploads: any drive's, a real one's too); None
+    when the frames do not hold them (the direct engine records none)."""
+    from hil.recording.pdo_decoder import FrameDecoder, scaling_from_sdo
+    from hil.recording.schemas import CanFrame
+    from protocols import codec
+
+    if not len(frames):
+        return None
+    sdo_ids = {codec.cob_id(f, node_id) for f in (codec.Function.SDO_TX, codec.Function.SDO_RX)}
+    decoder = FrameDecoder(node_id, {})
+    for i in np.flatnonzero(np.isin(frames["id"], list(sdo_ids))):
+        row = frames.row(int(i))
+        decoder.frame(0, CanFrame(id=row["id"], dlc=row["dlc"], data=row["data"],
+                                  direction=row["direction"]))  # fmt: skip
+    scaling = scaling_from_sdo(decoder.sdo_values)
+    return None if scaling is None else scaling.feedback_factors()[0]
 
 
 def _relative(values: Mapping[str, float], intervals: Mapping[str, float]) -> str:
