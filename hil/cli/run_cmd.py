@@ -26,6 +26,7 @@ from kernel.errors import ConfigError
 if TYPE_CHECKING:
     from hil.bus import BusConfig
     from hil.recording.writer import LiveSink
+    from hil.trial.preflight import Preflight
     from hil.trial.prepare import PreparedTrial
     from hil.trial.runner import TrialResult
 
@@ -72,6 +73,11 @@ if TYPE_CHECKING:
     "--live-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
     help="port of --live (0: any free one)",
 )  # fmt: skip
+@click.option(
+    "--skip-realtime-preflight", "skip_preflight", is_flag=True,
+    help="expert: run a realtime trial without first measuring whether this host wakes the "
+    "cycle loop on time at its rate (a warning in the log and here)",
+)  # fmt: skip
 @bus_options
 @friendly_errors
 def run_command(
@@ -93,6 +99,7 @@ def run_command(
     real_drive: bool,
     live: bool,
     live_port: int,
+    skip_preflight: bool,
     bus: BusOptions,
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
@@ -142,6 +149,7 @@ def run_command(
     from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
 
     prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
+    preflight = _preflight(prepared, skip_preflight)  # before any process, bus or recording
     if live:
         from hil.recording.live import FOXGLOVE_LAYOUT, LiveServer
 
@@ -149,9 +157,9 @@ def run_command(
             click.echo(
                 f"live view: {server.url} (Foxglove: Open connection; layout {FOXGLOVE_LAYOUT})"
             )
-            result = _execute(prepared, spec, direct=False, live=server)
+            result = _execute(prepared, spec, direct=False, live=server, preflight=preflight)
     else:
-        result = _execute(prepared, spec, direct=engine == "direct")
+        result = _execute(prepared, spec, direct=engine == "direct", preflight=preflight)
     _summary(prepared, result)
 
 
@@ -191,8 +199,30 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
     return config if spin_window is None else config.with_extra(spin_window=spin_window)
 
 
+def _preflight(prepared: PreparedTrial, skip: bool) -> Preflight | None:
+    """Realtime: the host's pre-flight at the trial's rate, its line shown (a refusal is the
+    error, exit status 1); skipped, the warning. None in lockstep or skipped."""
+    if prepared.spec.mode is not Mode.REALTIME:
+        return None
+    from hil.trial.story import PREFLIGHT_SKIPPED
+
+    if skip:
+        click.echo(f"Warning: {PREFLIGHT_SKIPPED}", err=True)
+        return None
+    from hil.trial.preflight import check_host
+
+    preflight = check_host(prepared.plan.rate)
+    click.echo(preflight.line())
+    return preflight
+
+
 def _execute(
-    prepared: PreparedTrial, spec: TrialSpec, *, direct: bool, live: LiveSink | None = None
+    prepared: PreparedTrial,
+    spec: TrialSpec,
+    *,
+    direct: bool,
+    live: LiveSink | None = None,
+    preflight: Preflight | None = None,
 ) -> TrialResult:
     """Run the trial with a progress line; Ctrl-C and SIGTERM stop it at a cycle boundary."""
     from hil.trial.direct import run_direct
@@ -208,7 +238,10 @@ def _execute(
     try:
         if direct:
             return run_direct(prepared, record=True, stop=stop, progress=line.update).result
-        return execute_trial(prepared, stop=stop, progress=line.update, live=live)
+        return execute_trial(
+            prepared, stop=stop, progress=line.update, live=live, preflight=preflight,
+            skip_preflight=preflight is None,
+        )  # fmt: skip
     finally:  # also when the trial fails: the line is ended before the error is shown
         line.finish(always=True)
         for sig, handler in previous.items():

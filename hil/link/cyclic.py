@@ -33,17 +33,23 @@ from protocols import codec
 __all__ = [
     "LOCKSTEP_FEEDBACK_TIMEOUT",
     "MIN_SILENCE",
+    "SPIN",
     "CycleRecord",
     "CycleStats",
     "CyclicMaster",
     "Mode",
     "StopSignal",
     "stop_drives",
+    "wait_until",
 ]
 
 LOCKSTEP_FEEDBACK_TIMEOUT = 0.2
 """[s] how long a lockstep cycle waits for its feedback before counting it lost: far longer
 than a loaded machine delays a frame, so that lockstep results do not depend on the load."""
+
+
+SPIN = 0.002
+"""[s] the last part of a realtime wait spent polling the clock instead of sleeping."""
 
 
 MIN_SILENCE = 0.1
@@ -118,7 +124,7 @@ class CyclicMaster:
         mode: Mode = Mode.LOCKSTEP,
         feedback_timeout: float | None = None,
         sync_cob_id: int = codec.SYNC_COB_ID,
-        spin: float = 0.002,
+        spin: float = SPIN,
         max_silent_cycles: int | None = None,
     ) -> None:
         check_number("CyclicMaster", "period", period, "s", above=0.0)
@@ -268,15 +274,22 @@ class CyclicMaster:
         return ""
 
     def _wait_until(self, deadline: float) -> None:
-        """Wait for ``deadline`` [perf_counter s]: receive frames while far, spin when near."""
-        clock = self.port.clock
-        while True:
-            remaining = deadline - clock()
-            if remaining <= 0:
-                return
-            if remaining > self.spin:
-                self.port.poll(remaining - self.spin)
-            # the last ``spin`` seconds are spent polling the clock: sleep is too coarse
+        """Wait for ``deadline`` [perf_counter s], receiving frames meanwhile."""
+        wait_until(deadline, self.port.clock, self.port.poll, self.spin)
+
+
+def wait_until(
+    deadline: float, clock: Callable[[], float], poll: Callable[[float], object], spin: float
+) -> None:
+    """Wait for ``deadline`` [``clock`` s]: ``poll(timeout)`` (receive frames, or sleep) while
+    far, spin on the clock for the last ``spin`` [s] (sleep is too coarse). The realtime loop's
+    wait, and what :mod:`hil.trial.preflight` measures."""
+    while True:
+        remaining = deadline - clock()
+        if remaining <= 0:
+            return
+        if remaining > spin:
+            poll(remaining - spin)
 
 
 def stop_drives(links: Sequence[DriveLink]) -> list[str]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.bus import BusConfig
@@ -25,14 +25,17 @@ from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSig
 from hil.link.port import FramePort
 from hil.recording import Recorder
 from hil.recording.pdo_decoder import FrameDecoder, FrameDecoders
-from hil.recording.run_summary import RUN_METADATA
+from hil.recording.run_summary import REALTIME_METADATA, RUN_METADATA
 from hil.recording.trial_taps import TrialTaps
 from hil.recording.writer import LiveSink
 from hil.trial.controller import AxesController
+from hil.trial.deadlines import deadline_metadata
 from hil.trial.emulator import EmulatedDriveProcess
+from hil.trial.preflight import Preflight, check_host
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
+from hil.trial.realtime_host import realtime_host
 from hil.trial.spec import TrialSpec
-from hil.trial.story import end_entries, logged_warnings, start_entry
+from hil.trial.story import end_entries, host_entry, logged_warnings, preflight_entry, start_entry
 from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
@@ -71,6 +74,9 @@ class TrialResult:
     aborted: str = ""
     """Why the trial ended early on its own (the drive faulted or fell silent; the emulator
     died), empty otherwise; a stop by the operator is not an abort."""
+    realtime: dict[str, str] = field(default_factory=dict)
+    """Realtime: what the host granted the loop and the deadline statistics (the
+    ``"realtime"`` record without the pre-flight's part); empty in lockstep."""
 
     @property
     def real_time_factor(self) -> float:
@@ -102,10 +108,11 @@ def run_trial(
     stop: StopSignal | None = None,
     progress: Progress | None = None,
     bus_config: BusConfig | None = None,
+    skip_preflight: bool = False,
 ) -> TrialResult:
     """Prepare and run ``spec``; returns when the trial ends or ``stop`` is set."""
     prepared = prepare_trial(spec, output=output, force=force, bus_config=bus_config)
-    return execute_trial(prepared, stop=stop, progress=progress)
+    return execute_trial(prepared, stop=stop, progress=progress, skip_preflight=skip_preflight)
 
 
 def execute_trial(
@@ -114,12 +121,21 @@ def execute_trial(
     stop: StopSignal | None = None,
     progress: Progress | None = None,
     live: LiveSink | None = None,
+    preflight: Preflight | None = None,
+    skip_preflight: bool = False,
 ) -> TrialResult:
     """Start the emulated drive (if any), connect, enable, run the cycles and record them;
     whatever happens, the drive ends disabled and the recording finished. ``live`` gets every
-    message the recorder writes (:mod:`hil.recording.live`)."""
+    message the recorder writes (:mod:`hil.recording.live`).
+
+    Realtime, first of all (no recording, bus or process yet): the host's pre-flight at the
+    trial's rate (:func:`hil.trial.preflight.check_host`; ``preflight`` if the caller ran it),
+    which raises :class:`hil.trial.preflight.HostTooSlow` when the host cannot hold the rate;
+    ``skip_preflight`` runs without it (logged as a warning)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
+    if not lockstep and preflight is None and not skip_preflight:
+        preflight = check_host(plan.rate)
     plan.output.parent.mkdir(parents=True, exist_ok=True)
     attachments = [(Path(spec.source).name, spec.text.encode("utf-8"), "application/toml")]
     with Recorder(
@@ -132,11 +148,16 @@ def execute_trial(
         live=live,
     ) as recorder:
         recorder.log(start_entry(trial, "bus"))
+        if not lockstep:
+            recorder.log(preflight_entry(preflight))
         with logged_warnings(recorder.log):
             result = _run(trial, recorder, stop, progress)
         for entry in end_entries(result):
             recorder.log(entry)
         recorder.add_metadata(RUN_METADATA, result.metadata())
+        if not lockstep:
+            checked = preflight.metadata() if preflight else {"preflight_verdict": "skipped"}
+            recorder.add_metadata(REALTIME_METADATA, checked | result.realtime)
         return result
 
 
@@ -181,9 +202,16 @@ def _run(
         recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
         for link in links:
             link.configure(1.0 / plan.rate, spec.position_limits)
+        realtime: dict[str, str] = {}
+        if not lockstep:  # after the emulator started (it would inherit the set-up)
+            host = stack.enter_context(realtime_host())
+            recorder.log(host_entry(host))
+            realtime = host.metadata()
         for link in links:  # enabled last, one after the other: a few SDOs apart
             link.enable()
         stats = _Cycles(trial, taps).run(master, stop, progress)
+        if not lockstep:
+            realtime |= deadline_metadata(stats)
     aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
     return TrialResult(
         output=plan.output,
@@ -200,6 +228,7 @@ def _run(
         dropped_records=recorder.stats.dropped,
         rate=plan.rate,
         aborted=aborted,
+        realtime=realtime,
     )
 
 

@@ -1,5 +1,6 @@
 """The events a trial logs on ``/log`` (:mod:`hil.recording.log_topic`) that frames do not
-carry: its start, its end and how it ended, the warnings issued while it ran. Both engines log
+carry: its start, its end and how it ended, the warnings issued while it ran; a realtime
+trial's pre-flight (or that it was skipped) and what the host granted its loop. Both engines log
 them; the bus engine's EMCY frames and power-state changes come from its frames
 (:class:`hil.recording.pdo_decoder.FrameDecoder`), the direct engine's from its drive.
 """
@@ -10,12 +11,19 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Protocol, TextIO
+from typing import Final, Protocol, TextIO
 
 from hil.recording.log_topic import LogEntry, LogLevel
+from hil.trial.preflight import Preflight
 from hil.trial.prepare import PreparedTrial
+from hil.trial.realtime_host import HostSetup
 
-__all__ = ["end_entries", "logged_warnings", "start_entry"]
+__all__ = ["end_entries", "host_entry", "logged_warnings", "preflight_entry", "start_entry"]
+
+PREFLIGHT_SKIPPED: Final = (
+    "realtime pre-flight skipped (--skip-realtime-preflight): this host's timing was not "
+    "measured; the trial may miss its deadlines"
+)
 
 
 class Ended(Protocol):
@@ -51,6 +59,20 @@ def start_entry(trial: PreparedTrial, engine: str) -> LogEntry:
         f"{plan.rate:g} Hz, {plan.cycles} cycles, plant {spec.plant}, "
         f"compensator {spec.compensator_kind or 'none'}",
     )
+
+
+def preflight_entry(preflight: Preflight | None) -> LogEntry:
+    """The realtime pre-flight's line (INFO), or that it was skipped (WARNING)."""
+    if preflight is None:
+        return LogEntry(time.time_ns(), LogLevel.WARNING, PREFLIGHT_SKIPPED)
+    level = LogLevel.INFO if preflight.holds else LogLevel.ERROR
+    return LogEntry(time.time_ns(), level, preflight.line())
+
+
+def host_entry(host: HostSetup) -> LogEntry:
+    """What the host granted the realtime loop (refusals included: they are the normal case
+    without root)."""
+    return LogEntry(time.time_ns(), LogLevel.INFO, host.line())
 
 
 def end_entries(result: Ended) -> list[LogEntry]:

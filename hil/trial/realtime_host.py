@@ -1,0 +1,197 @@
+"""What Linux offers a realtime cycle loop without root, asked for and reported: the calling
+thread on one CPU (``sched_setaffinity``), ``SCHED_FIFO`` (``sched_setscheduler``: refused
+without ``CAP_SYS_NICE`` or an ``RLIMIT_RTPRIO``), every page locked in memory (``mlockall``
+with ``MCL_CURRENT | MCL_FUTURE``: refused beyond ``RLIMIT_MEMLOCK``), the garbage collector
+run once, frozen and off. Whatever is refused is left as it was and said so; everything is
+undone on leaving :func:`realtime_host`.
+
+``SCHED_FIFO`` is asked for only where the kernel does not throttle real-time threads
+(``/proc/sys/kernel/sched_rt_runtime_us`` = -1), unless asked explicitly: the loop spin-waits
+(the last :data:`hil.link.cyclic.SPIN` of each wait, and ``udp_loopback`` polls after each
+frame), so above a few hundred hertz it takes its CPU all the time, and a throttled kernel
+(the default: 950 000 of every 1 000 000 µs) stops it for the rest of each second: a stall of
+tens of milliseconds, which the pre-flight then measures and refuses.
+
+Affinity and the scheduler are the calling thread's (Linux applies them per thread): the
+recorder's threads, started before, keep theirs. A process started inside would inherit both
+(and ``SCHED_FIFO`` on the loop's CPU would starve it): start the emulated drive first.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import gc
+import os
+import resource
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+from typing import Final
+
+__all__ = ["FIFO_PRIORITY", "HostSetup", "realtime_host", "rt_throttle"]
+
+FIFO_PRIORITY: Final = 40
+"""The ``SCHED_FIFO`` priority asked for (at most what ``RLIMIT_RTPRIO`` allows): below the
+kernel's threaded interrupt handlers (50), which deliver the frames the loop waits for."""
+MCL_CURRENT: Final = 1
+MCL_FUTURE: Final = 2
+"""``mlockall`` flags (Linux, <sys/mman.h>)."""
+MEMLOCK_HEADROOM: Final = 2.0
+"""With a finite ``RLIMIT_MEMLOCK`` (and no root), memory is locked only when the limit is at
+least this many times what the process maps: with ``MCL_FUTURE`` an allocation beyond the limit
+fails, so a limit just above today's size would turn the trial's growth into MemoryError."""
+
+
+@dataclass(frozen=True)
+class HostSetup:
+    """What the loop got, one phrase each: ``cpu`` (affinity), ``scheduler``, ``memory``
+    (locking), ``gc``; and whether each was granted."""
+
+    cpu: str
+    scheduler: str
+    memory: str
+    gc: str
+    pinned: bool = False
+    fifo: bool = False
+    locked: bool = False
+
+    def line(self) -> str:
+        """One line for the log: ``realtime host: CPU 1 of 0-1; SCHED_FIFO refused (...); ...``."""
+        return f"realtime host: {self.cpu}; {self.scheduler}; {self.memory}; {self.gc}"
+
+    def metadata(self) -> dict[str, str]:
+        """The host part of the recording's ``"realtime"`` metadata record."""
+        return {
+            "host_cpu": self.cpu,
+            "host_scheduler": self.scheduler,
+            "host_memory": self.memory,
+            "host_gc": self.gc,
+        }
+
+
+def _cpus(cpus: set[int]) -> str:
+    """``0-1``, ``0,2,5``: a CPU set as Linux lists write it."""
+    ordered = sorted(cpus)
+    if ordered == list(range(ordered[0], ordered[-1] + 1)) and len(ordered) > 1:
+        return f"{ordered[0]}-{ordered[-1]}"
+    return ",".join(str(c) for c in ordered)
+
+
+def _limit(value: int) -> str:
+    return "unlimited" if value == resource.RLIM_INFINITY else str(value)
+
+
+def _mib(n_bytes: int) -> str:
+    return "unlimited" if n_bytes == resource.RLIM_INFINITY else f"{n_bytes / 2**20:.0f} MiB"
+
+
+def _pin(stack: ExitStack) -> tuple[bool, str]:
+    """The calling thread on the last CPU it may use (the first ones take most interrupts)."""
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) < 2:
+        return False, f"CPU {_cpus(allowed)} (the only one allowed)"
+    cpu = max(allowed)
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except OSError as err:
+        return False, f"CPU affinity refused ({err.strerror})"
+    stack.callback(os.sched_setaffinity, 0, allowed)
+    return True, f"CPU {cpu} of {_cpus(allowed)}"
+
+
+RT_RUNTIME: Final = "/proc/sys/kernel/sched_rt_runtime_us"
+RT_PERIOD: Final = "/proc/sys/kernel/sched_rt_period_us"
+
+
+def rt_throttle() -> tuple[int, int] | None:
+    """The kernel's real-time budget: (runtime, period) [µs], None when unthrottled (or not
+    Linux)."""
+    try:
+        with open(RT_RUNTIME, encoding="ascii") as f:
+            runtime = int(f.read())
+        with open(RT_PERIOD, encoding="ascii") as f:
+            period = int(f.read())
+    except (OSError, ValueError):
+        return None
+    return None if runtime < 0 else (runtime, period)
+
+
+def _fifo(stack: ExitStack, ask: bool | None) -> tuple[bool, str]:
+    """``SCHED_FIFO`` at :data:`FIFO_PRIORITY` or what ``RLIMIT_RTPRIO`` allows; the kernel is
+    asked even when the limit says no (it knows the capabilities). ``ask`` None: only on an
+    unthrottled kernel (see the module)."""
+    throttle = rt_throttle()
+    if ask is None and throttle is not None:
+        runtime, period = throttle
+        return False, (
+            f"SCHED_FIFO not asked (the kernel throttles real-time threads to {runtime} of "
+            f"every {period} µs; the spinning loop would stall): normal scheduling"
+        )
+    if ask is False:
+        return False, "SCHED_FIFO not asked: normal scheduling"
+    allowed = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
+    unlimited = allowed == resource.RLIM_INFINITY or os.geteuid() == 0
+    priority = FIFO_PRIORITY if unlimited else max(1, min(FIFO_PRIORITY, allowed))
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as err:
+        return False, (
+            f"SCHED_FIFO refused ({err.strerror}; RLIMIT_RTPRIO {_limit(allowed)}, "
+            "no CAP_SYS_NICE): normal scheduling"
+        )
+    stack.callback(os.sched_setscheduler, 0, policy, param)
+    return True, f"SCHED_FIFO priority {priority}"
+
+
+def _mapped_bytes() -> int:
+    """What the process maps (``VmSize``), bytes: what ``MCL_CURRENT`` would lock."""
+    with open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("VmSize:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _lock(stack: ExitStack) -> tuple[bool, str]:
+    """Every page of the process locked now and from now on, where the limit leaves room."""
+    limit = resource.getrlimit(resource.RLIMIT_MEMLOCK)[0]
+    mapped = _mapped_bytes()
+    finite = limit != resource.RLIM_INFINITY and os.geteuid() != 0
+    if finite and limit < MEMLOCK_HEADROOM * mapped:
+        return False, (
+            f"memory lock refused (RLIMIT_MEMLOCK {_mib(limit)}, the process maps "
+            f"{_mib(mapped)}): pages may be swapped"
+        )
+    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        errno = ctypes.get_errno()
+        return False, f"memory lock refused ({os.strerror(errno)}): pages may be swapped"
+    stack.callback(libc.munlockall)
+    return True, f"memory locked ({_mib(mapped)}, RLIMIT_MEMLOCK {_mib(limit)})"
+
+
+def _gc_off(stack: ExitStack) -> str:
+    """One collection now, the survivors frozen (no later pass walks them), then none."""
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    stack.callback(gc.unfreeze)
+    if was_enabled:
+        stack.callback(gc.enable)
+    return f"gc collected, {gc.get_freeze_count()} objects frozen, off"
+
+
+@contextmanager
+def realtime_host(*, pin: bool = True, fifo: bool | None = None) -> Iterator[HostSetup]:
+    """Inside: the calling thread as real time as this host allows (see the module); the
+    :class:`HostSetup` says what it got. ``fifo``: ask for ``SCHED_FIFO`` (None: only on an
+    unthrottled kernel). Everything granted is undone on leaving."""
+    with ExitStack() as stack:
+        pinned, cpu = _pin(stack) if pin else (False, "CPU affinity not asked")
+        got_fifo, scheduler = _fifo(stack, fifo)
+        locked, memory = _lock(stack)
+        collector = _gc_off(stack)
+        yield HostSetup(cpu, scheduler, memory, collector, pinned, got_fifo, locked)
