@@ -38,6 +38,7 @@ from hil.analysis.result import (
     Jitter,
     JitterSource,
     PatternLabel,
+    Realtime,
     RecorderCounts,
     ReversalError,
     ReversalErrors,
@@ -48,6 +49,7 @@ from hil.analysis.result import (
 )
 from hil.analysis.text import format_report  # here too: callers import both from report
 from hil.recording.reader import LOG_TIME, NO_CYCLE, Recording, Table
+from hil.recording.run_summary import REALTIME_METADATA
 from hil.recording.writer import RECORDER_METADATA
 
 __all__ = ["SYNC_ID", "AnalysisResult", "analyze", "analyze_axes", "format_report"]
@@ -244,6 +246,44 @@ def _recorder(recording: Recording) -> RecorderCounts:
     )
 
 
+def _number(metadata: Mapping[str, str], key: str) -> float | None:
+    try:
+        return _num(float(metadata[key]))
+    except (KeyError, ValueError):
+        return None
+
+
+def _late(metadata: Mapping[str, str], prefix: str, period_s: float | None) -> Jitter:
+    """Late wake-ups (``{prefix}_p50_s`` ...) as a jitter against ``period_s``."""
+    return Jitter(
+        period_s=period_s,
+        p50_s=_number(metadata, f"{prefix}_p50_s"),
+        p99_s=_number(metadata, f"{prefix}_p99_s"),
+        max_s=_number(metadata, f"{prefix}_max_s"),
+    )
+
+
+def _realtime(recording: Recording, nominal_period_s: float | None) -> Realtime:
+    """The ``"realtime"`` record (none: every field None)."""
+    record = recording.metadata.get(REALTIME_METADATA)
+    if record is None:
+        return Realtime()
+    rate = _number(record, "preflight_rate_hz")
+    return Realtime(
+        preflight_verdict=record.get("preflight_verdict"),
+        preflight_rate_hz=rate,
+        preflight_seconds=_number(record, "preflight_seconds"),
+        preflight_late=_late(record, "preflight_late", 1.0 / rate if rate else None),
+        late=_late(record, "late", nominal_period_s),
+        missed_deadlines=_count(record, "missed_deadlines"),
+        missed_fraction=_number(record, "missed_fraction"),
+        host_cpu=record.get("host_cpu"),
+        host_scheduler=record.get("host_scheduler"),
+        host_memory=record.get("host_memory"),
+        host_gc=record.get("host_gc"),
+    )
+
+
 def analyze_axes(recording: Recording, bitrate: int = 1_000_000) -> dict[int, AnalysisResult]:
     """The metrics of each axis of a recording (by node id, in order): :func:`analyze` of the
     recording with only that axis' controller cycles."""
@@ -304,4 +344,5 @@ def analyze(
         timing=_timing(recording, nominal_period_s),
         bus=_bus(recording, bitrate, nominal_period_s),
         recorder=_recorder(recording),
+        realtime=_realtime(recording, nominal_period_s),
     )

@@ -25,6 +25,7 @@ __all__ = [
     "JitterSource",
     "JsonValue",
     "PatternLabel",
+    "Realtime",
     "RecorderCounts",
     "ReversalError",
     "ReversalErrors",
@@ -242,6 +243,39 @@ class RecorderCounts:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Realtime:
+    """A realtime trial's ``"realtime"`` metadata record (see
+    :mod:`hil.recording.run_summary`); every field None for a lockstep trial or an older
+    recording.
+
+    :param preflight_verdict: ``"holds"``, or ``"skipped"`` (an expert's
+        ``--skip-realtime-preflight``); a refused trial has no recording.
+    :param preflight_rate_hz: the rate the pre-flight measured, Hz.
+    :param preflight_seconds: how long it measured, s.
+    :param preflight_late: its late wake-ups (period: None).
+    :param late: the trial's late wake-ups: SYNC time minus its deadline (period: None).
+    :param missed_deadlines: cycles that ended after the next deadline.
+    :param missed_fraction: those over the cycles run.
+    :param host_cpu: the loop thread's CPU affinity, as granted or refused.
+    :param host_scheduler: its scheduling (``SCHED_FIFO`` granted, refused or not asked).
+    :param host_memory: whether the process' memory was locked.
+    :param host_gc: what was done with the garbage collector.
+    """
+
+    preflight_verdict: str | None = key("realtime_preflight", default=None)
+    preflight_rate_hz: float | None = key("realtime_preflight_rate_hz", default=None)
+    preflight_seconds: float | None = key("realtime_preflight_s", default=None)
+    preflight_late: Jitter = nested("realtime_preflight", default=Jitter())
+    late: Jitter = nested("realtime_wakeup", default=Jitter())
+    missed_deadlines: int | None = key("realtime_missed_deadlines", default=None)
+    missed_fraction: float | None = key("realtime_missed_fraction", default=None)
+    host_cpu: str | None = key("realtime_host_cpu", default=None)
+    host_scheduler: str | None = key("realtime_host_scheduler", default=None)
+    host_memory: str | None = key("realtime_host_memory", default=None)
+    host_gc: str | None = key("realtime_host_gc", default=None)
+
+
+@dataclass(frozen=True, kw_only=True)
 class AnalysisResult:
     """The metrics of one recording.
 
@@ -257,6 +291,7 @@ class AnalysisResult:
     :param timing: deadlines, feedback and jitter.
     :param bus: bus load.
     :param recorder: the recorder's counts.
+    :param realtime: a realtime trial's pre-flight, host set-up and deadline statistics.
     """
 
     file: str
@@ -270,6 +305,7 @@ class AnalysisResult:
     rate_hz: float | None
     bus: BusLoad = nested()
     recorder: RecorderCounts = nested()
+    realtime: Realtime = nested(default=Realtime())
 
     def as_dict(self) -> dict[str, JsonValue]:
         """One flat dict of plain JSON values (units in the keys, None for no value): the

@@ -11,6 +11,7 @@ from hil.analysis.result import (
     BusLoad,
     Integrity,
     Jitter,
+    Realtime,
     RecorderCounts,
     ReversalErrors,
     Timing,
@@ -127,6 +128,41 @@ def _recorder(recorder: RecorderCounts) -> str:
     return f"{_n(recorder.written)} written, {_n(recorder.dropped)} dropped"
 
 
+def _preflight(realtime: Realtime) -> str:
+    """``holds 2500 Hz: late wake-ups p50 .., p99 .., max .. over 1 s``, or ``skipped``."""
+    verdict = realtime.preflight_verdict or "n/a"
+    if realtime.preflight_rate_hz is None:
+        return verdict
+    return (
+        f"{verdict} {_g(realtime.preflight_rate_hz, 'Hz')}: late wake-ups"
+        f" {_jitter(realtime.preflight_late)} over {_g(realtime.preflight_seconds, 's')}"
+    )
+
+
+def _wakeups(realtime: Realtime) -> str:
+    return (
+        f"{_jitter(realtime.late)}; {_n(realtime.missed_deadlines)} missed deadlines"
+        f" ({_pct(realtime.missed_fraction)})"
+    )
+
+
+def _host(realtime: Realtime) -> str:
+    parts = (realtime.host_cpu, realtime.host_scheduler, realtime.host_memory, realtime.host_gc)
+    return "; ".join(p for p in parts if p) or "n/a"
+
+
+def _realtime_lines(realtime: Realtime) -> list[tuple[str, str]]:
+    """A realtime recording's pre-flight, late wake-ups and host set-up (none without its
+    record)."""
+    if realtime == Realtime():
+        return []
+    return [
+        ("pre-flight", _preflight(realtime)),
+        ("late wake-ups", _wakeups(realtime)),
+        ("realtime host", _host(realtime)),
+    ]
+
+
 def _lines(report: AnalysisResult) -> list[tuple[str, str]]:
     tracking, timing = report.tracking, report.timing
     return [
@@ -143,6 +179,7 @@ def _lines(report: AnalysisResult) -> list[tuple[str, str]]:
         ("SYNC jitter", f"{_jitter(timing.sync_jitter)} ({timing.sync_frames} SYNC frames)"),
         ("bus load", _bus(report.bus)),
         ("recorder", _recorder(report.recorder)),
+        *_realtime_lines(report.realtime),
     ]
 
 

@@ -78,6 +78,11 @@ if TYPE_CHECKING:
     help="expert: run a realtime trial without first measuring whether this host wakes the "
     "cycle loop on time at its rate (a warning in the log and here)",
 )  # fmt: skip
+@click.option(
+    "--preflight-seconds", type=click.FloatRange(min=0.01, max=60.0), default=1.0,
+    show_default=True, metavar="SECONDS",
+    help="how long the realtime pre-flight measures the host at the trial's rate",
+)  # fmt: skip
 @bus_options
 @friendly_errors
 def run_command(
@@ -100,6 +105,7 @@ def run_command(
     live: bool,
     live_port: int,
     skip_preflight: bool,
+    preflight_seconds: float,
     bus: BusOptions,
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
@@ -149,7 +155,8 @@ def run_command(
     from hil.trial.prepare import prepare_trial  # the controllers, the link, the recorder
 
     prepared = prepare_trial(spec, output=output, force=force, bus_config=config)
-    preflight = _preflight(prepared, skip_preflight)  # before any process, bus or recording
+    # before any process, bus or recording
+    preflight = _preflight(prepared, skip_preflight, preflight_seconds)
     if live:
         from hil.recording.live import FOXGLOVE_LAYOUT, LiveServer
 
@@ -199,7 +206,7 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
     return config if spin_window is None else config.with_extra(spin_window=spin_window)
 
 
-def _preflight(prepared: PreparedTrial, skip: bool) -> Preflight | None:
+def _preflight(prepared: PreparedTrial, skip: bool, seconds: float) -> Preflight | None:
     """Realtime: the host's pre-flight at the trial's rate, its line shown (a refusal is the
     error, exit status 1); skipped, the warning. None in lockstep or skipped."""
     if prepared.spec.mode is not Mode.REALTIME:
@@ -211,7 +218,7 @@ def _preflight(prepared: PreparedTrial, skip: bool) -> Preflight | None:
         return None
     from hil.trial.preflight import check_host
 
-    preflight = check_host(prepared.plan.rate)
+    preflight = check_host(prepared.plan.rate, seconds)
     click.echo(preflight.line())
     return preflight
 

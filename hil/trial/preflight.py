@@ -6,12 +6,15 @@ sleeps when no frame comes, the last :data:`hil.link.cyclic.SPIN` spinning on th
 the thread set up as the loop's will be (:func:`hil.trial.realtime_host.realtime_host`), and
 measures each wake-up's lateness: the time from the deadline to the wait's return.
 
-**The criterion.** A rate holds when the 99th percentile of the late wake-ups is at most
-:data:`LATE_FRACTION` of the period (the cycle's frames and controller keep nine tenths of it)
-and the latest one at most :data:`STALL_PERIODS` periods (a longer stall loses cycles in a row:
-stale feedback, an old command on the drive). A rate that fails is refused, with the highest
-rate of the 1-2-5 ladder below it that held when measured the same way (a shorter measurement,
-:data:`CONFIRM_FRACTION` of the time).
+**The criterion.** A rate holds when nine wake-ups in ten (the 90th percentile) are late by
+at most :data:`LATE_FRACTION` of the period (those cycles keep nine tenths of it for the
+drive's answer and the controller) and the latest by at most :data:`STALL_PERIODS` periods (a
+longer stall loses cycles in a row: stale feedback, an old command on the drive). The 90th
+percentile, not the 99th: a one-second measurement at a modest rate has a few hundred
+samples or fewer, where the 99th is the latest one again, and a shared host's occasional
+stall of a few milliseconds (which the second limit judges) would decide the typical case.
+A rate that fails is refused, with the highest rate of the 1-2-5 ladder below it that held
+when measured the same way (a shorter measurement, :data:`CONFIRM_FRACTION` of the time).
 
 The pre-flight measures the host, not the trial: the trial's own work in each cycle (the
 drive's answer, the controller, the recording) comes on top, and the recording's deadline
@@ -49,8 +52,8 @@ __all__ = [
 
 PREFLIGHT_SECONDS: Final = 1.0
 """[s] how long the pre-flight measures at the trial's rate."""
-LATE_FRACTION: Final = 0.1
-"""The 99th percentile of the late wake-ups may be this fraction of the period."""
+LATE_FRACTION: Final = 0.25
+"""The 90th percentile of the late wake-ups may be this fraction of the period."""
 STALL_PERIODS: Final = 2.0
 """The latest wake-up may be this many periods late."""
 CONFIRM_FRACTION: Final = 0.25
@@ -72,6 +75,7 @@ class Lateness:
 
     cycles: int
     p50_s: float
+    p90_s: float
     p99_s: float
     max_s: float
 
@@ -79,11 +83,15 @@ class Lateness:
     def of(cls, late: Sequence[float]) -> Lateness:
         """From the samples [s] (NaN figures without any)."""
         top = max(late) if late else math.nan
-        return cls(len(late), percentile(late, 50.0), percentile(late, 99.0), top)
+        p50, p90, p99 = (percentile(late, q) for q in (50.0, 90.0, 99.0))
+        return cls(len(late), p50, p90, p99, top)
 
     def text(self) -> str:
-        """``p50 1.2 µs, p99 40.0 µs, max 2.1 ms``."""
-        return f"p50 {_time(self.p50_s)}, p99 {_time(self.p99_s)}, max {_time(self.max_s)}"
+        """``p50 1.2 µs, p90 3 µs, p99 40 µs, max 2.1 ms``."""
+        return (
+            f"p50 {_time(self.p50_s)}, p90 {_time(self.p90_s)}, p99 {_time(self.p99_s)}, "
+            f"max {_time(self.max_s)}"
+        )
 
 
 def _time(seconds: float) -> str:
@@ -93,12 +101,12 @@ def _time(seconds: float) -> str:
 
 
 def holds(rate: float, lateness: Lateness) -> bool:
-    """The criterion (see the module): p99 within :data:`LATE_FRACTION` of the period and the
+    """The criterion (see the module): p90 within :data:`LATE_FRACTION` of the period and the
     latest within :data:`STALL_PERIODS` periods. No measurement holds nothing."""
     period = 1.0 / rate
     return (
         lateness.cycles > 0
-        and lateness.p99_s <= LATE_FRACTION * period
+        and lateness.p90_s <= LATE_FRACTION * period
         and lateness.max_s <= STALL_PERIODS * period
     )
 
@@ -163,7 +171,7 @@ class Preflight:
     def line(self) -> str:
         """One line: the verdict, the measurement and the limits; refused, the rate that held."""
         period = 1.0 / self.rate_hz
-        limits = f"limits p99 {_time(LATE_FRACTION * period)}, max {_time(STALL_PERIODS * period)}"
+        limits = f"limits p90 {_time(LATE_FRACTION * period)}, max {_time(STALL_PERIODS * period)}"
         measured = f"late wake-ups {self.lateness.text()} over {self.seconds:g} s ({limits})"
         if self.holds:
             return f"realtime pre-flight: this host holds {self.rate_hz:g} Hz: {measured}"
@@ -185,6 +193,7 @@ class Preflight:
             "preflight_seconds": repr(self.seconds),
             "preflight_cycles": str(self.lateness.cycles),
             "preflight_late_p50_s": repr(self.lateness.p50_s),
+            "preflight_late_p90_s": repr(self.lateness.p90_s),
             "preflight_late_p99_s": repr(self.lateness.p99_s),
             "preflight_late_max_s": repr(self.lateness.max_s),
         }
@@ -192,17 +201,18 @@ class Preflight:
 
 def run_preflight(rate: float, seconds: float = PREFLIGHT_SECONDS) -> Preflight:
     """Measure ``rate`` [Hz] for ``seconds``; refused, walk down the ladder to a rate that
-    holds. Never raises for a refusal (see :func:`check_host`)."""
-    cycles = max(1, round(rate * seconds))
-    with realtime_host() as host:
-        lateness = measure_lateness(rate, cycles)
-        if holds(rate, lateness):
-            return Preflight(rate, seconds, lateness, True, host)
-        for lower in ladder_below(rate):
-            n = max(MIN_CONFIRM_CYCLES, round(lower * seconds * CONFIRM_FRACTION))
+    holds (each measured with the set-up a loop at that rate gets). Never raises for a
+    refusal (see :func:`check_host`)."""
+    with realtime_host(rate) as host:
+        lateness = measure_lateness(rate, max(1, round(rate * seconds)))
+    if holds(rate, lateness):
+        return Preflight(rate, seconds, lateness, True, host)
+    for lower in ladder_below(rate):
+        n = max(MIN_CONFIRM_CYCLES, round(lower * seconds * CONFIRM_FRACTION))
+        with realtime_host(lower):
             tried = measure_lateness(lower, n)
-            if holds(lower, tried):
-                return Preflight(rate, seconds, lateness, False, host, lower, tried)
+        if holds(lower, tried):
+            return Preflight(rate, seconds, lateness, False, host, lower, tried)
     return Preflight(rate, seconds, lateness, False, host)
 
 

@@ -5,12 +5,14 @@ with ``MCL_CURRENT | MCL_FUTURE``: refused beyond ``RLIMIT_MEMLOCK``), the garba
 run once, frozen and off. Whatever is refused is left as it was and said so; everything is
 undone on leaving :func:`realtime_host`.
 
-``SCHED_FIFO`` is asked for only where the kernel does not throttle real-time threads
-(``/proc/sys/kernel/sched_rt_runtime_us`` = -1), unless asked explicitly: the loop spin-waits
-(the last :data:`hil.link.cyclic.SPIN` of each wait, and ``udp_loopback`` polls after each
-frame), so above a few hundred hertz it takes its CPU all the time, and a throttled kernel
-(the default: 950 000 of every 1 000 000 µs) stops it for the rest of each second: a stall of
-tens of milliseconds, which the pre-flight then measures and refuses.
+``SCHED_FIFO`` is asked for only where the loop leaves the kernel's real-time budget room
+(``/proc/sys/kernel/sched_rt_runtime_us`` of every ``sched_rt_period_us``, by default 950 000
+of 1 000 000 µs; -1: unthrottled), unless asked explicitly: the loop spin-waits (the last
+:data:`hil.link.cyclic.SPIN` of each wait, and about as long again after the frames, as
+``udp_loopback`` polls), so above a hundred hertz or so it takes its CPU nearly all the time,
+and a throttled kernel stops a real-time thread that does for the rest of each second: a stall
+of some 50 ms, which the pre-flight measures and refuses. Asked for when the spinning
+(``rate x 2 SPIN``) is at most :data:`FIFO_BUDGET_SHARE` of the budget.
 
 Affinity and the scheduler are the calling thread's (Linux applies them per thread): the
 recorder's threads, started before, keep theirs. A process started inside would inherit both
@@ -29,11 +31,15 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Final
 
-__all__ = ["FIFO_PRIORITY", "HostSetup", "realtime_host", "rt_throttle"]
+from hil.link.cyclic import SPIN
+
+__all__ = ["FIFO_PRIORITY", "HostSetup", "fifo_fits", "realtime_host", "rt_throttle"]
 
 FIFO_PRIORITY: Final = 40
 """The ``SCHED_FIFO`` priority asked for (at most what ``RLIMIT_RTPRIO`` allows): below the
 kernel's threaded interrupt handlers (50), which deliver the frames the loop waits for."""
+FIFO_BUDGET_SHARE: Final = 0.5
+"""The share of the kernel's real-time budget the loop's spinning may take under ``SCHED_FIFO``."""
 MCL_CURRENT: Final = 1
 MCL_FUTURE: Final = 2
 """``mlockall`` flags (Linux, <sys/mman.h>)."""
@@ -117,16 +123,25 @@ def rt_throttle() -> tuple[int, int] | None:
     return None if runtime < 0 else (runtime, period)
 
 
-def _fifo(stack: ExitStack, ask: bool | None) -> tuple[bool, str]:
+def fifo_fits(rate: float, throttle: tuple[int, int] | None) -> bool:
+    """Whether a loop at ``rate`` [Hz] spinning ``2 SPIN`` a period stays within
+    :data:`FIFO_BUDGET_SHARE` of the real-time budget ``throttle`` (None: unthrottled)."""
+    if throttle is None:
+        return True
+    runtime, period = throttle
+    return rate * 2.0 * SPIN <= FIFO_BUDGET_SHARE * runtime / period
+
+
+def _fifo(stack: ExitStack, ask: bool | None, rate: float) -> tuple[bool, str]:
     """``SCHED_FIFO`` at :data:`FIFO_PRIORITY` or what ``RLIMIT_RTPRIO`` allows; the kernel is
-    asked even when the limit says no (it knows the capabilities). ``ask`` None: only on an
-    unthrottled kernel (see the module)."""
+    asked even when the limit says no (it knows the capabilities). ``ask`` None: where the
+    loop's spinning fits the real-time budget (see the module)."""
     throttle = rt_throttle()
-    if ask is None and throttle is not None:
-        runtime, period = throttle
+    if ask is None and not fifo_fits(rate, throttle):
+        runtime, period = throttle or (0, 0)
         return False, (
-            f"SCHED_FIFO not asked (the kernel throttles real-time threads to {runtime} of "
-            f"every {period} µs; the spinning loop would stall): normal scheduling"
+            f"SCHED_FIFO not asked (the kernel gives real-time threads {runtime} of every "
+            f"{period} µs: spinning at {rate:g} Hz would exhaust it and stall): normal scheduling"
         )
     if ask is False:
         return False, "SCHED_FIFO not asked: normal scheduling"
@@ -185,13 +200,16 @@ def _gc_off(stack: ExitStack) -> str:
 
 
 @contextmanager
-def realtime_host(*, pin: bool = True, fifo: bool | None = None) -> Iterator[HostSetup]:
-    """Inside: the calling thread as real time as this host allows (see the module); the
-    :class:`HostSetup` says what it got. ``fifo``: ask for ``SCHED_FIFO`` (None: only on an
-    unthrottled kernel). Everything granted is undone on leaving."""
+def realtime_host(
+    rate: float, *, pin: bool = True, fifo: bool | None = None
+) -> Iterator[HostSetup]:
+    """Inside: the calling thread as real time as this host allows for a loop at ``rate``
+    [Hz] (see the module); the :class:`HostSetup` says what it got. ``fifo``: ask for
+    ``SCHED_FIFO`` (None: where it fits the kernel's real-time budget). Everything granted is
+    undone on leaving."""
     with ExitStack() as stack:
         pinned, cpu = _pin(stack) if pin else (False, "CPU affinity not asked")
-        got_fifo, scheduler = _fifo(stack, fifo)
+        got_fifo, scheduler = _fifo(stack, fifo, rate)
         locked, memory = _lock(stack)
         collector = _gc_off(stack)
         yield HostSetup(cpu, scheduler, memory, collector, pinned, got_fifo, locked)

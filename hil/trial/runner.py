@@ -204,7 +204,7 @@ def _run(
             link.configure(1.0 / plan.rate, spec.position_limits)
         realtime: dict[str, str] = {}
         if not lockstep:  # after the emulator started (it would inherit the set-up)
-            host = stack.enter_context(realtime_host())
+            host = stack.enter_context(realtime_host(plan.rate))
             recorder.log(host_entry(host))
             realtime = host.metadata()
         for link in links:  # enabled last, one after the other: a few SDOs apart
