@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from hil.link.base import DriveLink, Feedback
-from hil.link.mode import Mode
+from hil.link.mode import SPIN, Mode
 from hil.link.port import FramePort
 from kernel.errors import ConfigError
 from kernel.params import check_number
@@ -46,10 +46,6 @@ __all__ = [
 LOCKSTEP_FEEDBACK_TIMEOUT = 0.2
 """[s] how long a lockstep cycle waits for its feedback before counting it lost: far longer
 than a loaded machine delays a frame, so that lockstep results do not depend on the load."""
-
-
-SPIN = 0.002
-"""[s] the last part of a realtime wait spent polling the clock instead of sleeping."""
 
 
 MIN_SILENCE = 0.1

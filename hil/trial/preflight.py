@@ -2,13 +2,14 @@
 
 The pre-flight waits for ``rate x seconds`` deadlines one period apart, as the realtime loop
 waits for its SYNC deadlines (:func:`hil.link.cyclic.wait_until`: asleep as the bus's receive
-sleeps when no frame comes, the last :data:`hil.link.cyclic.SPIN` spinning on the clock), with
+sleeps when no frame comes, the last :data:`hil.link.mode.SPIN` spinning on the clock), with
 the thread set up as the loop's will be (:func:`hil.trial.realtime_host.realtime_host`), and
 measures each wake-up's lateness: the time from the deadline to the wait's return.
 
 **The criterion.** A rate holds when nine wake-ups in ten (the 90th percentile) are late by
-at most :data:`LATE_FRACTION` of the period (those cycles keep nine tenths of it for the
-drive's answer and the controller) and the latest by at most :data:`STALL_PERIODS` periods (a
+at most :data:`LATE_FRACTION` of the period (those cycles keep three quarters of it: the
+feedback window, which closes at 0.7 of the period, stays nearly half open for the drive's
+answer) and the latest by at most :data:`STALL_PERIODS` periods (a
 longer stall loses cycles in a row: stale feedback, an old command on the drive). The 90th
 percentile, not the 99th: a one-second measurement at a modest rate has a few hundred
 samples or fewer, where the 99th is the latest one again, and a shared host's occasional

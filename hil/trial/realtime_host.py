@@ -8,7 +8,7 @@ undone on leaving :func:`realtime_host`.
 ``SCHED_FIFO`` is asked for only where the loop leaves the kernel's real-time budget room
 (``/proc/sys/kernel/sched_rt_runtime_us`` of every ``sched_rt_period_us``, by default 950 000
 of 1 000 000 µs; -1: unthrottled), unless asked explicitly: the loop spin-waits (the last
-:data:`hil.link.cyclic.SPIN` of each wait, and about as long again after the frames, as
+:data:`hil.link.mode.SPIN` of each wait, and about as long again after the frames, as
 ``udp_loopback`` polls), so above a hundred hertz or so it takes its CPU nearly all the time,
 and a throttled kernel stops a real-time thread that does for the rest of each second: a stall
 of some 50 ms, which the pre-flight measures and refuses. Asked for when the spinning
@@ -31,7 +31,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Final
 
-from hil.link.cyclic import SPIN
+from hil.link.mode import SPIN
 
 __all__ = ["FIFO_PRIORITY", "HostSetup", "fifo_fits", "realtime_host", "rt_throttle"]
 
@@ -88,8 +88,10 @@ def _limit(value: int) -> str:
     return "unlimited" if value == resource.RLIM_INFINITY else str(value)
 
 
-def _mib(n_bytes: int) -> str:
-    return "unlimited" if n_bytes == resource.RLIM_INFINITY else f"{n_bytes / 2**20:.0f} MiB"
+def _size(n_bytes: int) -> str:
+    if n_bytes == resource.RLIM_INFINITY:
+        return "unlimited"
+    return f"{n_bytes / 2**20:.0f} MiB" if n_bytes >= 2**20 else f"{n_bytes / 2**10:.0f} KiB"
 
 
 def _pin(stack: ExitStack) -> tuple[bool, str]:
@@ -114,9 +116,9 @@ def rt_throttle() -> tuple[int, int] | None:
     """The kernel's real-time budget: (runtime, period) [µs], None when unthrottled (or not
     Linux)."""
     try:
-        with open(RT_RUNTIME, encoding="ascii") as f:
+        with open(RT_RUNTIME, encoding="utf-8") as f:
             runtime = int(f.read())
-        with open(RT_PERIOD, encoding="ascii") as f:
+        with open(RT_PERIOD, encoding="utf-8") as f:
             period = int(f.read())
     except (OSError, ValueError):
         return None
@@ -162,7 +164,7 @@ def _fifo(stack: ExitStack, ask: bool | None, rate: float) -> tuple[bool, str]:
 
 def _mapped_bytes() -> int:
     """What the process maps (``VmSize``), bytes: what ``MCL_CURRENT`` would lock."""
-    with open("/proc/self/status", encoding="ascii") as status:
+    with open("/proc/self/status", encoding="utf-8") as status:
         for line in status:
             if line.startswith("VmSize:"):
                 return int(line.split()[1]) * 1024
@@ -170,21 +172,20 @@ def _mapped_bytes() -> int:
 
 
 def _lock(stack: ExitStack) -> tuple[bool, str]:
-    """Every page of the process locked now and from now on, where the limit leaves room."""
+    """Every page of the process locked now and from now on, where the limit leaves room; the
+    kernel is asked unless it would grant a lock that leaves no room to grow."""
     limit = resource.getrlimit(resource.RLIMIT_MEMLOCK)[0]
     mapped = _mapped_bytes()
+    limits = f"RLIMIT_MEMLOCK {_size(limit)}, the process maps {_size(mapped)}"
     finite = limit != resource.RLIM_INFINITY and os.geteuid() != 0
-    if finite and limit < MEMLOCK_HEADROOM * mapped:
-        return False, (
-            f"memory lock refused (RLIMIT_MEMLOCK {_mib(limit)}, the process maps "
-            f"{_mib(mapped)}): pages may be swapped"
-        )
+    if finite and mapped <= limit < MEMLOCK_HEADROOM * mapped:
+        return False, f"memory lock not asked ({limits}: no room to grow): pages may be swapped"
     libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
     if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
         errno = ctypes.get_errno()
-        return False, f"memory lock refused ({os.strerror(errno)}): pages may be swapped"
+        return False, f"memory lock refused ({os.strerror(errno)}; {limits}): pages may be swapped"
     stack.callback(libc.munlockall)
-    return True, f"memory locked ({_mib(mapped)}, RLIMIT_MEMLOCK {_mib(limit)})"
+    return True, f"memory locked ({limits})"
 
 
 def _gc_off(stack: ExitStack) -> str:

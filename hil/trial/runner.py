@@ -31,7 +31,7 @@ from hil.recording.writer import LiveSink
 from hil.trial.controller import AxesController
 from hil.trial.deadlines import deadline_metadata
 from hil.trial.emulator import EmulatedDriveProcess
-from hil.trial.preflight import Preflight, check_host
+from hil.trial.preflight import Preflight, RealtimeRefusedError, check_host
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.realtime_host import realtime_host
 from hil.trial.spec import TrialSpec
@@ -130,12 +130,14 @@ def execute_trial(
 
     Realtime, first of all (no recording, bus or process yet): the host's pre-flight at the
     trial's rate (:func:`hil.trial.preflight.check_host`; ``preflight`` if the caller ran it),
-    which raises :class:`hil.trial.preflight.HostTooSlow` when the host cannot hold the rate;
-    ``skip_preflight`` runs without it (logged as a warning)."""
+    which raises :class:`hil.trial.preflight.RealtimeRefusedError` when the host cannot hold
+    the rate; ``skip_preflight`` runs without it (logged as a warning)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
     if not lockstep and preflight is None and not skip_preflight:
         preflight = check_host(plan.rate)
+    elif not lockstep and preflight is not None and not preflight.holds:
+        raise RealtimeRefusedError(preflight.line())
     plan.output.parent.mkdir(parents=True, exist_ok=True)
     attachments = [(Path(spec.source).name, spec.text.encode("utf-8"), "application/toml")]
     with Recorder(
