@@ -310,6 +310,12 @@ JSON_KEYS = [
     "bus_bits_nominal", "bus_bits_per_s_worst", "bus_bits_per_s_nominal", "bus_load_worst",
     "bus_load_nominal",
     "recorder_written", "recorder_dropped", "recorder_rejected",
+    "realtime_preflight", "realtime_preflight_rate_hz", "realtime_preflight_s",
+    "realtime_preflight_period_s", "realtime_preflight_jitter_p50_s",
+    "realtime_preflight_jitter_p99_s", "realtime_preflight_jitter_max_s",
+    "realtime_wakeup_period_s", "realtime_wakeup_jitter_p50_s", "realtime_wakeup_jitter_p99_s",
+    "realtime_wakeup_jitter_max_s", "realtime_missed_deadlines", "realtime_missed_fraction",
+    "realtime_host_cpu", "realtime_host_scheduler", "realtime_host_memory", "realtime_host_gc",
 ]  # fmt: skip
 REVERSAL_KEYS = ["t_s", "direction", "peak_error_m", "t_peak_s", "peak_velocity_error_m_per_s"]
 REGION_KEYS = ["start_s", "end_s", "pattern", "peak_error_m", "t_peak_s"]

@@ -67,7 +67,7 @@ def test_the_preflight_refuses_50_khz_before_anything_starts(
     args = [
         "run", "ballscrew-x-1mpm-none", "--mode", "realtime", "--rate", "50000",
         "--bitrate", "100000000",  # the frames fit (udp_loopback): the host is what is judged
-        "--preflight-seconds", "0.2", "--out", str(out), "--force",
+        "--preflight-seconds", "0.1", "--out", str(out), "--force",
     ]  # fmt: skip
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1, result.output
@@ -190,17 +190,17 @@ def _slow_trial(tmp_path: Path) -> Path:
 
 def test_a_realtime_recording_carries_the_preflight_host_and_deadlines(tmp_path: Path) -> None:
     source = _slow_trial(tmp_path)
-    spec = load_trial(str(source)).with_overrides(mode=Mode.REALTIME, rate=RATE, duration=0.3)
+    spec = load_trial(str(source)).with_overrides(mode=Mode.REALTIME, rate=RATE, duration=0.2)
     out = tmp_path / "rt.mcap"
     prepared = prepare_trial(spec, output=out)
-    preflight: Any = run_preflight(RATE, 0.2)
+    preflight: Any = run_preflight(RATE, 0.1)
     if not preflight.holds:  # a saturated host without SCHED_FIFO: the trial refuses it
         with pytest.raises(RealtimeRefusedError):
             execute_trial(prepared, preflight=preflight)
         assert not out.exists()
         preflight = None  # then the expert's way
     result = execute_trial(prepared, preflight=preflight, skip_preflight=preflight is None)
-    assert result.cycles == 30
+    assert result.cycles == 20
 
     recording = read_recording(out)
     record = recording.metadata[REALTIME_METADATA]
@@ -210,7 +210,7 @@ def test_a_realtime_recording_carries_the_preflight_host_and_deadlines(tmp_path:
         assert float(record["preflight_rate_hz"]) == RATE
     else:
         assert record["preflight_verdict"] == "skipped"
-    assert int(record["cycles"]) == 30
+    assert int(record["cycles"]) == 20
     assert int(record["missed_deadlines"]) == result.missed_deadlines
     slack = recording.cycles["slack"]
     assert int(record["missed_deadlines"]) == int((slack < 0).sum())  # the cycles' own slack

@@ -28,12 +28,13 @@ import math
 import select
 import time
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Final
 
 from hil.analysis.metrics import percentile
 from hil.link.cyclic import SPIN, wait_until
-from hil.trial.realtime_host import HostSetup, realtime_host
+from hil.trial.realtime_host import HostSetup, realtime_host, scheduled
 from kernel.errors import BenchError
 
 __all__ = [
@@ -202,18 +203,19 @@ class Preflight:
 
 def run_preflight(rate: float, seconds: float = PREFLIGHT_SECONDS) -> Preflight:
     """Measure ``rate`` [Hz] for ``seconds``; refused, walk down the ladder to a rate that
-    holds (each measured with the set-up a loop at that rate gets). Never raises for a
-    refusal (see :func:`check_host`)."""
+    holds (each with the scheduling a loop at that rate gets, in the same set-up otherwise).
+    Never raises for a refusal (see :func:`check_host`)."""
     with realtime_host(rate) as host:
         lateness = measure_lateness(rate, max(1, round(rate * seconds)))
-    if holds(rate, lateness):
-        return Preflight(rate, seconds, lateness, True, host)
-    for lower in ladder_below(rate):
-        n = max(MIN_CONFIRM_CYCLES, round(lower * seconds * CONFIRM_FRACTION))
-        with realtime_host(lower):
-            tried = measure_lateness(lower, n)
-        if holds(lower, tried):
-            return Preflight(rate, seconds, lateness, False, host, lower, tried)
+        if holds(rate, lateness):
+            return Preflight(rate, seconds, lateness, True, host)
+        for lower in ladder_below(rate):
+            n = max(MIN_CONFIRM_CYCLES, round(lower * seconds * CONFIRM_FRACTION))
+            with ExitStack() as stack:
+                scheduled(stack, lower)
+                tried = measure_lateness(lower, n)
+            if holds(lower, tried):
+                return Preflight(rate, seconds, lateness, False, host, lower, tried)
     return Preflight(rate, seconds, lateness, False, host)
 
 

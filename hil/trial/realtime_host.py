@@ -33,7 +33,14 @@ from typing import Final
 
 from hil.link.mode import SPIN
 
-__all__ = ["FIFO_PRIORITY", "HostSetup", "fifo_fits", "realtime_host", "rt_throttle"]
+__all__ = [
+    "FIFO_PRIORITY",
+    "HostSetup",
+    "fifo_fits",
+    "realtime_host",
+    "rt_throttle",
+    "scheduled",
+]
 
 FIFO_PRIORITY: Final = 40
 """The ``SCHED_FIFO`` priority asked for (at most what ``RLIMIT_RTPRIO`` allows): below the
@@ -134,10 +141,11 @@ def fifo_fits(rate: float, throttle: tuple[int, int] | None) -> bool:
     return rate * 2.0 * SPIN <= FIFO_BUDGET_SHARE * runtime / period
 
 
-def _fifo(stack: ExitStack, ask: bool | None, rate: float) -> tuple[bool, str]:
-    """``SCHED_FIFO`` at :data:`FIFO_PRIORITY` or what ``RLIMIT_RTPRIO`` allows; the kernel is
-    asked even when the limit says no (it knows the capabilities). ``ask`` None: where the
-    loop's spinning fits the real-time budget (see the module)."""
+def scheduled(stack: ExitStack, rate: float, ask: bool | None = None) -> tuple[bool, str]:
+    """``SCHED_FIFO`` at :data:`FIFO_PRIORITY` or what ``RLIMIT_RTPRIO`` allows for the
+    calling thread until ``stack`` closes, and what it got; the kernel is asked even when the
+    limit says no (it knows the capabilities). ``ask`` None: where a loop at ``rate`` [Hz]
+    fits the real-time budget (see the module)."""
     throttle = rt_throttle()
     if ask is None and not fifo_fits(rate, throttle):
         runtime, period = throttle or (0, 0)
@@ -210,7 +218,7 @@ def realtime_host(
     undone on leaving."""
     with ExitStack() as stack:
         pinned, cpu = _pin(stack) if pin else (False, "CPU affinity not asked")
-        got_fifo, scheduler = _fifo(stack, fifo, rate)
+        got_fifo, scheduler = scheduled(stack, rate, fifo)
         locked, memory = _lock(stack)
         collector = _gc_off(stack)
         yield HostSetup(cpu, scheduler, memory, collector, pinned, got_fifo, locked)
