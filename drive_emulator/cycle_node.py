@@ -62,8 +62,11 @@ class DriveCycle:
         self._store.put(Index.MAX_TORQUE, 0, peak)
         rated = self.scaling.rated_torque_millinewton_metres()
         self._store.put(Index.MOTOR_RATED_TORQUE, 0, rated)
-        self._store.put(Index.POSITION_ENCODER_RESOLUTION, 1, self._axis.counts_per_rev)
-        self._store.put(Index.FEED_CONSTANT, 1, units.lead_to_micrometres(self._axis.lead))
+        od = self._store.od
+        if (Index.POSITION_ENCODER_RESOLUTION, 1) in od:
+            self._store.put(Index.POSITION_ENCODER_RESOLUTION, 1, self._axis.counts_per_rev)
+        if (Index.FEED_CONSTANT, 1) in od:  # a drive may not know the screw (no 0x6092)
+            self._store.put(Index.FEED_CONSTANT, 1, units.lead_to_micrometres(self._axis.lead))
         self.internal_limit = False
 
     def run(self) -> Fault | None:
@@ -95,8 +98,11 @@ class DriveCycle:
         """The SYNC-loss monitor, ``elapsed`` [s] after the last SYNC.
 
         Trips in OPERATION ENABLED once more than (0x2000 + 1/2) cycle periods have passed;
-        0x2000 = 0 disables it.
+        0x2000 = 0 disables it, and a drive without 0x2000 has no such monitor (it watches its
+        master through 0x1016 and 0x1400:5).
         """
+        if (Index.SYNC_LOSS_LIMIT, 0) not in self._store.od:
+            return None
         limit = self._store.get_int(Index.SYNC_LOSS_LIMIT)
         period = self.period
         if limit == 0 or not self._power.torque_enabled or elapsed <= (limit + 0.5) * period:

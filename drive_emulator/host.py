@@ -12,6 +12,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import can
@@ -117,9 +118,10 @@ def serve(
                 _send(bus, node.tick())
 
 
-def make_nodes(axes: Sequence[HostedAxis]) -> list[DriveNode]:
-    """One drive node per hosted axis (to :func:`serve` on a bus)."""
-    return [DriveNode(a.node_id, a.axis) for a in axes]
+def make_nodes(axes: Sequence[HostedAxis], eds: Path | None = None) -> list[DriveNode]:
+    """One drive node per hosted axis (to :func:`serve` on a bus), each with the dictionary of
+    ``eds`` (the preset's ``drive_eds``; None: the shipped EDS)."""
+    return [DriveNode(a.node_id, a.axis, eds=eds) for a in axes]
 
 
 def describe(preset_name: str, axes: Sequence[HostedAxis]) -> list[str]:

@@ -45,6 +45,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import can
 
@@ -102,7 +103,9 @@ class DriveNode:
     parameter;
     clock: monotonic time source [s] for heartbeat, watchdog and SDO timeouts;
     standstill_velocity: |velocity| [rad/s] under which a quick stop counts as complete;
-    sdo_timeout: idle time [s] after which a segmented SDO transfer is aborted.
+    sdo_timeout: idle time [s] after which a segmented SDO transfer is aborted;
+    eds: the drive's EDS, default the shipped one (another drive: ``protocols/drives``); an
+    object it lacks (0x2000, 0x6092) is a monitor or a motor datum that drive does not have.
     """
 
     def __init__(
@@ -114,11 +117,12 @@ class DriveNode:
         clock: Callable[[], float] = time.monotonic,
         standstill_velocity: float = 0.01,
         sdo_timeout: float = DEFAULT_TIMEOUT,
+        eds: Path | None = None,
     ) -> None:
         self._axis = axis
         self._clock = clock
         self._sync_loss_default = sync_loss_cycles
-        self._od = load(node_id)
+        self._od = load(node_id, eds)
         self._store = ObjectStore(self._od, validate=self._validate, effect=self._written)
         self._errors = ErrorState(self._store)
         self._nmt = NmtSlave(node_id)
@@ -270,7 +274,7 @@ class DriveNode:
         """All objects to their defaults, motor data from the axis, drive restarted."""
         self._store.reset()
         self._cycle.load_motor_data()
-        if self._sync_loss_default is not None:
+        if self._sync_loss_default is not None and (Index.SYNC_LOSS_LIMIT, 0) in self._od:
             self._store.put(Index.SYNC_LOSS_LIMIT, 0, self._sync_loss_default)
         self._power.reset()
 

@@ -2,7 +2,10 @@
 
 A preset names one plant (``hapticmaster-z``, ``ballscrew-x``, ``xy-stage``) with one table per
 axis under ``[axes.NAME]``; an axis may ``inherit`` another axis of the same file and override
-some of its keys. Every key is checked: a missing or out-of-range value, or an unknown key, fails
+some of its keys, a whole preset may take another shipped one as its ``base`` and change some of
+its keys. ``drive_eds`` names the EDS of the drive that serves the plant (a file in
+``protocols/drives``, or a path relative to the preset), default the shipped ``drive.eds``; that
+drive's motor data in the EDS (0x6076, 0x608F) must be the plant's. Every key is checked: a missing or out-of-range value, or an unknown key, fails
 at load with a message naming the file, the key and the allowed range. A trial's plant
 overrides (:mod:`drive_emulator.overrides`) change every axis table before it is checked; an
 error they cause names the override, not the preset file.
@@ -13,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, cast
 
 from drive_emulator.overrides import PlantOverrides
@@ -35,6 +39,7 @@ from drive_emulator.preset_files import PRESETS, preset_names, preset_path
 from friction.config import read_gms, read_lugre, read_stribeck_curve
 from kernel.errors import ConfigError
 from kernel.tables import Table, deep_merge, read_toml
+from protocols import od
 
 __all__ = ["PRESETS", "PlantPreset", "load_preset", "parse_preset", "preset_names", "preset_path"]
 
@@ -51,6 +56,8 @@ class PlantPreset:
     cycle_rate: float
     axes: Mapping[str, AxisParams]
     source: str
+    drive_eds: Path | None = None
+    """The EDS of the drive serving the plant; None: the shipped ``drive.eds``."""
 
     def axis(self, name: str | None = None) -> AxisParams:
         """The axis called ``name``, or the only axis when ``name`` is None."""
@@ -73,7 +80,18 @@ def load_preset(name: str, overrides: PlantOverrides | None = None) -> PlantPres
     """Load a shipped preset by name, or a preset file by path (ending in ``.toml``), with
     ``overrides`` applied to every axis."""
     path = preset_path(name)
-    return parse_preset(read_toml(path), str(path), overrides)
+    return parse_preset(preset_data(path), str(path), overrides)
+
+
+def preset_data(path: Path, depth: int = 0) -> dict[str, Any]:
+    """A preset file's TOML with its ``base`` preset (a shipped name) merged under it."""
+    data = read_toml(path)
+    base = data.pop("base", None)
+    if base is None:
+        return data
+    if not isinstance(base, str) or depth > 4 or base == data.get("name"):
+        raise ConfigError(str(path), "base", f"the name of another shipped preset, got {base!r}")
+    return deep_merge(preset_data(preset_path(base), depth + 1), data)
 
 
 def check_override_keys(name: str, overrides: PlantOverrides) -> None:
@@ -83,7 +101,7 @@ def check_override_keys(name: str, overrides: PlantOverrides) -> None:
 
     :raises ConfigError: naming the override's source and key."""
     path = preset_path(name)
-    data = read_toml(path)
+    data = preset_data(path)
     raw_axes = data.get("axes")
     if not isinstance(raw_axes, Mapping):
         return  # the preset's own error, from load_preset
@@ -125,8 +143,33 @@ def parse_preset(
                 raise overrides.explain(err, merged, key, where) from err
             axes[axis_name] = axis
         axes_table.table(axis_name)
+    drive_eds = _drive_eds(root, source, axes)
     root.finish()
-    return PlantPreset(name, description, cycle_rate, axes, source)
+    return PlantPreset(name, description, cycle_rate, axes, source, drive_eds)
+
+
+def _drive_eds(root: Table, source: str, axes: Mapping[str, AxisParams]) -> Path | None:
+    """The ``drive_eds`` key: a shipped drive EDS or a path relative to the preset; its motor
+    rated torque 0x6076 and encoder increments 0x608F:1 (defaults) must be each axis' own."""
+    name = root.string("drive_eds", "")
+    if not name:
+        return None
+    relative = Path(source).parent / name
+    path = relative if relative.is_file() else od.shipped_drive_eds(name)
+    dictionary = od.load(1, path)
+    for axis_name, axis in axes.items():
+        stated = {
+            (0x6076, 0): round(axis.motor.rated_torque * 1000.0),
+            (0x608F, 1): axis.encoder.counts_per_rev,
+        }
+        for (index, sub), value in stated.items():
+            if (index, sub) in dictionary and dictionary.entry(index, sub).default != value:
+                raise root.error(
+                    "drive_eds",
+                    f"an EDS whose 0x{index:04X}:{sub:02X} is axis {axis_name}'s {value} "
+                    f"({path.name} says {dictionary.entry(index, sub).default})",
+                )
+    return path
 
 
 def _inherited(

@@ -35,6 +35,8 @@ if TYPE_CHECKING:  # canopen parses the EDS; loaded when a dictionary is (the na
     from canopen import objectdictionary as canopen_od
 
 EDS_NAME = "drive.eds"
+DRIVES_FOLDER = "drives"
+"""Where the EDS files of the bench's other emulated drives are (``protocols/drives/*.eds``)."""
 
 
 class Index(IntEnum):
@@ -170,6 +172,19 @@ def eds_path() -> Iterator[Path]:
     resource = importlib.resources.files("protocols").joinpath(EDS_NAME)
     with importlib.resources.as_file(resource) as path:
         yield path
+
+
+def shipped_drive_eds(name: str) -> Path:
+    """The EDS file of another emulated drive shipped in ``protocols/drives`` (``NAME.eds``).
+
+    :raises ConfigError: naming the shipped ones, for a name that is not shipped.
+    """
+    folder = Path(str(importlib.resources.files("protocols").joinpath(DRIVES_FOLDER)))
+    path = folder / name
+    if not path.is_file():
+        names = ", ".join(sorted(p.name for p in folder.glob("*.eds")))
+        raise ConfigError(str(path), "-", f"a drive EDS shipped with the bench: one of {names}")
+    return path
 
 
 def eds_text() -> str:

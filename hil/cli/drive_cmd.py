@@ -7,6 +7,7 @@ import gc
 import os
 import signal
 import sys
+from pathlib import Path
 from types import FrameType
 
 import click
@@ -32,6 +33,11 @@ def _stop_with_parent(parent_pid: int) -> None:
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     if os.getppid() != parent_pid:
         raise SystemExit("the process that started this drive is gone")
+
+
+def _eds_name(eds: Path | None) -> str:
+    """The EDS a master reads the emulated drive with, as the repository names it."""
+    return "protocols/drive.eds" if eds is None else str(eds)
 
 
 @click.command("drive")
@@ -101,7 +107,7 @@ def drive_command(
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with bus_config.open() as can_bus:
-            nodes = host.make_nodes(axes)
+            nodes = host.make_nodes(axes, preset.drive_eds)
             click.echo(f"emulated {preset.name} on {bus_config.describe()}")
             for line in host.describe(preset.name, axes):
                 click.echo(f"  {line}")
@@ -114,7 +120,7 @@ def drive_command(
                 "  reach it with python-can: "
                 f"interface={bus_config.interface} channel={bus_config.channel}"
                 + (f" port={bus_config.port}" if bus_config.port is not None else "")
-                + "; EDS: protocols/drive.eds; Ctrl-C stops"
+                + f"; EDS: {_eds_name(preset.drive_eds)}; Ctrl-C stops"
             )
             sender = TruthSender(truth_socket) if truth_socket else None
             hook = host.truth_hook(sender, axes) if sender is not None else None
