@@ -5,7 +5,9 @@ axis under ``[axes.NAME]``; an axis may ``inherit`` another axis of the same fil
 some of its keys, a whole preset may take another shipped one as its ``base`` and change some of
 its keys. ``drive_eds`` names the EDS of the drive that serves the plant (a file in
 ``protocols/drives``, or a path relative to the preset), default the shipped ``drive.eds``; that
-drive's motor data in the EDS (0x6076, 0x608F) must be the plant's. Every key is checked: a missing or out-of-range value, or an unknown key, fails
+drive's motor data in the EDS (0x6076, 0x608F) must be the plant's.
+
+Every key is checked: a missing or out-of-range value, or an unknown key, fails
 at load with a message naming the file, the key and the allowed range. A trial's plant
 overrides (:mod:`drive_emulator.overrides`) change every axis table before it is checked; an
 error they cause names the override, not the preset file.
@@ -167,7 +169,7 @@ def _drive_eds(root: Table, source: str, axes: Mapping[str, AxisParams]) -> Path
                 raise root.error(
                     "drive_eds",
                     f"an EDS whose 0x{index:04X}:{sub:02X} is axis {axis_name}'s {value} "
-                    f"({path.name} says {dictionary.entry(index, sub).default})",
+                    f"({path.name} says {dictionary.entry(index, sub).default!r})",
                 )
     return path
 

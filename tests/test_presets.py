@@ -4,6 +4,7 @@ message naming the file, the key and the allowed range."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,10 @@ from tests.conftest import preset_data
 
 
 def test_shipped_presets() -> None:
-    assert preset_names() == ["ballscrew-x", "hapticmaster-z", "hapticmaster-z-worn", "xy-stage"]
+    assert preset_names() == [
+        "ballscrew-x", "hapticmaster-z", "hapticmaster-z-fixed-map", "hapticmaster-z-worn",
+        "xy-stage",
+    ]  # fmt: skip
     hm = load_preset("hapticmaster-z").axis()
     assert hm.transmission.lead == 0.0102
     assert hm.motor.rotor_inertia / hm.transmission.radius**2 == pytest.approx(12.33, rel=1e-3)
@@ -35,6 +39,12 @@ def test_shipped_presets() -> None:
     assert set(xy.axes) == {"x", "y"}
     assert xy.axes["y"].motor == xy.axes["x"].motor  # inherited
     assert xy.axes["y"].transmission.load_mass > xy.axes["x"].transmission.load_mass
+    second = load_preset("hapticmaster-z-fixed-map")  # hapticmaster-z on another drive
+    assert second.drive_eds is not None and second.drive_eds.name == "fixed-map-drive.eds"
+    assert second.axis().motor.rated_torque == pytest.approx(0.272)
+    assert second.axis().encoder.counts_per_rev == 4096
+    assert replace(second.axis(), motor=hm.motor, encoder=hm.encoder, name=hm.name,
+                   description=hm.description) == hm  # fmt: skip
     for name in preset_names():
         for axis in load_preset(name).axes.values():
             LeadScrewAxis(axis, seed=0)  # every preset builds a stable plant
@@ -93,7 +103,8 @@ def test_gms_fractions_must_sum_to_one(tmp_path: Path) -> None:
 def test_unknown_preset_names_the_available_ones() -> None:
     with pytest.raises(
         ConfigError,
-        match="unknown plant preset; available: ballscrew-x, hapticmaster-z, hapticmaster-z-worn, "
+        match="unknown plant preset; available: ballscrew-x, hapticmaster-z, hapticmaster-z-fixed-map, "
+        "hapticmaster-z-worn, "
         "xy-stage",
     ):
         load_preset("haptic-master")

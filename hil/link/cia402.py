@@ -5,6 +5,12 @@ Set-up is explicit and bounded: every SDO has a timeout, every state change is a
 named timeout and fails with the state the drive is in. Conversions between SI and drive units
 go through :class:`protocols.units.DriveScaling` only. Every data type (SDO values, the PDO
 mappings) comes from the drive's object dictionary: the shipped EDS unless one is given.
+
+The link writes only objects the dictionary has, and manufacturer-specific ones (0x2000-0x5FFF)
+only where it was told what they mean: the shipped EDS's SYNC-loss limit 0x2000, or what a
+drive description (:mod:`hil.link.description`) names. With a description it takes the units
+the drive lacks from it and checks those the drive reports against it; with a fixed PDO mapping
+(:mod:`hil.link.fixed_pdo`) it uses the drive's own PDOs.
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from collections.abc import Callable
 import can
 
 from hil.link.base import DriveInfo, DriveLink, Feedback
+from hil.link.description import DriveDescription
+from hil.link.fixed_pdo import MODES_OF_OPERATION, fixed_plan, mapping_is_fixed
 from hil.link.pdo_plan import (
     CONTROLWORD,
     ERROR_CODE,
@@ -26,6 +34,7 @@ from hil.link.pdo_plan import (
     TARGET_TORQUE,
     TORQUE_ACTUAL,
     VELOCITY_ACTUAL,
+    PdoObject,
     PdoPlan,
     PdoSpec,
 )
@@ -58,7 +67,9 @@ class CiA402Link(DriveLink):
     most) the drive's max torque 0x6072 as a force; state_timeout [s]: how long a power-state
     change may take; sync_loss_cycles: the drive's SYNC watchdog (0x2000) in missed cycles;
     dictionary: the drive's object dictionary (every data type the link reads, writes and
-    maps), default the shipped EDS for ``node_id``: hand a real drive's own here.
+    maps), default the shipped EDS for ``node_id``: hand a real drive's own here;
+    description: a real drive's description (its EDS, units, limits, manufacturer objects),
+    which also gives the dictionary, the lead and the force limit unless they are given.
     """
 
     def __init__(
@@ -74,9 +85,23 @@ class CiA402Link(DriveLink):
         sync_loss_cycles: int = 100,
         on_emcy: Callable[[int, codec.Emcy], None] | None = None,
         dictionary: ObjectDictionary | None = None,
+        description: DriveDescription | None = None,
     ) -> None:
         self.port = port
         self.node_id = codec.check_node_id(node_id)
+        self.description = description
+        shipped = dictionary is None and description is None
+        if description is not None:
+            if description.node_id != self.node_id:
+                raise ConfigError(
+                    description.source, "node_id", f"node {self.node_id}, the link's; it says "
+                    f"{description.node_id}",
+                )  # fmt: skip
+            dictionary = description.dictionary() if dictionary is None else dictionary
+            lead = description.feed_per_rev if lead is None else lead
+            described = description.force_limit()
+            if described is not None:
+                force_limit = described if force_limit is None else min(force_limit, described)
         self.dictionary = load(self.node_id) if dictionary is None else dictionary
         if self.dictionary.node_id != self.node_id:
             raise ConfigError(
@@ -84,17 +109,29 @@ class CiA402Link(DriveLink):
                 "dictionary",
                 f"its own object dictionary, not node {self.dictionary.node_id}'s",
             )
+        self.sync_loss_object: tuple[int, int] | None = (
+            (Index.SYNC_LOSS_LIMIT, 0)
+            if shipped
+            else (description.sync_loss_limit if description is not None else None)
+        )
+        """The object taking the SYNC-loss limit [missed periods], None: the drive has none
+        that the link knows of (it then relies on the RPDO deadline 0x1400:5, if any)."""
+        self.fixed_mapping = mapping_is_fixed(self.dictionary)
+        if self.fixed_mapping:
+            source = description.eds.name if description else f"node {self.node_id} dictionary"
+            plan = fixed_plan(self.dictionary, source)
         self.plan = plan
+        self._polarity = description.polarity if description is not None else 1
         # each PDO's mapping as the dictionary types it (a ConfigError now for an object it
         # lacks, before any frame)
         self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
-        # per cyclic RPDO: COB-ID, mapping, whether each object is the target torque, and the
-        # struct of the mapping (the hot path of send_force)
+        # per cyclic RPDO: COB-ID, mapping, what each object carries (_TORQUE, _MODE or the
+        # controlword) and the struct of the mapping (the hot path of send_force)
         self._rpdo_layouts = [
             (
                 codec.cob_id(_RPDO_FUNCTIONS[spec.number], self.node_id),
                 self._mappings[spec],
-                tuple(obj == TARGET_TORQUE for obj in spec.objects),
+                tuple(_rpdo_value_kind(obj) for obj in spec.objects),
                 codec.pdo_struct(self._mappings[spec]),
             )
             for spec in plan.rpdos
@@ -111,6 +148,8 @@ class CiA402Link(DriveLink):
         self._limit = 0.0
         self._on_emcy = on_emcy
         self.info: DriveInfo | None = None
+        self.readings: dict[str, int | None] = {}
+        """What :meth:`connect` read of identity and units (None: the object is absent)."""
         self._scaling: DriveScaling | None = None
         self.emergencies: list[codec.Emcy] = []
         self._emcy_seen = 0
@@ -148,20 +187,54 @@ class CiA402Link(DriveLink):
             raise LinkError(
                 f"node {self.node_id}: drive does not support cyclic synchronous torque"
             )
-        increments = self.sdo.read_int(Index.POSITION_ENCODER_RESOLUTION, 1)
-        revolutions = self.sdo.read_int(Index.POSITION_ENCODER_RESOLUTION, 2)
-        if revolutions != 1 or increments <= 0:
+        described = self.description
+        encoder = self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 1)
+        revolutions = self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 2)
+        if encoder is None:
+            if described is None:
+                raise LinkError(f"node {self.node_id}: no encoder resolution 0x608F")
+            encoder = described.counts_per_rev
+        revolutions = 1 if revolutions is None else revolutions
+        if revolutions != 1 or encoder <= 0:
             raise LinkError(
-                f"node {self.node_id}: encoder resolution {increments}/{revolutions} unsupported"
+                f"node {self.node_id}: encoder resolution {encoder}/{revolutions} unsupported"
             )
-        rated_mnm = self.sdo.read_int(Index.MOTOR_RATED_TORQUE)
-        if rated_mnm <= 0:
-            raise LinkError(f"node {self.node_id}: motor rated torque 0x6076 is zero")
-        max_permille = self.sdo.read_int(Index.MAX_TORQUE)
+        rated = self.read_optional(Index.MOTOR_RATED_TORQUE)
+        if rated is None and described is not None:
+            rated = round(described.rated_torque * 1000.0)
+        if not rated:
+            raise LinkError(f"node {self.node_id}: motor rated torque 0x6076 is zero or absent")
         lead = self._read_lead()
-        name = self.sdo.read(Index.MANUFACTURER_DEVICE_NAME)
-        identity = [self.sdo.read_int(Index.IDENTITY, sub) for sub in (1, 2, 3)]
-        self._scaling = DriveScaling.from_objects(increments, rated_mnm, lead)
+        name = (
+            self.sdo.read(Index.MANUFACTURER_DEVICE_NAME)
+            if (Index.MANUFACTURER_DEVICE_NAME, 0) in self.dictionary
+            else ""
+        )
+        identity = [self.read_optional(Index.IDENTITY, sub) for sub in (1, 2, 3)]
+        self.readings = {
+            "vendor_id": identity[0],
+            "product_code": identity[1],
+            "rated_torque_mnm": self.read_optional(Index.MOTOR_RATED_TORQUE),
+            "counts_per_rev": self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 1),
+            **self._feed_readings(),
+        }
+        if described is not None:
+            wrong = [f.text for f in described.compare(self.readings) if not f.ok]
+            if wrong:
+                raise LinkError(
+                    f"node {self.node_id} is not the drive {described.source} describes: "
+                    + "; ".join(wrong)
+                )
+        self._scaling = DriveScaling.from_objects(encoder, rated, lead)
+        max_permille = self.read_optional(Index.MAX_TORQUE)
+        if max_permille is None:
+            limit = described.torque_limit if described is not None else None
+            if limit is None:
+                raise LinkError(
+                    f"node {self.node_id}: no max torque 0x6072; give [limits] torque in the "
+                    "drive description"
+                )
+            max_permille = self._scaling.max_torque_to_permille(limit, saturate=True)
         max_torque = self._scaling.permille_to_max_torque(max_permille)
         max_force = self._scaling.permille_to_max_force(max_permille)
         request = self._limit_request
@@ -169,15 +242,33 @@ class CiA402Link(DriveLink):
         self.info = DriveInfo(
             node_id=self.node_id,
             name=str(name),
-            vendor_id=identity[0],
-            product_code=identity[1],
-            revision=identity[2],
-            counts_per_rev=increments,
+            vendor_id=identity[0] or 0,
+            product_code=identity[1] or 0,
+            revision=identity[2] or 0,
+            counts_per_rev=encoder,
             rated_torque=self._scaling.rated_torque,
             max_torque=max_torque,
             lead=lead,
         )
         return self.info
+
+    def read_optional(self, index: int, subindex: int = 0) -> int | None:
+        """An integer object by SDO, None if the dictionary or the drive has no such object."""
+        if (index, subindex) not in self.dictionary:
+            return None
+        try:
+            return self.sdo.read_int(index, subindex)
+        except SdoAbortError as err:
+            if err.code in _NO_SUCH_OBJECT:
+                return None
+            raise
+
+    def _feed_readings(self) -> dict[str, int | None]:
+        """The feed constant 0x6092 as read (None where absent)."""
+        return {
+            "feed_um": self.read_optional(Index.FEED_CONSTANT, 1),
+            "feed_revs": self.read_optional(Index.FEED_CONSTANT, 2),
+        }
 
     def _read_lead(self) -> float:
         """The lead [m/rev] from the feed constant 0x6092, or the one given when the drive (or
@@ -205,22 +296,41 @@ class CiA402Link(DriveLink):
     def configure(
         self, cycle_period: float, position_limits: tuple[float, float] | None = None
     ) -> None:
-        """Write the cycle period, SYNC watchdog, operation mode, the software position limits
-        (``position_limits`` [m] at the nut, low and high: the drive faults and removes torque
-        beyond them) and the PDO plan by SDO."""
+        """Write, where the dictionary has them: the cycle period, the SYNC watchdog (the
+        SYNC-loss object, the RPDO deadline 0x1400:5), the operation mode, the torque limit
+        and the manufacturer objects of a description, the software position limits
+        (``position_limits`` [m] at the nut, low and high, narrowed to a description's: the
+        drive faults and removes torque beyond them) and the PDO plan, by SDO."""
         scaling = self._require_connected()
-        if position_limits is not None:
-            low, high = position_limits
+        limits = self._position_limits(position_limits)
+        if limits is not None:
+            low, high = limits
             if not low < high:
                 raise LinkError(f"node {self.node_id}: position limits {low} >= {high} m")
-            limits = Index.SOFTWARE_POSITION_LIMIT
-            self.sdo.write(limits, 1, scaling.position_to_counts(low))
-            self.sdo.write(limits, 2, scaling.position_to_counts(high))
-        self.sdo.write(
-            Index.COMMUNICATION_CYCLE_PERIOD, 0, units.seconds_to_microseconds(cycle_period)
-        )
-        self.sdo.write(Index.SYNC_LOSS_LIMIT, 0, self.sync_loss_cycles)
-        self.sdo.write(Index.MODES_OF_OPERATION, 0, OperationMode.CYCLIC_SYNCHRONOUS_TORQUE)
+            index: int = Index.SOFTWARE_POSITION_LIMIT
+            if not self._writable(index, 1) or not self._writable(index, 2):
+                raise LinkError(
+                    f"node {self.node_id}: the drive has no writable software position limit "
+                    "0x607D for the position limits asked for"
+                )
+            self.sdo.write(index, 1, scaling.position_to_counts(low))
+            self.sdo.write(index, 2, scaling.position_to_counts(high))
+        period_us = units.seconds_to_microseconds(cycle_period)
+        self._write_if_writable(Index.COMMUNICATION_CYCLE_PERIOD, 0, period_us)
+        if self.sync_loss_object is not None:
+            self._write_if_writable(*self.sync_loss_object, self.sync_loss_cycles)
+        deadline_ms = min(0xFFFF, math.ceil(self.sync_loss_cycles * cycle_period * 1000.0))
+        for spec in self.plan.rpdos:  # the RPDO deadline (event timer), where there is one
+            self._write_if_writable(Index.RPDO1_COMMUNICATION + spec.number - 1, 5, deadline_ms)
+        mode = OperationMode.CYCLIC_SYNCHRONOUS_TORQUE
+        self._write_if_writable(Index.MODES_OF_OPERATION, 0, mode)
+        described = self.description
+        if described is not None:
+            if described.torque_limit is not None:
+                permille = scaling.max_torque_to_permille(described.torque_limit, saturate=True)
+                self._write_if_writable(Index.MAX_TORQUE, 0, permille)
+            for index, sub, value in described.writes:
+                self.sdo.write(index, sub, value)
         used_rpdos = {p.number for p in self.plan.rpdos}
         used_tpdos = {p.number for p in self.plan.tpdos}
         for number in range(1, 5):
@@ -237,10 +347,28 @@ class CiA402Link(DriveLink):
             self._decoders[can_id] = self._decoder(spec)
             self.port.subscribe(can_id, self._on_tpdo)
 
+    def _position_limits(self, asked: tuple[float, float] | None) -> tuple[float, float] | None:
+        """The trial's limits narrowed to the description's (either alone if one is None)."""
+        described = self.description.position_limits if self.description else None
+        if asked is None or described is None:
+            return asked or described
+        return max(asked[0], described[0]), min(asked[1], described[1])
+
+    def _writable(self, index: int, subindex: int) -> bool:
+        key = (index, subindex)
+        return key in self.dictionary and self.dictionary.entry(*key).access.writable
+
+    def _write_if_writable(self, index: int, subindex: int, value: int) -> bool:
+        """Write an object the dictionary has writable; False (nothing sent) otherwise."""
+        if not self._writable(index, subindex):
+            return False
+        self.sdo.write(index, subindex, value)
+        return True
+
     def _disable_pdo(self, com_index: int, number: int) -> None:
         functions = _RPDO_FUNCTIONS if com_index < Index.TPDO1_COMMUNICATION else _TPDO_FUNCTIONS
         can_id = codec.cob_id(functions[number], self.node_id)
-        self.sdo.write(com_index, 1, COB_ID_INVALID | can_id)
+        self._write_if_writable(com_index, 1, COB_ID_INVALID | can_id)
 
     def _map(
         self, com_base: int, map_base: int, spec: PdoSpec, functions: dict[int, codec.Function]
@@ -250,12 +378,15 @@ class CiA402Link(DriveLink):
         com, map_index = com_base + spec.number - 1, map_base + spec.number - 1
         mapping = self._mappings[spec]
         can_id = codec.cob_id(functions[spec.number], self.node_id)
+        if not self._writable(com, 1):  # a fixed PDO: as the drive has it (fixed_pdo checked)
+            return
         self.sdo.write(com, 1, COB_ID_INVALID | can_id)
-        self.sdo.write(map_index, 0, 0)
-        for sub, obj in enumerate(mapping, start=1):
-            self.sdo.write(map_index, sub, obj.entry)
-        self.sdo.write(map_index, 0, len(mapping))
-        self.sdo.write(com, 2, spec.transmission_type)
+        if not self.fixed_mapping:
+            self.sdo.write(map_index, 0, 0)
+            for sub, obj in enumerate(mapping, start=1):
+                self.sdo.write(map_index, sub, obj.entry)
+            self.sdo.write(map_index, 0, len(mapping))
+        self._write_if_writable(com, 2, spec.transmission_type)
         self.sdo.write(com, 1, can_id)
 
     def enable(self) -> None:
@@ -347,10 +478,12 @@ class CiA402Link(DriveLink):
 
     def _send_force(self, force: float) -> None:
         scaling = self._require_connected()
-        permille = scaling.force_to_permille(force, saturate=True)
+        permille = scaling.force_to_permille(force * self._polarity, saturate=True)
         controlword = self._controlword
-        for can_id, mapping, is_torque, layout in self._rpdo_layouts:
-            values = [permille if t else controlword for t in is_torque]
+        for can_id, mapping, kinds, layout in self._rpdo_layouts:
+            values = [
+                permille if k is _TORQUE else _CST if k is _MODE else controlword for k in kinds
+            ]
             try:
                 data = layout.pack(*values)
             except struct.error:
@@ -380,7 +513,9 @@ class CiA402Link(DriveLink):
         by the factors of :class:`DriveScaling` (the hot path of every cycle)."""
         scaling = self._require_connected()
         layout = codec.pdo_struct(self._mappings[spec])
-        to_metres, to_metres_per_s, to_newtons = scaling.feedback_factors()
+        to_metres, to_metres_per_s, to_newtons = (
+            factor * self._polarity for factor in scaling.feedback_factors()
+        )
         setters: list[Callable[[int], None]] = []
         for obj in spec.objects:
             if obj == POSITION_ACTUAL:
@@ -440,6 +575,19 @@ class CiA402Link(DriveLink):
         if self._scaling is None:
             raise LinkError(f"node {self.node_id}: not connected (call connect() first)")
         return self._scaling
+
+
+_TORQUE, _MODE, _CONTROLWORD = "torque", "mode", "controlword"
+_CST = int(OperationMode.CYCLIC_SYNCHRONOUS_TORQUE)
+
+
+def _rpdo_value_kind(obj: PdoObject) -> str:
+    """What the link puts into an RPDO's object every cycle."""
+    if obj == TARGET_TORQUE:
+        return _TORQUE
+    if obj == MODES_OF_OPERATION:
+        return _MODE
+    return _CONTROLWORD
 
 
 _RPDO_FUNCTIONS = {

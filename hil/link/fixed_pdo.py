@@ -1,0 +1,132 @@
+"""A drive whose PDO mapping is fixed: the plan is the drive's own, read from its EDS.
+
+A mapping is fixed when the EDS makes its mapping parameters (0x1600-0x1603, 0x1A00-0x1A03)
+read-only: no SDO can remap them, so the link cannot configure :data:`~hil.link.pdo_plan.
+STANDARD` or ``COMPACT``. The link then uses the PDOs the drive has (those valid in the EDS,
+with their mapping) if they carry what the bench needs (:data:`NEEDED_TPDO`, :data:`NEEDED_RPDO`)
+and the RPDOs nothing the link cannot fill; it refuses with what is missing otherwise. A PDO's
+transmission type becomes synchronous (1) where the EDS lets it be written.
+"""
+
+from __future__ import annotations
+
+from hil.link.pdo_plan import (
+    CONTROLWORD,
+    POSITION_ACTUAL,
+    STATUSWORD,
+    SYNCHRONOUS,
+    TARGET_TORQUE,
+    VELOCITY_ACTUAL,
+    PdoObject,
+    PdoPlan,
+    PdoSpec,
+)
+from kernel.errors import ConfigError
+from protocols.od import Index, ObjectDictionary
+
+__all__ = [
+    "MODES_OF_OPERATION",
+    "NEEDED_RPDO",
+    "NEEDED_TPDO",
+    "RPDO_FILLABLE",
+    "fixed_plan",
+    "mapping_is_fixed",
+]
+
+MODES_OF_OPERATION = PdoObject(Index.MODES_OF_OPERATION)
+NEEDED_TPDO = (STATUSWORD, POSITION_ACTUAL, VELOCITY_ACTUAL)
+"""What the drive must send every cycle: state, position and velocity."""
+NEEDED_RPDO = (CONTROLWORD, TARGET_TORQUE)
+"""What the link must send every cycle."""
+RPDO_FILLABLE = (CONTROLWORD, TARGET_TORQUE, MODES_OF_OPERATION)
+"""What the link can put in an RPDO (the mode: cyclic synchronous torque, 10)."""
+COB_ID_INVALID = 1 << 31
+_NAMES = {
+    STATUSWORD: "statusword 0x6041",
+    POSITION_ACTUAL: "position actual 0x6064",
+    VELOCITY_ACTUAL: "velocity actual 0x606C",
+    CONTROLWORD: "controlword 0x6040",
+    TARGET_TORQUE: "target torque 0x6071",
+}
+_BASES = (
+    ("RPDO", Index.RPDO1_COMMUNICATION, Index.RPDO1_MAPPING),
+    ("TPDO", Index.TPDO1_COMMUNICATION, Index.TPDO1_MAPPING),
+)
+
+
+def _default(dictionary: ObjectDictionary, index: int, sub: int) -> int | None:
+    if (index, sub) not in dictionary:
+        return None
+    value = dictionary.entry(index, sub).default
+    return value if isinstance(value, int) else None
+
+
+def mapping_is_fixed(dictionary: ObjectDictionary) -> bool:
+    """True if no PDO mapping of the EDS can be written (every 0x16xx/0x1Axx sub 0 read-only
+    or absent), and the EDS has at least one."""
+    counts = [
+        (mapping + n, 0)
+        for _, _, mapping in _BASES
+        for n in range(4)
+        if (mapping + n, 0) in dictionary
+    ]
+    return bool(counts) and not any(dictionary.entry(*key).access.writable for key in counts)
+
+
+def _specs(dictionary: ObjectDictionary, com_base: int, map_base: int) -> list[PdoSpec]:
+    """The valid PDOs of one direction as the EDS defines them."""
+    specs = []
+    for n in range(1, 5):
+        com, mapping = com_base + n - 1, map_base + n - 1
+        cob = _default(dictionary, com, 1)
+        count = _default(dictionary, mapping, 0)
+        if cob is None or count is None or cob & COB_ID_INVALID or count == 0:
+            continue
+        objects = []
+        for sub in range(1, count + 1):
+            entry = _default(dictionary, mapping, sub) or 0
+            objects.append(PdoObject(entry >> 16, (entry >> 8) & 0xFF))
+        kind = _default(dictionary, com, 2)
+        writable = (com, 2) in dictionary and dictionary.entry(com, 2).access.writable
+        transmission = SYNCHRONOUS if writable or kind is None else kind
+        specs.append(PdoSpec(n, tuple(objects), transmission))
+    return specs
+
+
+def fixed_plan(dictionary: ObjectDictionary, source: str) -> PdoPlan:
+    """The drive's own PDOs as a plan, checked to carry what the bench needs.
+
+    :raises ConfigError: naming ``source`` (the EDS) and what the fixed mapping lacks.
+    """
+    rpdos = _specs(dictionary, Index.RPDO1_COMMUNICATION, Index.RPDO1_MAPPING)
+    tpdos = _specs(dictionary, Index.TPDO1_COMMUNICATION, Index.TPDO1_MAPPING)
+    plan = PdoPlan("fixed", tuple(rpdos), tuple(tpdos))
+    sent = {obj for p in tpdos for obj in p.objects}
+    received = {obj for p in rpdos for obj in p.objects}
+    missing = [_NAMES[o] for o in NEEDED_TPDO if o not in sent]
+    missing += [_NAMES[o] for o in NEEDED_RPDO if o not in received]
+    if missing:
+        raise ConfigError(
+            source, "PDO mapping", "a fixed mapping that carries what the bench needs (TPDOs: "
+            "statusword, position, velocity; RPDOs: controlword, target torque); it lacks "
+            + ", ".join(missing),
+        )  # fmt: skip
+    for spec in rpdos:
+        foreign = [o for o in spec.objects if o not in RPDO_FILLABLE]
+        if foreign:
+            where = ", ".join(f"0x{o.index:04X}:{o.subindex:02X}" for o in foreign)
+            raise ConfigError(
+                source, f"RPDO{spec.number} mapping",
+                f"objects the bench can fill (controlword, target torque, mode); it maps {where}",
+            )  # fmt: skip
+    for spec in tpdos:
+        carries = [o for o in (POSITION_ACTUAL, VELOCITY_ACTUAL) if o in spec.objects]
+        if carries and spec.transmission_type > 240:
+            raise ConfigError(
+                source, f"TPDO{spec.number} transmission type",
+                f"synchronous (1-240) for the position and velocity it carries; it is "
+                f"{spec.transmission_type} and not writable",
+            )  # fmt: skip
+    for spec in (*rpdos, *tpdos):
+        spec.mapping(dictionary)  # every object mappable and typed (ConfigError otherwise)
+    return plan
