@@ -18,6 +18,7 @@ from hil import __version__
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "analyze": ("hil.cli.analyze_cmd", "analyze_command"),
+    "check": ("hil.cli.check_cmd", "check_command"),
     "compare": ("hil.cli.compare_cmd", "compare_command"),
     "drive": ("hil.cli.drive_cmd", "drive_command"),
     "identify": ("hil.cli.identify_cmd", "identify_command"),
@@ -27,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "report": ("hil.cli.report_cmd", "report_command"),
     "reproduce": ("hil.cli.reproduce_cmd", "reproduce_command"),
     "run": ("hil.cli.run_cmd", "run_command"),
+    "scan": ("hil.cli.scan_cmd", "scan_command"),
     "sweep": ("hil.cli.sweep_cmd", "sweep_command"),
 }
 """Subcommand name -> (module, click command in it)."""

@@ -64,6 +64,12 @@ if TYPE_CHECKING:
     help="reach an existing drive through the bus options instead of starting an emulated one",
 )  # fmt: skip
 @click.option(
+    "--drive", "drive", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None, metavar="FILE",
+    help="a real drive's description (its EDS, node id, units, limits; docs/real-drives.md), "
+    "reached through the bus options like --real-drive",
+)  # fmt: skip
+@click.option(
     "--live", is_flag=True,
     help="serve the recording's topics live over the Foxglove WebSocket protocol while the "
     "trial runs (bus engine; needs the extra 'live')",
@@ -91,6 +97,7 @@ def run_command(
     force: bool,
     spin_window: float | None,
     real_drive: bool,
+    drive: Path | None,
     live: bool,
     live_port: int,
     bus: BusOptions,
@@ -120,6 +127,9 @@ def run_command(
     if dob_bandwidth is not None:
         dob = replace(spec.dob or DobSpec(dob_bandwidth), bandwidth=dob_bandwidth)
         spec = replace(spec, dob=dob if dob_bandwidth > 0.0 else None)
+    if drive is not None:
+        real_drive = True
+        spec = replace(spec, drive=drive)
     if engine == "direct" and (real_drive or spec.mode is not Mode.LOCKSTEP):
         raise click.BadParameter(
             f"direct steps an emulated drive in lockstep (not with --real-drive or mode "

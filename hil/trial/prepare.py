@@ -33,6 +33,8 @@ from hil.control.law import ControlLaw, ExtraTerm
 from hil.control.open_loop import GatedController
 from hil.control.ptc import PerfectTracking
 from hil.control.rigid_body import RigidBody
+from hil.link.description import DriveDescription, load_description
+from hil.link.fixed_pdo import fixed_plan, mapping_is_fixed
 from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
 from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
@@ -131,6 +133,9 @@ def recording_metadata(
         from drive_emulator.presets import preset_path
 
         plant["preset_toml"] = preset_path(spec.plant).read_text(encoding="utf-8")
+    if spec.drive is not None:
+        plant["drive_description"] = str(spec.drive)
+        plant["drive_description_toml"] = spec.drive.read_text(encoding="utf-8")
     return {
         "trial": trial,
         "plant": plant,
@@ -158,6 +163,8 @@ class PreparedTrial:
     axes: tuple[PreparedTrial, ...] = ()
     """A multi-axis trial's axes, each one axis' trial (its node id, reference and law), in
     node-id order; () for a one-axis trial (then :meth:`axis_trials` is the trial itself)."""
+    description: DriveDescription | None = None
+    """A real drive's description (``hil run --drive``): the link reads it."""
 
     def axis_trials(self) -> tuple[PreparedTrial, ...]:
         """The trial of each controlled axis, in the order of the cycle's drives."""
@@ -257,6 +264,7 @@ def prepare_trial(
         check_stand_in(spec)
     law, spec = _law(spec, reference, h)
     pdo = PLANS[spec.pdo]
+    description, spec, pdo = _described(spec, pdo)
     emulated = spec.bus is None
     if bus_config is not None:
         config = bus_config
@@ -268,8 +276,28 @@ def prepare_trial(
     trial = PreparedTrial(spec, plan, reference, law, pdo, config, emulated, force)
     if spec.axes:
         trial = _with_axes(trial, h, base_dir)
-    check_plans([pdo] * len(trial.axis_trials()), plan.rate, config.bitrate, source=spec.source)
+    trial = replace(trial, description=description)
+    dictionary = description.dictionary() if description is not None else None
+    n = len(trial.axis_trials())
+    check_plans([pdo] * n, plan.rate, config.bitrate, source=spec.source, dictionary=dictionary)
     return trial
+
+
+def _described(spec: TrialSpec, pdo: PdoPlan) -> tuple[DriveDescription | None, TrialSpec, PdoPlan]:
+    """The trial's drive description (``spec.drive``), the trial on its node id, and the PDO
+    plan: the drive's own when its mapping is fixed."""
+    if spec.drive is None:
+        return None, spec, pdo
+    if spec.axes:
+        raise ConfigError(
+            str(spec.drive), "-", f"one axis (a description is one drive); {spec.source} has "
+            f"{len(spec.axes)}",
+        )  # fmt: skip
+    description = load_description(spec.drive)
+    dictionary = description.dictionary()
+    if mapping_is_fixed(dictionary):
+        pdo = fixed_plan(dictionary, description.eds.name)
+    return description, replace(spec, node_id=description.node_id), pdo
 
 
 def _law(spec: TrialSpec, reference: Reference, h: float) -> tuple[ControlLaw, TrialSpec]:

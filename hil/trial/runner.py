@@ -168,7 +168,10 @@ def _run(
             stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
             stack.enter_context(emulator)
         started = True
-        links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
+        links = [
+            CiA402Link(port, a.spec.node_id, plan=trial.pdo, description=trial.description)
+            for a in trial.axis_trials()
+        ]
         master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
         stack.callback(_stop, links, port, taps, problems)
         decoders = []
@@ -176,7 +179,7 @@ def _run(
             link.sync_loss_cycles = master.watchdog_cycles()
             info = link.connect()
             scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
-            mappings = trial.pdo.mappings(link.node_id, link.dictionary)
+            mappings = link.plan.mappings(link.node_id, link.dictionary)
             decoders.append(FrameDecoder(link.node_id, mappings, scaling))
         recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
         for link in links:

@@ -102,6 +102,7 @@ class TrialSpec:
     compensator_parameters: Path | None = None  # a parameter file instead of the shipped preset
     excitation_kind: str = "none"  # identification's excitation force (recorded as u_extra)
     excitation: Mapping[str, Any] = field(default_factory=dict)
+    drive: Path | None = None  # a real drive's description (hil run --drive FILE)
 
     def with_overrides(self, **changes: Any) -> TrialSpec:
         """A copy with command-line overrides (None values are ignored)."""
