@@ -1,0 +1,189 @@
+"""Commissioning a drive from its EDS, against the bench's second emulated drive (its own
+process, ``hil drive --plant hapticmaster-z-fixed-map``, over udp_loopback): a fixed PDO
+mapping, no manufacturer objects, no feed constant, 272 mN m and 4096 counts/rev where the
+shipped drive has 136 mN m and 2000. ``hil scan`` finds it without changing it, ``hil check``
+compares it with its description without enabling it, ``hil run --drive`` runs a trial on it
+that moves the axis as the same trial moves it on the shipped drive, and canopen's master reads
+its dictionary from the EDS."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import can
+import canopen
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hil.bus import BusConfig
+from hil.cli.main import cli
+from hil.commission.check import TimingReport, check_drive
+from hil.commission.scan import scan
+from hil.link.description import load_description
+from hil.link.fixed_pdo import fixed_plan, mapping_is_fixed
+from hil.link.port import FramePort
+from hil.recording.reader import read_recording
+from hil.trial.direct import run_direct
+from hil.trial.prepare import prepare_trial
+from hil.trial.spec import load_trial
+from kernel.errors import ConfigError
+from protocols import od
+from tests.bench_support import drive_process
+
+ROOT = Path(__file__).resolve().parent.parent
+DESCRIPTION = ROOT / "docs" / "drives" / "fixed-map-drive.toml"
+EDS = od.shipped_drive_eds("fixed-map-drive.eds")
+NODE_ID = 1
+SDO_DOWNLOAD_COMMANDS = (0x20, 0x21, 0x22, 0x23, 0x27, 0x2B, 0x2F)
+"""Initiate download requests (CiA 301 ccs 1), all sizes."""
+
+
+@pytest.fixture(scope="module")
+def second_drive() -> Iterator[BusConfig]:
+    """The second emulated drive as its own process on a bus of its own."""
+    config = BusConfig.for_trial()
+    with drive_process(config, "hapticmaster-z-fixed-map", node_id=NODE_ID):
+        yield config
+
+
+def _bus_args(config: BusConfig) -> list[str]:
+    return ["-i", config.interface, "-c", config.channel, "--port", str(config.port)]
+
+
+def _downloads(frames: list[can.Message]) -> set[tuple[int, int]]:
+    """(index, subindex) of every SDO download the master sent."""
+    return {
+        (m.data[1] | m.data[2] << 8, m.data[3])
+        for m in frames
+        if 0x601 <= m.arbitration_id <= 0x67F and m.data[0] in SDO_DOWNLOAD_COMMANDS
+    }
+
+
+def test_scan_finds_the_drive_and_sends_nothing_that_changes_a_node(
+    second_drive: BusConfig,
+) -> None:
+    sent: list[can.Message] = []
+    with second_drive.open() as bus:
+        port = FramePort(bus, tap=lambda msg, own: sent.append(msg) if own else None)
+        (node,) = scan(port, listen=0.1, timeout=0.1)
+    assert node.node_id == NODE_ID and node.is_drive
+    assert (node.rated_torque_mnm, node.encoder_increments, node.encoder_revolutions) == (
+        272, 4096, 1,
+    )  # fmt: skip
+    assert node.feed_um is None and node.product_code == 0xB02
+    assert node.supported_modes == 1 << 9 and node.power_state == "SWITCH_ON_DISABLED"
+    assert node.name == "Emulated CiA 402 drive, fixed PDO mapping"
+    # uploads only (initiate 0x40, segments 0x60/0x70): no NMT, SYNC, PDO or download
+    assert {m.arbitration_id for m in sent} == set(range(0x601, 0x680))
+    assert {m.data[0] for m in sent} <= {0x40, 0x60, 0x70}
+    result = CliRunner().invoke(cli, ["scan", "--json", "--listen", "0", *_bus_args(second_drive)])
+    assert result.exit_code == 0, result.output
+    (shown,) = json.loads(result.output)
+    assert shown["rated_torque_mnm"] == 272 and shown["power_state"] == "SWITCH_ON_DISABLED"
+
+
+def test_check_compares_with_the_description_and_never_enables(
+    second_drive: BusConfig, tmp_path: Path
+) -> None:
+    description = load_description(DESCRIPTION)
+    sent: list[can.Message] = []
+    with second_drive.open() as bus:
+        port = FramePort(bus, tap=lambda msg, own: sent.append(msg) if own else None)
+        report = check_drive(port, description, rate=200.0, duration=0.25)
+    assert report.timing is not None and report.timing.cycles == 50
+    assert all(f.ok for f in report.findings if f.item != "cycle timing"), report.findings
+    assert report.ok == report.timing.ok  # the host's timing decides, nothing else fails
+    written = _downloads(sent)
+    dictionary = description.dictionary()
+    assert written and written <= set(dictionary)  # only objects the EDS has
+    assert not any(0x2000 <= index < 0x6000 for index, _ in written)
+    assert (0x6040, 0) not in written  # no controlword: never enabled
+    assert (0x1400, 5) in written  # its dead-master monitor instead of a SYNC-loss object
+    assert not any(0x1600 <= index < 0x1604 or 0x1A00 <= index < 0x1A04 for index, _ in written)
+    assert not any(0x200 < m.arbitration_id < 0x580 for m in sent)  # no PDO sent
+
+    wrong = tmp_path / "wrong.toml"
+    text = DESCRIPTION.read_text(encoding="utf-8").replace(
+        "rated_torque = 0.272", "rated_torque = 0.136"
+    )
+    wrong.write_text(
+        text.replace('eds = "fixed-map-drive.eds"', f'eds = "{EDS}"'), encoding="utf-8"
+    )
+    result = CliRunner().invoke(
+        cli, ["check", "--drive", str(wrong), "--rate", "200", *_bus_args(second_drive)]
+    )
+    assert result.exit_code == 1
+    assert "FAIL rated torque 0x6076 272 mN m, described 136 mN m" in result.output
+    assert "the drive was not enabled" in result.output
+
+
+def test_the_timing_verdict() -> None:
+    period = 0.002
+    held = TimingReport(4, 0, (0.0005, 0.0006, 0.0004, 0.0019), period)
+    assert held.ok and held.percentile(50) == 0.0005
+    assert not replace(held, lost=1).ok  # a cycle without feedback is a cycle commanded blind
+    assert not replace(held, round_trips=(0.0005, 0.0021)).ok  # slower than the period
+    assert "cycle timing: 4 SYNCs at 500 Hz: 0 without all TPDOs" in held.finding().text
+
+
+def test_a_trial_on_the_second_drive_moves_the_axis_as_on_the_shipped_one(
+    second_drive: BusConfig, tmp_path: Path
+) -> None:
+    """Same plant, same trial: a link that took the other rated torque, encoder resolution or
+    lead wrong would apply another force and the axis would move otherwise (by millimetres)."""
+    out = tmp_path / "second.mcap"
+    args = ["run", "hapticmaster-pd-none", "--drive", str(DESCRIPTION), "--rate", "2000",
+            "--duration", "0.2", "--out", str(out), *_bus_args(second_drive)]  # fmt: skip
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    shipped = replace(load_trial("hapticmaster-pd-none"), rate=2000.0, duration=0.2)
+    reference = tmp_path / "shipped.mcap"
+    run_direct(prepare_trial(shipped, output=reference), record=True)
+    a, b = read_recording(out).cycles, read_recording(reference).cycles
+    assert len(a) == len(b) == 400
+    travel = np.ptp(b["position"])
+    assert travel > 1e-3  # the trial moves the axis by millimetres
+    count = 0.0102 / 2000  # the shipped drive's coarser count
+    assert np.max(np.abs(a["position"] - b["position"])) < 3 * count
+    assert read_recording(out).metadata["plant"]["drive_description"] == str(DESCRIPTION)
+
+
+def test_canopen_reads_the_second_drive_from_its_eds(second_drive: BusConfig) -> None:
+    bus = second_drive.open()
+    network = canopen.Network(bus)
+    try:
+        drive = canopen.BaseNode402(NODE_ID, str(EDS))
+        network.add_node(drive)
+        network.connect()
+        assert 0x2000 not in drive.object_dictionary and 0x6092 not in drive.object_dictionary
+        assert drive.sdo[0x6076].raw == 272 and drive.sdo[0x608F][1].raw == 4096
+        drive.tpdo.read()
+        assert [v.name for v in drive.tpdo[1].map] == [
+            "Statusword", "Position actual value", "Modes of operation display",
+        ]  # fmt: skip
+        drive.rpdo.read()
+        assert [v.index for v in drive.rpdo[1].map] == [0x6040, 0x6071, 0x6060]
+        with pytest.raises(canopen.SdoAbortedError) as aborted:
+            drive.sdo.download(0x1A00, 1, (0x606C0020).to_bytes(4, "little"))
+        assert aborted.value.code == 0x06010002  # the mapping is fixed: read only
+    finally:
+        network.disconnect()
+
+
+def test_a_fixed_mapping_without_what_the_bench_needs_is_refused(tmp_path: Path) -> None:
+    assert mapping_is_fixed(od.load(NODE_ID, EDS)) and not mapping_is_fixed(od.load(NODE_ID))
+    plan = fixed_plan(od.load(NODE_ID, EDS), EDS.name)
+    assert [s.number for s in plan.tpdos] == [1, 2] and [s.number for s in plan.rpdos] == [1]
+    text = EDS.read_text(encoding="ascii")
+    lacking = tmp_path / "lacking.eds"
+    lacking.write_text(
+        text.replace("DefaultValue=0x606C0020", "DefaultValue=0x60740010"), encoding="ascii"
+    )
+    with pytest.raises(
+        ConfigError, match=r"lacking\.eds: 'PDO mapping': .* lacks velocity actual 0x606C"
+    ):
+        fixed_plan(od.load(NODE_ID, lacking), lacking.name)
