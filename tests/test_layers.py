@@ -52,9 +52,11 @@ HIL_LAYERS: dict[str, set[str]] = {
         "hil.plots", "hil.bus", "hil.link", "hil.reference", "hil.compensation", "hil.control",
         "hil.recording", "hil.analysis", "hil.trial",
     },
+    "hil.commission": {"hil.bus", "hil.link"},
     "hil.cli": {
         "hil.bus", "hil.link.mode", "hil.recording", "hil.analysis", "hil.trial", "hil.stop",
         "hil.sweep", "hil.plots", "hil.identify", "hil.kinds", "hil.report", "hil.export",
+        "hil.commission",
     },
 }  # fmt: skip
 """Sub-package of ``hil`` -> what of the other sub-packages it may import (a package with all

@@ -103,9 +103,8 @@ def test_gms_fractions_must_sum_to_one(tmp_path: Path) -> None:
 def test_unknown_preset_names_the_available_ones() -> None:
     with pytest.raises(
         ConfigError,
-        match="unknown plant preset; available: ballscrew-x, hapticmaster-z, hapticmaster-z-fixed-map, "
-        "hapticmaster-z-worn, "
-        "xy-stage",
+        match="unknown plant preset; available: ballscrew-x, hapticmaster-z, "
+        "hapticmaster-z-fixed-map, hapticmaster-z-worn, xy-stage",
     ):
         load_preset("haptic-master")
 

@@ -34,27 +34,21 @@ def check_command(
     .toml; optional with --rate) would run it: identity, units, limits and PDO mapping against
     the description, then SYNC at the trial's rate for a second with the drive not enabled
     (round trip of its TPDOs). Exit status 0 only if everything holds."""
-    from hil.commission.check import check_drive
-    from hil.link.description import load_description
-    from hil.link.pdo_plan import PLANS, STANDARD
-    from hil.link.port import FramePort
+    from hil.commission.check import check_on_bus
     from hil.trial.spec import load_trial
 
-    description = load_description(drive)
-    plan, limits = STANDARD, None
+    pdo, limits = "standard", None
     if trial is not None:
         spec = load_trial(trial)
-        plan, limits = PLANS[spec.pdo], spec.position_limits
+        pdo, limits = spec.pdo, spec.position_limits
         rate = rate if rate is not None else spec.rate
     if rate is None:
         raise click.UsageError("give --rate HZ, or a TRIAL with a rate")
     config = bus.resolve()
-    click.echo(f"checking node {description.node_id} ({description.source}) on {config.describe()}")
-    with config.open() as can_bus:
-        report = check_drive(
-            FramePort(can_bus), description, rate=rate, plan=plan, duration=duration,
-            position_limits=limits,
-        )  # fmt: skip
+    description, report = check_on_bus(
+        config, drive, rate=rate, pdo=pdo, duration=duration, position_limits=limits
+    )
+    click.echo(f"checked node {description.node_id} ({description.source}) on {config.describe()}")
     for finding in report.findings:
         click.echo(f"{'ok  ' if finding.ok else 'FAIL'} {finding.text}")
     if not report.ok:

@@ -27,12 +27,10 @@ def scan_command(listen: float, timeout: float, as_json: bool, bus: BusOptions) 
     0x1000, supported modes 0x6502, rated torque 0x6076, encoder 0x608F and feed constant 0x6092
     when present, NMT and power state. Reads only: no node changes state. Exit status 1 when no
     node answers."""
-    from hil.commission.scan import describe, scan
-    from hil.link.port import FramePort
+    from hil.commission.scan import describe, scan_bus
 
     config = bus.resolve()
-    with config.open() as can_bus:
-        reports = scan(FramePort(can_bus), listen=listen, timeout=timeout)
+    reports = scan_bus(config, listen=listen, timeout=timeout)
     if as_json:
         click.echo(json.dumps([r.to_json() for r in reports], indent=2))
     else:

@@ -17,10 +17,12 @@ from __future__ import annotations
 import math
 import statistics
 from dataclasses import dataclass, field
+from pathlib import Path
 
+from hil.bus import BusConfig
 from hil.link.cia402 import CiA402Link
-from hil.link.description import DriveDescription, Finding
-from hil.link.pdo_plan import STANDARD, PdoPlan, PdoSpec
+from hil.link.description import DriveDescription, Finding, load_description
+from hil.link.pdo_plan import PLANS, STANDARD, PdoPlan, PdoSpec
 from hil.link.port import FramePort
 from kernel.errors import ConfigError, LinkError
 from protocols import codec
@@ -28,7 +30,7 @@ from protocols.cia402 import PowerState
 from protocols.errors import SdoAbortError
 from protocols.od import Index
 
-__all__ = ["CheckReport", "TimingReport", "check_drive"]
+__all__ = ["CheckReport", "TimingReport", "check_drive", "check_on_bus"]
 
 CHECK_WATCHDOG_CYCLES = 20
 """SYNC-loss limit written during the check [periods] (a real-time trial's)."""
@@ -151,6 +153,26 @@ def check_drive(
     after = _power_state(link)
     add(Finding("not enabled", after.ok, after.text.replace("before the check", "after it")))
     return report
+
+
+def check_on_bus(
+    config: BusConfig,
+    drive: Path,
+    *,
+    rate: float,
+    pdo: str = STANDARD.name,
+    duration: float = 1.0,
+    position_limits: tuple[float, float] | None = None,
+) -> tuple[DriveDescription, CheckReport]:
+    """:func:`check_drive` for the description file ``drive`` on the bus ``config`` opens;
+    ``pdo``: the name of the plan a trial would configure (:data:`~hil.link.pdo_plan.PLANS`)."""
+    description = load_description(drive)
+    with config.open() as bus:
+        report = check_drive(
+            FramePort(bus), description, rate=rate, plan=PLANS[pdo], duration=duration,
+            position_limits=position_limits,
+        )  # fmt: skip
+    return description, report
 
 
 def _power_state(link: CiA402Link) -> Finding:

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import can
 
+from hil.bus import BusConfig
 from hil.link.port import FramePort
 from hil.link.sdo_client import SdoClient
 from kernel.errors import LinkError, LinkTimeoutError
@@ -27,7 +28,7 @@ from protocols.datatypes import DataType, Value
 from protocols.errors import DecodeError, SdoAbortError
 from protocols.od import Index
 
-__all__ = ["NodeReport", "describe", "scan"]
+__all__ = ["NodeReport", "describe", "scan", "scan_bus"]
 
 NODE_IDS = range(1, 128)
 PROBE_SPACING = 0.0005
@@ -148,6 +149,12 @@ def scan(
     states = dict(listener.states)
     return [_read(port, node, states.get(node), node in listener.answered, sdo_timeout)
             for node in found]  # fmt: skip
+
+
+def scan_bus(config: BusConfig, *, listen: float = 0.3, timeout: float = 0.1) -> list[NodeReport]:
+    """:func:`scan` on the bus ``config`` opens (and closes)."""
+    with config.open() as bus:
+        return scan(FramePort(bus), listen=listen, timeout=timeout)
 
 
 def _read(
