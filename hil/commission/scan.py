@@ -6,9 +6,9 @@ heartbeat, 0x700 + id: the NMT state), then ask every node id 1..127 at once for
 type 0x1000 by SDO upload (0x600 + id) and take the answers (0x580 + id) that come within the
 timeout; a node whose answer is an abort is there too. Each node found is then read object by
 object: device name 0x1008, identity 0x1018, supported modes 0x6502, motor rated torque 0x6076,
-encoder resolution 0x608F, feed constant 0x6092, statusword 0x6041 and modes display 0x6061
-(an object the node does not have is reported absent). The data types are the standard's
-(CiA 301, CiA 402): a node's own EDS is not needed to find it.
+encoder resolution 0x608F, feed constant 0x6092, statusword 0x6041, position actual 0x6064,
+modes display 0x6061 (an object the node does not have is reported absent). The data types
+are the standard's (CiA 301, CiA 402): a node's own EDS is not needed to find it.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ _OBJECTS: dict[str, tuple[int, int, DataType]] = {
     "feed_um": (Index.FEED_CONSTANT, 1, DataType.UNSIGNED32),
     "feed_revolutions": (Index.FEED_CONSTANT, 2, DataType.UNSIGNED32),
     "statusword": (Index.STATUSWORD, 0, DataType.UNSIGNED16),
+    "position_counts": (Index.POSITION_ACTUAL_VALUE, 0, DataType.INTEGER32),
     "mode_display": (Index.MODES_OF_OPERATION_DISPLAY, 0, DataType.INTEGER8),
     "heartbeat_ms": (Index.PRODUCER_HEARTBEAT_TIME, 0, DataType.UNSIGNED16),
 }
@@ -75,6 +76,7 @@ class NodeReport:
     feed_um: int | None = None
     feed_revolutions: int | None = None
     statusword: int | None = None
+    position_counts: int | None = None
     mode_display: int | None = None
     heartbeat_ms: int | None = None
     unanswered: tuple[str, ...] = ()
@@ -234,6 +236,8 @@ def describe(report: NodeReport) -> list[str]:
         lines.append(f"  feed          {r.feed_um} um / {revs} rev (0x6092)")
     elif r.is_drive:
         lines.append("  feed          no feed constant 0x6092 (give the lead)")
+    if r.position_counts is not None:
+        lines.append(f"  position      {r.position_counts} counts (0x6064)")
     state = r.power_state or "no statusword"
     lines.append(f"  state         NMT {heard}; {state}")
     if r.unanswered:

@@ -149,6 +149,7 @@ class CiA402Link(DriveLink):
         self._on_emcy = on_emcy
         self.info: DriveInfo | None = None
         self.readings: dict[str, int | None] = {}
+        self._feed: tuple[int | None, int | None] = (None, None)  # 0x6092 as read
         """What :meth:`connect` read of identity and units (None: the object is absent)."""
         self._scaling: DriveScaling | None = None
         self.emergencies: list[codec.Emcy] = []
@@ -188,8 +189,9 @@ class CiA402Link(DriveLink):
                 f"node {self.node_id}: drive does not support cyclic synchronous torque"
             )
         described = self.description
-        encoder = self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 1)
+        encoder_read = self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 1)
         revolutions = self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 2)
+        encoder = encoder_read
         if encoder is None:
             if described is None:
                 raise LinkError(f"node {self.node_id}: no encoder resolution 0x608F")
@@ -199,11 +201,13 @@ class CiA402Link(DriveLink):
             raise LinkError(
                 f"node {self.node_id}: encoder resolution {encoder}/{revolutions} unsupported"
             )
-        rated = self.read_optional(Index.MOTOR_RATED_TORQUE)
+        rated_read = self.read_optional(Index.MOTOR_RATED_TORQUE)
+        rated = rated_read
         if rated is None and described is not None:
             rated = round(described.rated_torque * 1000.0)
         if not rated:
             raise LinkError(f"node {self.node_id}: motor rated torque 0x6076 is zero or absent")
+        max_permille = self.read_optional(Index.MAX_TORQUE)
         lead = self._read_lead()
         name = (
             self.sdo.read(Index.MANUFACTURER_DEVICE_NAME)
@@ -214,9 +218,10 @@ class CiA402Link(DriveLink):
         self.readings = {
             "vendor_id": identity[0],
             "product_code": identity[1],
-            "rated_torque_mnm": self.read_optional(Index.MOTOR_RATED_TORQUE),
-            "counts_per_rev": self.read_optional(Index.POSITION_ENCODER_RESOLUTION, 1),
-            **self._feed_readings(),
+            "rated_torque_mnm": rated_read,
+            "counts_per_rev": encoder_read,
+            "feed_um": self._feed[0],
+            "feed_revs": self._feed[1],
         }
         if described is not None:
             wrong = [f.text for f in described.compare(self.readings) if not f.ok]
@@ -226,7 +231,6 @@ class CiA402Link(DriveLink):
                     + "; ".join(wrong)
                 )
         self._scaling = DriveScaling.from_objects(encoder, rated, lead)
-        max_permille = self.read_optional(Index.MAX_TORQUE)
         if max_permille is None:
             limit = described.torque_limit if described is not None else None
             if limit is None:
@@ -263,17 +267,11 @@ class CiA402Link(DriveLink):
                 return None
             raise
 
-    def _feed_readings(self) -> dict[str, int | None]:
-        """The feed constant 0x6092 as read (None where absent)."""
-        return {
-            "feed_um": self.read_optional(Index.FEED_CONSTANT, 1),
-            "feed_revs": self.read_optional(Index.FEED_CONSTANT, 2),
-        }
-
     def _read_lead(self) -> float:
         """The lead [m/rev] from the feed constant 0x6092, or the one given when the drive (or
         its dictionary) has none."""
         feed = ((Index.FEED_CONSTANT, 1), (Index.FEED_CONSTANT, 2))
+        self._feed = (None, None)
         if all(entry in self.dictionary for entry in feed):
             try:
                 feed_um = self.sdo.read_int(Index.FEED_CONSTANT, 1)
@@ -282,6 +280,7 @@ class CiA402Link(DriveLink):
                 if err.code not in _NO_SUCH_OBJECT:
                     raise
             else:
+                self._feed = (feed_um, revs)
                 if feed_um <= 0 or revs <= 0:
                     raise LinkError(
                         f"node {self.node_id}: feed constant 0x6092 is {feed_um}/{revs}"
