@@ -136,20 +136,40 @@ def test_a_trial_on_the_second_drive_moves_the_axis_as_on_the_shipped_one(
     """Same plant, same trial: a link that took the other rated torque, encoder resolution or
     lead wrong would apply another force and the axis would move otherwise (by millimetres)."""
     out = tmp_path / "second.mcap"
-    args = ["run", "hapticmaster-pd-none", "--drive", str(DESCRIPTION), "--rate", "2000",
+    args = ["run", "hapticmaster-pd-none", "--drive", str(DESCRIPTION), "--rate", "1600",
             "--duration", "0.2", "--out", str(out), *_bus_args(second_drive)]  # fmt: skip
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
-    shipped = replace(load_trial("hapticmaster-pd-none"), rate=2000.0, duration=0.2)
+    shipped = replace(load_trial("hapticmaster-pd-none"), rate=1600.0, duration=0.2)
     reference = tmp_path / "shipped.mcap"
     run_direct(prepare_trial(shipped, output=reference), record=True)
     a, b = read_recording(out).cycles, read_recording(reference).cycles
-    assert len(a) == len(b) == 400
+    assert len(a) == len(b) == 320
     travel = np.ptp(b["position"])
     assert travel > 1e-3  # the trial moves the axis by millimetres
     count = 0.0102 / 2000  # the shipped drive's coarser count
     assert np.max(np.abs(a["position"] - b["position"])) < 3 * count
     assert read_recording(out).metadata["plant"]["drive_description"] == str(DESCRIPTION)
+
+    # polarity -1: the drive turns the other way, the bench sees the same motion (the friction
+    # of the other direction differs by 2 %) and the drive's own counts are its negative
+    mirrored = tmp_path / "mirrored.toml"
+    text = DESCRIPTION.read_text(encoding="utf-8").replace("polarity = 1", "polarity = -1")
+    text = text.replace("position = [-0.10, 0.15]", "position = [-0.15, 0.10]")
+    mirrored.write_text(text.replace('eds = "fixed-map-drive.eds"', f'eds = "{EDS}"'), "utf-8")
+    out_mirrored = tmp_path / "mirrored.mcap"
+    args[args.index(str(DESCRIPTION))] = str(mirrored)
+    args[args.index(str(out))] = str(out_mirrored)
+    fresh = BusConfig.for_trial()  # a drive of its own: the first trial left the axis moved
+    args[-1] = str(fresh.port)
+    with drive_process(fresh, "hapticmaster-z-fixed-map", node_id=NODE_ID):
+        result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    m = read_recording(out_mirrored)
+    assert np.max(np.abs(m.cycles["position"] - b["position"])) < 0.02 * travel
+    drive_position = m.pdo["position_raw"][-1] * 0.0102 / 4096  # the drive's own view
+    assert abs(drive_position) > 0.5 * travel
+    assert abs(drive_position + m.cycles["position"][-1]) < 3 * 0.0102 / 4096
 
 
 def test_canopen_reads_the_second_drive_from_its_eds(second_drive: BusConfig) -> None:
@@ -172,6 +192,18 @@ def test_canopen_reads_the_second_drive_from_its_eds(second_drive: BusConfig) ->
         assert aborted.value.code == 0x06010002  # the mapping is fixed: read only
     finally:
         network.disconnect()
+
+
+def test_an_emulated_trial_on_the_second_drive_reads_it_as_described(tmp_path: Path) -> None:
+    """Without --drive, a plant whose preset names its drive's EDS gives the link that EDS,
+    its fixed PDOs and the plant's units (the bus-load check sizes the fixed PDOs)."""
+    spec = replace(
+        load_trial("hapticmaster-pd-none"), plant="hapticmaster-z-fixed-map", rate=1600.0
+    )
+    trial = prepare_trial(spec, output=tmp_path / "x.mcap")
+    assert trial.pdo.name == "fixed" and trial.description is not None
+    assert (trial.description.counts_per_rev, trial.description.rated_torque) == (4096, 0.272)
+    assert trial.description.sync_loss_limit is None
 
 
 def test_a_fixed_mapping_without_what_the_bench_needs_is_refused(tmp_path: Path) -> None:

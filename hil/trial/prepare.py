@@ -284,10 +284,17 @@ def prepare_trial(
 
 
 def _described(spec: TrialSpec, pdo: PdoPlan) -> tuple[DriveDescription | None, TrialSpec, PdoPlan]:
-    """The trial's drive description (``spec.drive``), the trial on its node id, and the PDO
-    plan: the drive's own when its mapping is fixed."""
+    """The trial's drive description (``spec.drive``; for an emulated plant whose preset names
+    its drive's EDS, the one that plant gives), the trial on its node id, and the PDO plan: the
+    drive's own when its mapping is fixed."""
     if spec.drive is None:
-        return None, spec, pdo
+        description = _emulated_description(spec)
+        if description is None:
+            return None, spec, pdo
+        dictionary = description.dictionary()
+        if mapping_is_fixed(dictionary):
+            pdo = fixed_plan(dictionary, description.eds.name)
+        return description, spec, pdo
     if spec.axes:
         raise ConfigError(
             str(spec.drive), "-", f"one axis (a description is one drive); {spec.source} has "
@@ -298,6 +305,28 @@ def _described(spec: TrialSpec, pdo: PdoPlan) -> tuple[DriveDescription | None, 
     if mapping_is_fixed(dictionary):
         pdo = fixed_plan(dictionary, description.eds.name)
     return description, replace(spec, node_id=description.node_id), pdo
+
+
+def _emulated_description(spec: TrialSpec) -> DriveDescription | None:
+    """The description of an emulated drive whose plant preset names its own EDS: its units
+    are the plant's (what a commissioning engineer would write down for it)."""
+    if spec.bus is not None:
+        return None
+    from drive_emulator.presets import load_preset
+
+    preset = load_preset(spec.plant)
+    if preset.drive_eds is None:
+        return None
+    if spec.axes:
+        raise ConfigError(
+            spec.source, "plant", f"one axis on plant {preset.name} (its drive has its own EDS)"
+        )
+    axis = preset.axis(spec.axis)
+    return DriveDescription(
+        source=f"plant preset {preset.name}", eds=preset.drive_eds, node_id=spec.node_id,
+        rated_torque=axis.motor.rated_torque, counts_per_rev=axis.encoder.counts_per_rev,
+        feed_per_rev=axis.transmission.lead,
+    )  # fmt: skip
 
 
 def _law(spec: TrialSpec, reference: Reference, h: float) -> tuple[ControlLaw, TrialSpec]:
