@@ -219,3 +219,26 @@ def test_a_fixed_mapping_without_what_the_bench_needs_is_refused(tmp_path: Path)
         ConfigError, match=r"lacking\.eds: 'PDO mapping': .* lacks velocity actual 0x606C"
     ):
         fixed_plan(od.load(NODE_ID, lacking), lacking.name)
+
+
+@pytest.mark.parametrize(
+    ("change", "key", "words"),
+    [
+        (("polarity = 1", "polarity = 0"), "units.polarity", "1 or -1, got 0"),
+        (("counts_per_rev = 4096", "counts = 4096"), "units.counts_per_rev", "missing"),
+        (("[limits]", '[manufacturer]\nsync_loss_limit = "0x2000"\n[limits]'),
+         "manufacturer.sync_loss_limit", "an object of the drive's EDS; it has no 0x2000:00"),
+        (("[limits]", '[manufacturer.write]\n"0x6040" = 15\n[limits]'),
+         "manufacturer.write.0x6040", "a manufacturer object 0x2000-0x5FFF, got 0x6040:00"),
+        (('eds = "fixed-map-drive.eds"', 'eds = "vendor.eds"'), "eds", "vendor.eds is not there"),
+    ],
+)  # fmt: skip
+def test_a_bad_description_is_named_by_file_and_key(
+    tmp_path: Path, change: tuple[str, str], key: str, words: str
+) -> None:
+    path = tmp_path / "drive.toml"
+    path.write_text(DESCRIPTION.read_text(encoding="utf-8").replace(*change), encoding="utf-8")
+    with pytest.raises(ConfigError) as err:
+        load_description(path)
+    assert (err.value.source, err.value.key) == (str(path), key)
+    assert words in err.value.expected
