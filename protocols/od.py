@@ -114,7 +114,7 @@ class ObjectEntry:
     """One sub-entry of the dictionary (a VAR has subindex 0).
 
     ``low``/``high`` are the EDS limits (integers only, None if none given); ``default`` is the
-    DefaultValue with ``$NODEID`` resolved.
+    DefaultValue with ``$NODEID`` resolved (of a DCF: its ParameterValue, where it gives one).
     """
 
     index: int
@@ -257,7 +257,8 @@ def _entry(var: canopen_od.ODVariable, source: str) -> ObjectEntry:
     access_name = var.access_type.lower()
     access = _ACCESS_ALIASES.get(access_name) or Access(access_name)
     default: Value
-    raw_default: object = var.default
+    # a DCF's ParameterValue (the value the device is configured with) over its DefaultValue
+    raw_default: object = var.value if getattr(var, "value", None) is not None else var.default
     if data_type.is_integral:
         if not isinstance(raw_default, int):
             raise DecodeError(f"{where}: DefaultValue missing or not an integer")

@@ -219,6 +219,15 @@ def test_a_fixed_mapping_without_what_the_bench_needs_is_refused(tmp_path: Path)
         ConfigError, match=r"lacking\.eds: 'PDO mapping': .* lacks velocity actual 0x606C"
     ):
         fixed_plan(od.load(NODE_ID, lacking), lacking.name)
+    # a DCF: its ParameterValue is what the drive is configured with (here: TPDO2 switched off)
+    dcf = tmp_path / "configured.dcf"
+    section = "[1801sub1]\nParameterName=COB-ID used by TPDO\nObjectType=0x7\nDataType=0x0007\n"
+    assert section in text
+    dcf.write_text(
+        text.replace(section, section + "ParameterValue=$NODEID+0xC0000280\n"), encoding="ascii"
+    )
+    with pytest.raises(ConfigError, match=r"configured\.dcf: 'PDO mapping': .* lacks velocity"):
+        fixed_plan(od.load(NODE_ID, dcf), dcf.name)
 
 
 @pytest.mark.parametrize(
