@@ -258,7 +258,8 @@ def test_the_log_topic_tells_start_state_changes_emcy_and_the_abort(faulted: Rec
     assert emcy and "POSITION_BELOW_MIN" in emcy[0]
     assert (LogLevel.ERROR, next(m for m in messages if "-> FAULT" in m[1])[1]) in messages
     end = messages[-1]
-    assert end[0] is LogLevel.ERROR and end[1].startswith("trial ended: aborted")
+    assert end[0] is LogLevel.ERROR and end[1].startswith("trial ended: DRIVE FAULT after")
+    assert "EMCY 0x8612 position limit" in end[1]
     # the start before the first frame (the drive's process starts after it), the end after
     # the last cycle
     assert faulted.log[0].time_ns <= faulted.frames[LOG_TIME][0]
@@ -286,7 +287,7 @@ def test_the_direct_engine_logs_its_story_and_has_no_pdo_topic(tmp_path: Path) -
     back = read_recording(tmp_path / "d.mcap")
     assert [e.message for e in back.log] == [e.message for e in run.recording.log]
     messages = [e.message for e in back.log]
-    assert "engine direct" in messages[0] and messages[-1].startswith("trial ended: aborted")
+    assert "engine direct" in messages[0] and messages[-1].startswith("trial ended: DRIVE FAULT")
     assert any("EMCY 0x8612 REFERENCE_LIMIT" in m for m in messages)
     assert any("-> FAULT" in m for m in messages)
     assert len(back.pdo) == 0 and len(back.frames) == 0

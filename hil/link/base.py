@@ -100,6 +100,11 @@ class DriveLink(ABC):
     def fault(self) -> str | None:
         """Why the drive cannot be commanded any more (faulted, EMCY), or None."""
 
+    def fault_codes(self) -> tuple[int, ...]:
+        """The EMCY error codes of the drive's fault (empty while it is not faulted, or when
+        it sent none)."""
+        return ()
+
     @property
     @abstractmethod
     def force_limit(self) -> float:

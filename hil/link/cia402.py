@@ -331,9 +331,16 @@ class CiA402Link(DriveLink):
         while it is not faulted. (An EMCY alone may be a warning: the statusword decides.)"""
         if not (self._statusword & Statusword.FAULT and self._reports_status):
             return None
-        codes = [f"0x{e.error_code:04X}" for e in self.emergencies[self._emcy_seen :]]
+        codes = [f"0x{code:04X}" for code in self.fault_codes()]
         why = f", EMCY {', '.join(codes)}" if codes else ""
         return f"node {self.node_id}: drive faulted (statusword 0x{self._statusword:04X}{why})"
+
+    def fault_codes(self) -> tuple[int, ...]:
+        """The error codes of the emergencies sent since the drive was enabled, while the
+        statusword says FAULT."""
+        if not (self._statusword & Statusword.FAULT and self._reports_status):
+            return ()
+        return tuple(e.error_code for e in self.emergencies[self._emcy_seen :])
 
     @property
     def force_limit(self) -> float:

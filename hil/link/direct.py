@@ -155,16 +155,22 @@ class DirectLink(DriveLink):
         self.drive.disable()
 
     def fault(self) -> str | None:
+        codes = self.fault_codes()
+        if not codes:
+            return None
+        return (
+            f"node {self.node_id}: drive faulted (statusword 0x{self.drive.statusword:04X}, "
+            f"EMCY 0x{codes[0]:04X})"
+        )
+
+    def fault_codes(self) -> tuple[int, ...]:
         code = self.drive.fault_code
         if code is None or self.drive.power_state not in (
             PowerState.FAULT,
             PowerState.FAULT_REACTION_ACTIVE,
         ):
-            return None
-        return (
-            f"node {self.node_id}: drive faulted (statusword 0x{self.drive.statusword:04X}, "
-            f"EMCY 0x{code:04X})"
-        )
+            return ()
+        return (code,)
 
     @property
     def force_limit(self) -> float:

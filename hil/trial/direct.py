@@ -33,8 +33,9 @@ from hil.link.mode import Mode
 from hil.recording import Recorder, Recording
 from hil.recording.in_memory import recording_of
 from hil.recording.log_topic import LogEntry, emcy_entry, power_state, state_change_entry
-from hil.recording.run_summary import RUN_METADATA
+from hil.recording.run_summary import RUN_METADATA, trial_outcome
 from hil.recording.schemas import CYCLE_TOPIC, TRUTH_TOPIC, Record
+from hil.stop import stop_reason
 from hil.trial.controller import AxesController
 from hil.trial.prepare import PreparedTrial, recording_metadata
 from hil.trial.runner import Progress, TrialResult
@@ -115,7 +116,8 @@ def run_direct(
     trial's output file. ``truth`` keeps the drives' ground truth (one record per cycle and
     drive, as the bus engine records it; by default when recording: no metric needs it, and
     it costs about a quarter of the run). ``stop`` ends the cycles at
-    a cycle boundary; the drive then gets zero torque and is disabled, as on the bus."""
+    a cycle boundary, or the start-up before the drives are enabled or the first cycle; the
+    drive then gets zero torque and is disabled, as on the bus."""
     _check(trial)
     if truth is None:
         truth = record
@@ -131,19 +133,32 @@ def run_direct(
     # pass no longer walks every object of the set-up (or of the worker process hosting it)
     freezing = gc.isenabled() and gc.get_freeze_count() == 0
     started = time.perf_counter()
+    cycles, aborted = 0, ""
+    faulted: list[DirectLink] = []
     try:
         for link in links:  # inside: a drive enabled before another's enable failed is stopped
+            if stop is not None and stop.is_set():
+                break
             link.enable()
         if freezing:
             gc.freeze()
         started = time.perf_counter()
-        with logged_warnings(records.log.append):
-            cycles, aborted = _loop(trial, drives, others, links, records, truth, stop, progress)
+        if stop is None or not stop.is_set():
+            with logged_warnings(records.log.append):
+                cycles, aborted = _loop(trial, drives, others, links, records, truth, stop,
+                                        progress)  # fmt: skip
+            faulted = [link for link in links if link.fault() is not None]
     finally:
         wall_time = time.perf_counter() - started
         if freezing and gc.get_freeze_count():
             gc.unfreeze()
         problems = stop_drives(links)  # every drive its zero torque and disable, each its own try
+    outcome = trial_outcome(
+        cycles=cycles, planned_cycles=plan.cycles, aborted=aborted, problems=problems,
+        stopped=stop is not None and stop.is_set(), stopped_by=stop_reason(stop),
+        fault_codes=[c for link in faulted for c in link.fault_codes() if c],
+        faulted=bool(faulted),
+    )  # fmt: skip
     aborted = "; ".join(p for p in (aborted, *problems) if p)
     result = TrialResult(
         output=plan.output,
@@ -159,6 +174,7 @@ def run_direct(
         dropped_records=0,
         rate=plan.rate,
         aborted=aborted,
+        outcome=outcome,
     )
     metadata = recording_metadata(spec, plan, engine=ENGINE)
     metadata[RUN_METADATA] = result.metadata()

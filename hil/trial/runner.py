@@ -5,9 +5,12 @@ drive answers with feedback; the recording taps (:class:`hil.recording.trial_tap
 record every CAN frame, every controller cycle and (emulated drive) the drive's ground truth.
 The recorder never blocks the loop.
 
-Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary;
-then, whatever happened, the drive gets zero torque and is disabled, the emulator is stopped
-and the recording is finished (with what the run came to, metadata record ``"run"``).
+Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary,
+or the start-up between two of its steps (the recording opened, the bus opened, the emulator
+started, each drive connected, configured, enabled); then, whatever happened, the drive gets
+zero torque and is disabled, the emulator is stopped and the recording is finished (with what
+the run came to and how it ended, metadata record ``"run"``:
+:class:`hil.recording.run_summary.RunOutcome`).
 """
 
 from __future__ import annotations
@@ -15,24 +18,26 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.bus import BusConfig
-from hil.link.base import Feedback
+from hil.link.base import DriveLink, Feedback
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
 from hil.recording import Recorder
 from hil.recording.pdo_decoder import FrameDecoder, FrameDecoders
-from hil.recording.run_summary import RUN_METADATA
+from hil.recording.run_summary import RUN_METADATA, RunOutcome, trial_outcome
 from hil.recording.trial_taps import TrialTaps
 from hil.recording.writer import LiveSink
+from hil.stop import stop_reason
 from hil.trial.controller import AxesController
 from hil.trial.emulator import EmulatedDriveProcess
 from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.spec import TrialSpec
 from hil.trial.story import end_entries, logged_warnings, start_entry
+from kernel.errors import BenchError
 from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
@@ -71,6 +76,8 @@ class TrialResult:
     aborted: str = ""
     """Why the trial ended early on its own (the drive faulted or fell silent; the emulator
     died), empty otherwise; a stop by the operator is not an abort."""
+    outcome: RunOutcome = field(kw_only=True)
+    """How it ended (completed, stopped, aborted, drive fault), with why."""
 
     @property
     def real_time_factor(self) -> float:
@@ -91,6 +98,7 @@ class TrialResult:
             "truth_records": str(self.truth_records),
             "truth_malformed": str(self.truth_malformed),
             "aborted": self.aborted,
+            **self.outcome.metadata(),
         }
 
 
@@ -133,11 +141,41 @@ def execute_trial(
     ) as recorder:
         recorder.log(start_entry(trial, "bus"))
         with logged_warnings(recorder.log):
-            result = _run(trial, recorder, stop, progress)
-        for entry in end_entries(result):
-            recorder.log(entry)
-        recorder.add_metadata(RUN_METADATA, result.metadata())
+            try:
+                result = _run(trial, recorder, stop, progress)
+            except BenchError as err:  # the recording says so too, then the caller is told
+                _finish(recorder, _failed(trial, f"{type(err).__name__}: {err}"))
+                raise
+        _finish(recorder, result)
         return result
+
+
+def _finish(recorder: Recorder, result: TrialResult) -> None:
+    """How the trial ended, on ``/log`` and in the ``"run"`` record."""
+    for entry in end_entries(result):
+        recorder.log(entry)
+    recorder.add_metadata(RUN_METADATA, result.metadata())
+
+
+def _failed(trial: PreparedTrial, why: str) -> TrialResult:
+    """The result of a trial that an error ended (a drive that did not answer its SDOs, ...)."""
+    plan = trial.plan
+    outcome = trial_outcome(cycles=0, planned_cycles=plan.cycles, aborted=why)
+    return TrialResult(
+        output=plan.output, cycles=0, planned_cycles=plan.cycles, stopped_early=True,
+        lost_feedback=0, missed_deadlines=0, wall_time=0.0, truth_records=0, frames_sent=0,
+        frames_received=0, dropped_records=0, rate=plan.rate, aborted=why, outcome=outcome,
+    )  # fmt: skip
+
+
+class _StopDuringStartError(Exception):
+    """The stop was asked for during the start-up: the steps taken are undone."""
+
+
+def _checkpoint(stop: StopSignal | None) -> None:
+    """Between two start-up steps: a stop asked for ends the start-up here."""
+    if stop is not None and stop.is_set():
+        raise _StopDuringStartError
 
 
 def _run(
@@ -146,44 +184,63 @@ def _run(
     """The trial's resources, opened in order and closed in the reverse order whatever
     happens: the recording's taps (closed last, so that the truth stream holds every record
     the drive sent), the bus (before the drive, so that its boot-up is on the record), the
-    emulated drive, the link (zero torque and disabled first)."""
+    emulated drive, the link (zero torque and disabled first). A stop asked for during the
+    start-up ends it between two steps (and none of the cycles runs)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
     problems: list[str] = []
     started = False  # the emulated drive (if any) is up: its truth stream will end
-    with ExitStack() as stack:
-        taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
-        stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
-        port = FramePort(
-            stack.enter_context(trial.bus.open()),
-            tap=taps.tap,
-            idle=taps.idle if lockstep else None,
-        )
-        if trial.emulated:
-            overrides = spec.plant_overrides.to_json() if spec.plant_overrides else None
-            emulator = EmulatedDriveProcess(
-                trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
-                truth_socket=taps.truth_socket, plant_overrides=overrides,
-            )  # fmt: skip
-            stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
-            stack.enter_context(emulator)
-        started = True
-        links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
-        master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
-        stack.callback(_stop, links, port, taps, problems)
-        decoders = []
-        for link in links:
-            link.sync_loss_cycles = master.watchdog_cycles()
-            info = link.connect()
-            scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
-            mappings = trial.pdo.mappings(link.node_id, link.dictionary)
-            decoders.append(FrameDecoder(link.node_id, mappings, scaling))
-        recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
-        for link in links:
-            link.configure(1.0 / plan.rate, spec.position_limits)
-        for link in links:  # enabled last, one after the other: a few SDOs apart
-            link.enable()
-        stats = _Cycles(trial, taps).run(master, stop, progress)
+    stats = CycleStats(spec.mode, 1.0 / plan.rate)
+    port: FramePort | None = None
+    faulted, fault_codes = False, tuple[int, ...]()
+    try:
+        with ExitStack() as stack:
+            taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
+            stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
+            _checkpoint(stop)
+            port = FramePort(
+                stack.enter_context(trial.bus.open()),
+                tap=taps.tap,
+                idle=taps.idle if lockstep else None,
+            )
+            _checkpoint(stop)
+            if trial.emulated:
+                overrides = spec.plant_overrides.to_json() if spec.plant_overrides else None
+                emulator = EmulatedDriveProcess(
+                    trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
+                    truth_socket=taps.truth_socket, plant_overrides=overrides,
+                )  # fmt: skip
+                stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
+                stack.enter_context(emulator)
+            started = True
+            links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
+            master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
+            stack.callback(_stop, links, port, taps, problems)
+            decoders = []
+            for link in links:
+                _checkpoint(stop)
+                link.sync_loss_cycles = master.watchdog_cycles()
+                info = link.connect()
+                scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
+                mappings = trial.pdo.mappings(link.node_id, link.dictionary)
+                decoders.append(FrameDecoder(link.node_id, mappings, scaling))
+            recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
+            for link in links:
+                _checkpoint(stop)
+                link.configure(1.0 / plan.rate, spec.position_limits)
+            for link in links:  # enabled last, one after the other: a few SDOs apart
+                _checkpoint(stop)
+                link.enable()
+            _checkpoint(stop)
+            stats = _Cycles(trial, taps).run(master, stop, progress)
+            faulted, fault_codes = _faults(links)
+    except _StopDuringStartError:
+        pass  # the steps taken were undone; no cycle ran
+    outcome = trial_outcome(
+        cycles=stats.cycles, planned_cycles=plan.cycles, aborted=stats.aborted,
+        problems=problems, stopped=stop is not None and stop.is_set(),
+        stopped_by=stop_reason(stop), fault_codes=fault_codes, faulted=faulted,
+    )  # fmt: skip
     aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
     return TrialResult(
         output=plan.output,
@@ -195,12 +252,19 @@ def _run(
         wall_time=stats.wall_time,
         truth_records=taps.truth_records,
         truth_malformed=taps.truth_malformed,
-        frames_sent=port.sent,
-        frames_received=port.received,
+        frames_sent=port.sent if port is not None else 0,
+        frames_received=port.received if port is not None else 0,
         dropped_records=recorder.stats.dropped,
         rate=plan.rate,
         aborted=aborted,
+        outcome=outcome,
     )
+
+
+def _faults(links: Sequence[DriveLink]) -> tuple[bool, tuple[int, ...]]:
+    """Whether a drive is in FAULT as the cycles end, and the EMCY codes of the faults."""
+    faulted = [link for link in links if link.fault() is not None]
+    return bool(faulted), tuple(c for link in faulted for c in link.fault_codes() if c)
 
 
 def _stop(links: list[CiA402Link], port: FramePort, taps: TrialTaps, problems: list[str]) -> None:

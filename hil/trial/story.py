@@ -13,6 +13,7 @@ from contextlib import contextmanager
 from typing import Protocol, TextIO
 
 from hil.recording.log_topic import LogEntry, LogLevel
+from hil.recording.run_summary import OutcomeKind, RunOutcome
 from hil.trial.prepare import PreparedTrial
 
 __all__ = ["end_entries", "logged_warnings", "start_entry"]
@@ -22,13 +23,7 @@ class Ended(Protocol):
     """What :func:`end_entries` reads of a :class:`hil.trial.runner.TrialResult`."""
 
     @property
-    def cycles(self) -> int: ...
-    @property
-    def planned_cycles(self) -> int: ...
-    @property
-    def stopped_early(self) -> bool: ...
-    @property
-    def aborted(self) -> str: ...
+    def outcome(self) -> RunOutcome: ...
     @property
     def wall_time(self) -> float: ...
     @property
@@ -53,17 +48,21 @@ def start_entry(trial: PreparedTrial, engine: str) -> LogEntry:
     )
 
 
+_LEVELS = {
+    OutcomeKind.COMPLETED: LogLevel.INFO,
+    OutcomeKind.STOPPED: LogLevel.WARNING,
+    OutcomeKind.ABORTED: LogLevel.ERROR,
+    OutcomeKind.FAULT: LogLevel.ERROR,
+    OutcomeKind.UNFINISHED: LogLevel.ERROR,
+}
+
+
 def end_entries(result: Ended) -> list[LogEntry]:
-    """The trial ended: how (completed, stopped by the operator, aborted and why: ERROR), and
-    what went wrong on the way (lost feedback, missed deadlines, dropped records: WARNING)."""
+    """The trial ended: how (:meth:`RunOutcome.describe`: completed INFO, stopped by the
+    operator WARNING, aborted or a drive fault and why ERROR), and what went wrong on the way
+    (lost feedback, missed deadlines, dropped records: WARNING)."""
     now = time.time_ns()
-    ran = f"{result.cycles} of {result.planned_cycles} cycles in {result.wall_time:.3f} s"
-    if result.aborted:
-        level, how = LogLevel.ERROR, f"aborted ({result.aborted})"
-    elif result.stopped_early:
-        level, how = LogLevel.WARNING, "stopped early"
-    else:
-        level, how = LogLevel.INFO, "completed"
+    outcome = result.outcome
     entries = []
     counts = (
         (result.lost_feedback, "cycles without fresh feedback"),
@@ -74,7 +73,8 @@ def end_entries(result: Ended) -> list[LogEntry]:
     for count, what in counts:
         if count:
             entries.append(LogEntry(now, LogLevel.WARNING, f"{count} {what}"))
-    entries.append(LogEntry(now, level, f"trial ended: {how}, {ran}"))
+    message = f"trial ended: {outcome.describe()} (cycles ran {result.wall_time:.3f} s)"
+    entries.append(LogEntry(now, _LEVELS[outcome.kind], message))
     return entries
 
 
