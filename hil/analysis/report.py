@@ -37,6 +37,8 @@ from hil.analysis.result import (
     Integrity,
     Jitter,
     JitterSource,
+    Outcome,
+    OutcomeLabel,
     PatternLabel,
     RecorderCounts,
     ReversalError,
@@ -48,6 +50,7 @@ from hil.analysis.result import (
 )
 from hil.analysis.text import format_report  # here too: callers import both from report
 from hil.recording.reader import LOG_TIME, NO_CYCLE, Recording, Table
+from hil.recording.run_summary import recorded_outcome
 from hil.recording.writer import RECORDER_METADATA
 
 __all__ = ["SYNC_ID", "AnalysisResult", "analyze", "analyze_axes", "format_report"]
@@ -56,6 +59,8 @@ __all__ = ["SYNC_ID", "AnalysisResult", "analyze", "analyze_axes", "format_repor
 SYNC_ID: Final = 0x080
 #: The recorded pattern labels, as the result's type.
 _LABELS: Final[dict[str, PatternLabel]] = {label: label for label in get_args(PatternLabel)}
+#: The outcomes' names, as the result's type.
+_KINDS: Final[dict[str, OutcomeLabel]] = {label: label for label in get_args(OutcomeLabel)}
 
 
 def _num(value: float | np.floating[Any]) -> float | None:
@@ -78,6 +83,19 @@ def _count(metadata: Mapping[str, str] | None, key: str) -> int | None:
         return int(metadata[key])
     except (KeyError, ValueError):
         return None
+
+
+def _outcome(recording: Recording) -> Outcome:
+    ended = recorded_outcome(recording.metadata)
+    return Outcome(
+        kind=_KINDS[ended.kind.value],
+        text=ended.describe(),
+        reason=ended.reason,
+        stopped_by=ended.stopped_by or None,
+        planned_cycles=ended.planned_cycles,
+        emcy_code=ended.emcy_code,
+        emcy_meaning=ended.emcy_meaning or None,
+    )
 
 
 def _integrity(recording: Recording) -> Integrity:
@@ -297,6 +315,7 @@ def analyze(
         mode=trial.get("mode"),
         engine=trial.get("engine"),
         rate_hz=rate,
+        outcome=_outcome(recording),
         integrity=_integrity(recording),
         tracking=_tracking(cycles),
         reversals=_reversals(cycles, reversal_window_s, velocity_deadband),

@@ -24,6 +24,8 @@ __all__ = [
     "Jitter",
     "JitterSource",
     "JsonValue",
+    "Outcome",
+    "OutcomeLabel",
     "PatternLabel",
     "RecorderCounts",
     "ReversalError",
@@ -38,6 +40,8 @@ __all__ = [
 JitterSource = Literal["cycle_log_time", "slack"]
 #: The time the bus load is spread over: the wall clock, or the simulated time (lockstep).
 BusTimeBase = Literal["wall", "simulated"]
+#: How a trial ended (:class:`hil.recording.run_summary.OutcomeKind`'s values).
+OutcomeLabel = Literal["completed", "stopped", "aborted", "fault", "unfinished"]
 #: 000's zero-velocity patterns (:class:`hil.reference.patterns.VelocityPattern`'s names).
 PatternLabel = Literal["P2N", "N2P", "P2P", "N2N"]
 
@@ -60,6 +64,30 @@ class Integrity:
     truth_cycles: int
     frames: int
     duration_s: float | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Outcome:
+    """How the trial ended, from the recording's ``"run"`` record
+    (:func:`hil.recording.run_summary.recorded_outcome`): only ``completed`` is a whole trial.
+
+    :param kind: completed, stopped (by the operator), aborted, fault (of a drive), unfinished
+        (no run record: the controller was killed or the file cut short).
+    :param text: the outcome in words, one line (what ``hil analyze`` prints).
+    :param reason: why it ended so, one line; empty for a clean completion or stop.
+    :param stopped_by: the signal that stopped it (``SIGINT``, ``SIGTERM``), else None.
+    :param planned_cycles: the cycles the trial was to run (None: no run record).
+    :param emcy_code: the EMCY error code of the drive fault, None if none.
+    :param emcy_meaning: what that code means, None if none.
+    """
+
+    kind: OutcomeLabel = key("outcome")
+    text: str = key("outcome_text")
+    reason: str = key("outcome_reason")
+    stopped_by: str | None = key("stopped_by")
+    planned_cycles: int | None = key("planned_cycles")
+    emcy_code: int | None = key("fault_emcy_code")
+    emcy_meaning: str | None = key("fault_emcy_meaning")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -250,6 +278,7 @@ class AnalysisResult:
     :param engine: what ran it (``"bus"``, ``"direct"``: no bus, no frames), None for a
         recording older than the direct engine (a bus one).
     :param rate_hz: the trial's cycle rate from its metadata, Hz.
+    :param outcome: how the trial ended.
     :param integrity: what was read and whether the file is whole.
     :param tracking: position and velocity errors over the whole trial.
     :param reversals: errors around the reversals of the reference velocity.
@@ -260,6 +289,7 @@ class AnalysisResult:
     """
 
     file: str
+    outcome: Outcome = nested()
     integrity: Integrity = nested()
     tracking: TrackingErrors = nested()
     reversals: ReversalErrors = nested()

@@ -53,12 +53,13 @@ def _n(value: int | None) -> str:
     return "n/a" if value is None else str(value)
 
 
-def _status(integrity: Integrity) -> str:
+def _integrity(integrity: Integrity) -> str:
+    """The file (not the trial: see the outcome): whole, or cut short."""
     if integrity.truncated:
         return f"TRUNCATED: {integrity.problem}"
     if integrity.problem:
-        return f"complete; note: {integrity.problem}"
-    return "complete"
+        return f"whole; note: {integrity.problem}"
+    return "whole"
 
 
 def _records(integrity: Integrity) -> str:
@@ -131,7 +132,8 @@ def _lines(report: AnalysisResult) -> list[tuple[str, str]]:
     tracking, timing = report.tracking, report.timing
     return [
         ("file", report.file),
-        ("status", _status(report.integrity)),
+        ("outcome", report.outcome.text),
+        ("file integrity", _integrity(report.integrity)),
         ("records", _records(report.integrity)),
         ("position error", _position(tracking)),
         ("velocity error", f"peak {_mm_per_s(tracking.peak_velocity_error_m_per_s)}"),

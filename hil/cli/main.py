@@ -51,9 +51,9 @@ class _LazyGroup(click.Group):
         except click.ClickException as err:
             err.show()
             sys.exit(err.exit_code)
-        except click.Abort:
+        except click.Abort as err:  # 130: Ctrl-C before a command took the signal over
             click.echo("Aborted!", err=True)
-            sys.exit(1)
+            sys.exit(130 if isinstance(err.__cause__, KeyboardInterrupt) else 1)
         sys.exit(code if isinstance(code, int) else 0)
 
     def list_commands(self, ctx: click.Context) -> list[str]:

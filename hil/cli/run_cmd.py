@@ -1,15 +1,15 @@
 """``hil run``: run a trial on the emulated drive (default) or a real one, record it to MCAP.
 
 The trial file, the overrides and the plant are checked before anything heavy is loaded (the
-controllers, the recorder, the bus), so that a bad input is reported at once.
+controllers, the recorder, the bus), so that a bad input is reported at once. SIGINT and SIGTERM
+stop the trial from the command's first line on (:func:`hil.cli.signals.operator_stop`); the
+exit status follows how the trial ended (:func:`hil.cli.signals.exit_status`).
 """
 
 from __future__ import annotations
 
-import signal
 from dataclasses import replace
 from pathlib import Path
-from types import FrameType
 from typing import TYPE_CHECKING
 
 import click
@@ -17,9 +17,9 @@ import click
 from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
 from hil.cli.progress import ProgressLine
+from hil.cli.signals import EXIT_FAILED, OperatorStop, exit_status, operator_stop
 from hil.cli.trial_options import kind_options, options_used, with_options
 from hil.link.mode import Mode
-from hil.stop import StopFlag
 from hil.trial.spec import DEFAULT_TRIAL, BusSpec, DobSpec, TrialSpec, load_trial
 from kernel.errors import ConfigError
 
@@ -96,7 +96,9 @@ def run_command(
     bus: BusOptions,
 ) -> None:
     """Run TRIAL (a shipped trial name or a .toml file; default: the HapticMaster reversal
-    with GMS feedforward) and record it; prints a summary of the recording."""
+    with GMS feedforward) and record it; prints a summary of the recording. Exit status 0 for
+    a completed trial, 130 / 143 when SIGINT / SIGTERM stopped it, 1 for an abort or a fault."""
+    stop = operator_stop(click.get_current_context())  # first: no signal from here on is lost
     base = load_trial(trial)
     spec = base.with_overrides(
         plant=plant,
@@ -149,9 +151,9 @@ def run_command(
             click.echo(
                 f"live view: {server.url} (Foxglove: Open connection; layout {FOXGLOVE_LAYOUT})"
             )
-            result = _execute(prepared, spec, direct=False, live=server)
+            result = _execute(prepared, spec, stop, direct=False, live=server)
     else:
-        result = _execute(prepared, spec, direct=engine == "direct")
+        result = _execute(prepared, spec, stop, direct=engine == "direct")
     _summary(prepared, result)
 
 
@@ -192,33 +194,37 @@ def _bus(options: BusOptions, real_drive: bool, spin_window: float | None) -> Bu
 
 
 def _execute(
-    prepared: PreparedTrial, spec: TrialSpec, *, direct: bool, live: LiveSink | None = None
+    prepared: PreparedTrial,
+    spec: TrialSpec,
+    stop: OperatorStop,
+    *,
+    direct: bool,
+    live: LiveSink | None = None,
 ) -> TrialResult:
-    """Run the trial with a progress line; Ctrl-C and SIGTERM stop it at a cycle boundary."""
+    """Run the trial with a progress line; ``stop`` (Ctrl-C, SIGTERM) ends it at a cycle
+    boundary or between two steps of its start-up, and is released once the recording is
+    finished."""
     from hil.trial.direct import run_direct
     from hil.trial.runner import execute_trial
 
-    stop = StopFlag()  # set by a signal handler: no lock (see hil.stop)
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stop.set()
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     line = ProgressLine(spec.name, prepared.plan.cycles, "cycles")
+    flag = stop.flag
     try:
         if direct:
-            return run_direct(prepared, record=True, stop=stop, progress=line.update).result
-        return execute_trial(prepared, stop=stop, progress=line.update, live=live)
+            return run_direct(prepared, record=True, stop=flag, progress=line.update).result
+        return execute_trial(prepared, stop=flag, progress=line.update, live=live)
     finally:  # also when the trial fails: the line is ended before the error is shown
         line.finish(always=True)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        stop.release()
 
 
 def _summary(prepared: PreparedTrial, result: TrialResult) -> None:
-    """What was recorded, how fast the cycles ran, the analysis; an abort is an error."""
+    """What was recorded, how fast the cycles ran, the analysis (with how the trial ended);
+    then the exit status of the outcome: an abort or a fault is an error, a stop by the
+    operator 128 + its signal's number."""
     from hil.analysis.report import analyze, format_report
     from hil.recording.reader import read_recording
+    from hil.recording.run_summary import OutcomeKind
 
     click.echo(f"recorded {result.output}")
     if result.wall_time > 0.0:
@@ -226,9 +232,14 @@ def _summary(prepared: PreparedTrial, result: TrialResult) -> None:
             f"ran {result.cycles} cycles in {result.wall_time:.2f} s "
             f"({result.real_time_factor:.2f}x real time)"
         )
-    if result.stopped_early:
-        click.echo(f"stopped after {result.cycles} of {result.planned_cycles} cycles")
     report = analyze(read_recording(result.output), bitrate=prepared.bus.bitrate)
     click.echo(format_report(report))
-    if result.aborted:
-        raise click.ClickException(f"trial aborted: {result.aborted}")
+    outcome = result.outcome
+    status = exit_status(outcome)
+    if outcome.kind is OutcomeKind.FAULT:
+        raise click.ClickException(f"trial ended by a drive fault: {outcome.describe()}")
+    if status == EXIT_FAILED:
+        raise click.ClickException(f"trial aborted: {outcome.reason or outcome.describe()}")
+    if status:
+        click.echo(f"trial {outcome.describe()}", err=True)
+        raise SystemExit(status)

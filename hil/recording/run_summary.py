@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Final
 
-from protocols.emcy_meaning import emcy_text
+from protocols.emcy_meaning import emcy_meaning, emcy_text
 
 __all__ = [
     "RUN_METADATA",
@@ -87,6 +87,11 @@ class RunOutcome:
         """``0x8612 position limit (...)``, empty without a code."""
         return "" if self.emcy_code is None else emcy_text(self.emcy_code)
 
+    @property
+    def emcy_meaning(self) -> str:
+        """What the fault's EMCY code means (``position limit (...)``), empty without one."""
+        return "" if self.emcy_code is None else emcy_meaning(self.emcy_code)
+
     def describe(self) -> str:
         """One line for humans: ``STOPPED by the operator (SIGINT) after 724 of 5000 cycles``,
         ``DRIVE FAULT after 812 of 7500 cycles: EMCY 0x8612 position limit (...); node 1: ...``."""
@@ -109,7 +114,7 @@ class RunOutcome:
             "outcome_reason": self.reason,
             "stopped_by": self.stopped_by,
             "emcy_code": "" if self.emcy_code is None else f"0x{self.emcy_code:04X}",
-            "emcy_meaning": self.emcy,
+            "emcy_meaning": self.emcy_meaning,
         }
 
 

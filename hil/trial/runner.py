@@ -215,12 +215,14 @@ def _run(
             started = True
             links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
             master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
-            stack.callback(_stop, links, port, taps, problems)
+            connected: list[CiA402Link] = []  # the ones to stop
+            stack.callback(_stop, connected, port, taps, problems)
             decoders = []
             for link in links:
                 _checkpoint(stop)
                 link.sync_loss_cycles = master.watchdog_cycles()
                 info = link.connect()
+                connected.append(link)
                 scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
                 mappings = trial.pdo.mappings(link.node_id, link.dictionary)
                 decoders.append(FrameDecoder(link.node_id, mappings, scaling))
