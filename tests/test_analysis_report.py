@@ -295,7 +295,9 @@ def test_a_recording_without_patterns_has_no_zero_velocity_regions(tmp_path: Pat
 #: The keys of ``hil analyze --json``, in the order of ``as_dict()`` (the flat dict of before
 #: the typed result).
 JSON_KEYS = [
-    "file", "truncated", "problem", "cycles", "truth_cycles", "frames", "duration_s",
+    "file", "outcome", "outcome_text", "outcome_reason", "stopped_by", "planned_cycles",
+    "fault_emcy_code", "fault_emcy_meaning",
+    "truncated", "problem", "cycles", "truth_cycles", "frames", "duration_s",
     "peak_position_error_m", "rms_position_error_m", "peak_velocity_error_m_per_s",
     "reversal_window_s", "reversal_count", "worst_reversal_error_m", "worst_reversal_t_s",
     "reversal_velocity_error_m_per_s", "reversals",
@@ -362,7 +364,10 @@ def test_format_report_is_aligned_and_in_micrometres(trial: tuple[Path, dict[str
     lines = text.splitlines()
     assert 8 <= len(lines) <= 15
     assert all(len(line) > 20 and line[19] == " " and line[20] != " " for line in lines)
-    assert "peak 12.000 µm" in text and "complete" in text and "3 missed" in text
+    assert "peak 12.000 µm" in text and "3 missed" in text
+    # written without a run record (as by a trial whose controller was killed): never complete
+    assert "outcome             UNFINISHED: no run record" in text and "complete" not in text
+    assert "file integrity      whole" in text
     # The same text from the report after a JSON round trip.
     flat = json.loads(json.dumps(analyze(read_recording(path)).as_dict()))
     again = format_report(AnalysisResult.from_dict(flat))

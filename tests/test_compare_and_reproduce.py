@@ -13,7 +13,14 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from hil.analysis.compare import ComparisonRow, comparison_row, to_csv, to_json, to_markdown
+from hil.analysis.compare import (
+    ComparisonRow,
+    comparison_row,
+    to_csv,
+    to_json,
+    to_markdown,
+    to_text,
+)
 from hil.cli.main import cli
 from hil.recording import CYCLE_TOPIC, ControllerCycle, Recorder, read_recording
 from hil.sweep.matrix import (
@@ -27,9 +34,15 @@ from hil.sweep.matrix import (
 RATE = 1000.0
 
 
-def _record(path: Path, compensator: str, peak_um: float, dob: dict[str, float] | None) -> None:
+def _record(
+    path: Path, compensator: str, peak_um: float, dob: dict[str, float] | None,
+    run: dict[str, str] | None = None,
+) -> None:  # fmt: skip
     """2 s at 1 kHz, one reversal at 1 s; the position error is a 1 s-wide bump of peak_um at
-    the reversal, the velocity error 1 mm/s there and 3 mm/s at t = 0.2 s (outside)."""
+    the reversal, the velocity error 1 mm/s there and 3 mm/s at t = 0.2 s (outside); ``run``:
+    the run record (by default that of a completed run; none if empty)."""
+    if run is None:
+        run = {"cycles": "2000", "planned_cycles": "2000", "outcome": "completed"}
     resolved = {"controller_kind": "hapticmaster-pd", "compensator_kind": compensator, "dob": dob}
     metadata = {"trial": {"name": f"t-{compensator}", "resolved": json.dumps(resolved),
                           "rate_hz": repr(RATE), "mode": "lockstep"}}  # fmt: skip
@@ -48,11 +61,15 @@ def _record(path: Path, compensator: str, peak_um: float, dob: dict[str, float] 
                     u_extra=0.0, u_total=0.0, u_sent=0.0, fresh=True, slack=math.nan,
                 ),
             )  # fmt: skip
+        if run:
+            rec.add_metadata("run", run)
 
 
 def test_a_row_per_recording_with_its_trial_and_its_errors(tmp_path: Path) -> None:
     _record(tmp_path / "a.mcap", "gms", 20.0, None)
-    _record(tmp_path / "b.mcap", "classic", 50.0, {"bandwidth": 20.0})
+    stopped = {"cycles": "2000", "planned_cycles": "5000", "outcome": "stopped",
+               "stopped_by": "SIGINT"}  # fmt: skip
+    _record(tmp_path / "b.mcap", "classic", 50.0, {"bandwidth": 20.0}, stopped)
     a = comparison_row(read_recording(tmp_path / "a.mcap"))
     b = comparison_row(read_recording(tmp_path / "b.mcap"))
     assert (a.trial, a.controller, a.compensator, a.cycles) == (
@@ -72,14 +89,26 @@ def test_a_row_per_recording_with_its_trial_and_its_errors(tmp_path: Path) -> No
         20e-6 * math.sqrt(0.02 * math.sqrt(math.pi / 2) / 2.0), rel=1e-3
     )
     md = to_markdown([a, b])
-    assert "| t-gms | hapticmaster-pd | gms | 20.0 |" in md
-    assert "classic + DOB 20 Hz | 50.0 |" in md
+    assert "| t-gms | completed | hapticmaster-pd | gms | 20.0 |" in md
+    assert "| t-classic | stopped | hapticmaster-pd | classic + DOB 20 Hz | 50.0 |" in md
+    assert md.endswith(
+        "Not completed (figures of what ran):\n"
+        "- t-classic: STOPPED by the operator (SIGINT) after 2000 of 5000 cycles"
+    )
+    text = to_text([a, b]).splitlines()
+    assert text[0].split()[:2] == ["trial", "outcome"]
+    assert text[2].split()[:2] == ["t-classic", "stopped"]
+    stopped_line = "STOPPED by the operator (SIGINT) after 2000 of 5000 cycles"
+    assert text[-1] == f"not completed, t-classic: {stopped_line}"
     rows = list(csv.DictReader(io.StringIO(to_csv([a, b]))))
     assert [r["compensator"] for r in rows] == ["gms", "classic"]
     assert float(rows[1]["peak_position_error_m"]) == pytest.approx(50e-6, rel=1e-9)
     assert rows[0]["dob_hz"] == ""
     data = json.loads(to_json([a, b]))
     assert data[0]["dob_hz"] is None and data[1]["reversal_velocity_error_m_per_s"] == 0.001
+    assert [(r["outcome"], rows[i]["outcome"]) for i, r in enumerate(data)] == [
+        ("completed", "completed"), ("stopped", "stopped"),
+    ]  # fmt: skip
 
 
 def test_hil_compare_prints_every_format_and_fails_clearly(tmp_path: Path) -> None:
@@ -102,7 +131,8 @@ def _results(values: dict[str, tuple[float, float]]) -> list[MatrixResult]:
         um, mm_s = values[row.trial]
         measured = ComparisonRow(
             file="", trial=row.trial, controller="", compensator="", dob_hz=math.nan, cycles=1,
-            truncated=False, peak_position_error_m=um * 1e-6, rms_position_error_m=0.0,
+            truncated=False, outcome="completed", outcome_reason="",
+            peak_position_error_m=um * 1e-6, rms_position_error_m=0.0,
             peak_velocity_error_m_per_s=0.0, reversal_count=3,
             reversal_position_error_m=um * 1e-6, reversal_velocity_error_m_per_s=mm_s * 1e-3,
         )  # fmt: skip

@@ -39,7 +39,7 @@ HIL_LAYERS: dict[str, set[str]] = {
     "hil.analysis": {"hil.recording", "hil.bus.load"},
     "hil.trial": {
         "hil.bus", "hil.reference", "hil.compensation", "hil.control", "hil.link",
-        "hil.recording", "hil.analysis",
+        "hil.recording", "hil.analysis", "hil.stop",
     },
     "hil.plots": {"hil.recording", "hil.analysis"},
     "hil.report": {"hil.plots", "hil.recording", "hil.analysis", "hil.sweep", "hil.trial"},

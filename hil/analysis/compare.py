@@ -1,7 +1,8 @@
 """One row per recording, for comparing compensators: ``hil compare`` and ``hil reproduce``.
 
-A row names the trial, its controller, compensator and disturbance observer (from the
-recording's ``trial`` metadata, the resolved trial as JSON) and gives the tracking figures of
+A row names the trial, how it ended (its outcome: only ``completed`` is a whole trial, the
+figures of any other cover what ran), its controller, compensator and disturbance observer
+(from the recording's ``trial`` metadata, the resolved trial as JSON) and gives the figures of
 :func:`hil.analysis.report.analyze`: peak and RMS position error, peak velocity error over the
 whole trial, and at the velocity reversals (±window) the worst position error and the peak
 velocity error.
@@ -32,6 +33,8 @@ class ComparisonRow:
     dob_hz: float  # NaN: no observer
     cycles: int
     truncated: bool
+    outcome: str  # completed, stopped, aborted, fault, unfinished
+    outcome_reason: str  # why, one line ("" for a completion)
     peak_position_error_m: float
     rms_position_error_m: float
     peak_velocity_error_m_per_s: float
@@ -73,6 +76,8 @@ def comparison_row(recording: Recording, report: AnalysisResult | None = None) -
         dob_hz=_float(dob.get("bandwidth")) if isinstance(dob, dict) else math.nan,
         cycles=report.integrity.cycles,
         truncated=report.integrity.truncated,
+        outcome=report.outcome.kind,
+        outcome_reason=report.outcome.text if report.outcome.kind != "completed" else "",
         peak_position_error_m=_or_nan(report.tracking.peak_position_error_m),
         rms_position_error_m=_or_nan(report.tracking.rms_position_error_m),
         peak_velocity_error_m_per_s=_or_nan(report.tracking.peak_velocity_error_m_per_s),
@@ -100,33 +105,43 @@ def compensation_label(row: ComparisonRow) -> str:
 
 
 MARKDOWN_HEADER = (
-    "| trial | controller | compensation | peak position error [µm] | RMS position error [µm] "
-    "| peak velocity error [mm/s] | reversal position error [µm] | reversal velocity error "
-    "[mm/s] |"
+    "| trial | outcome | controller | compensation | peak position error [µm] "
+    "| RMS position error [µm] | peak velocity error [mm/s] | reversal position error [µm] "
+    "| reversal velocity error [mm/s] |"
 )
 
 
+def _not_completed(rows: Sequence[ComparisonRow]) -> list[str]:
+    """A note per row whose trial did not complete: its figures are not a trial's result."""
+    return [f"{r.trial}: {r.outcome_reason}" for r in rows if r.outcome != "completed"]
+
+
 def to_markdown(rows: Sequence[ComparisonRow]) -> str:
-    """A Markdown table (µm, mm/s); a truncated recording is marked in the trial column."""
-    lines = [MARKDOWN_HEADER, "|" + "---|" * 8]
+    """A Markdown table (µm, mm/s); a truncated recording is marked in the trial column, a
+    trial that did not complete by its outcome, and said why below the table."""
+    lines = [MARKDOWN_HEADER, "|" + "---|" * 9]
     for r in rows:
         name = r.trial + (" (truncated)" if r.truncated else "")
         lines.append(
-            f"| {name} | {r.controller} | {compensation_label(r)} "
+            f"| {name} | {r.outcome} | {r.controller} | {compensation_label(r)} "
             f"| {_um(r.peak_position_error_m)} | {_um(r.rms_position_error_m)} "
             f"| {_mm_s(r.peak_velocity_error_m_per_s)} "
             f"| {_um(r.reversal_position_error_m)} | {_mm_s(r.reversal_velocity_error_m_per_s)} |"
         )
+    notes = _not_completed(rows)
+    if notes:
+        lines += ["", "Not completed (figures of what ran):", *(f"- {n}" for n in notes)]
     return "\n".join(lines)
 
 
 def to_text(rows: Sequence[ComparisonRow]) -> str:
     """Aligned columns for a terminal (µm, mm/s)."""
-    header = ("trial", "controller", "compensation", "peak µm", "rms µm", "peak mm/s",
-              "rev µm", "rev mm/s")  # fmt: skip
+    header = ("trial", "outcome", "controller", "compensation", "peak µm", "rms µm",
+              "peak mm/s", "rev µm", "rev mm/s")  # fmt: skip
     table = [header] + [
         (
             r.trial + ("*" if r.truncated else ""),
+            r.outcome,
             r.controller,
             compensation_label(r),
             _um(r.peak_position_error_m),
@@ -142,6 +157,7 @@ def to_text(rows: Sequence[ComparisonRow]) -> str:
            for line in table]  # fmt: skip
     if any(r.truncated for r in rows):
         out.append("* truncated recording (figures from its complete chunks)")
+    out += [f"not completed, {n}" for n in _not_completed(rows)]
     return "\n".join(out)
 
 

@@ -13,7 +13,9 @@ import click
 
 from hil.cli.bus_options import BusOptions, bus_options
 from hil.cli.common import friendly_errors
+from hil.cli.signals import OperatorStop, operator_stop, stop_status
 from hil.cli.trial_options import PresetName
+from kernel.errors import BenchError
 
 if TYPE_CHECKING:
     from hil.identify.experiments import Identified, Setup
@@ -89,7 +91,8 @@ def identify_command(
 ) -> None:  # fmt: skip
     """Identify EXPERIMENT (friction-map, breakaway, hysteresis, frf, rigid-body) on the
     emulated drive (default), a real one (--real-drive and the bus options), or from a
-    recording or CSV (--from)."""
+    recording or CSV (--from). SIGINT / SIGTERM stop the trial running (exit status 130 /
+    143); a trial that does not complete is an error (exit status 1)."""
     if out is not None and experiment in ("breakaway", "rigid-body"):
         raise click.BadParameter(
             f"{experiment} identifies no compensator parameter (the file format has none)",
@@ -117,7 +120,15 @@ def identify_command(
             from hil.identify.params_file import check_target
 
             check_target(out, setup.plant, overwrite=overwrite)
-        result = _run(experiment, setup, engine, real_drive, record, overwrite, bus)
+        stop = operator_stop(click.get_current_context())  # before a trial starts
+        try:
+            result = _run(experiment, setup, engine, real_drive, record, overwrite, bus, stop)
+        except BenchError as err:
+            if not stop.flag.is_set():
+                raise
+            click.echo(f"Error: {err}", err=True)  # stopped by the operator: the signal's status
+            raise SystemExit(stop_status(stop.flag.reason)) from err
+        stop.release()
     _report(result, as_json)
     if out is not None:
         from hil.identify.params_file import write_parameters
@@ -163,7 +174,7 @@ def _setup(
 
 def _run(
     experiment: str, setup: Setup, engine: str, real_drive: bool, record: Path | None,
-    overwrite: bool, bus: BusOptions,
+    overwrite: bool, bus: BusOptions, stop: OperatorStop,
 ) -> Identified:  # fmt: skip
     from dataclasses import replace
 
@@ -189,7 +200,7 @@ def _run(
     elif bus.explicit:
         config = bus.resolve()
     return identify(experiment, setup, engine=engine, output=record, overwrite=overwrite,
-                    bus_config=config)  # fmt: skip
+                    bus_config=config, stop=stop.flag)  # fmt: skip
 
 
 def _from_csv(

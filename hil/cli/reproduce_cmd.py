@@ -13,6 +13,7 @@ import click
 from hil.cli.cluster_options import engine_option, scheduler_option
 from hil.cli.common import friendly_errors
 from hil.cli.progress import time_to_go
+from hil.cli.signals import interruptible
 from hil.sweep.documents import MATRICES, Matrix
 from hil.sweep.matrix import Check, MatrixResult, run_matrix
 from hil.sweep.point import Engine
@@ -39,6 +40,7 @@ from hil.sweep.point import Engine
     "checks) on stdout, the progress on stderr",
 )  # fmt: skip
 @friendly_errors
+@interruptible
 def reproduce_command(
     matrix: str,
     folder: Path | None,
@@ -52,9 +54,10 @@ def reproduce_command(
     """Run MATRIX as independent trials on a Dask cluster (local by default, as many lockstep
     trials at a time as there are pairs of cores), record each, and print the results beside
     the document's values and the statements it must keep (exit status 1 if a trial failed or
-    a statement does not hold). hapticmaster: 002 Table 7.1 (PD with none, classic, one-sided
-    arctan, LuGre and GMS, PID with none and GMS); ballscrew: 000 section 4 (the sine at 1 and
-    5 m/min and a P2P stop, without and with the sinc compensator)."""
+    a statement does not hold, 130 / 143 if SIGINT / SIGTERM stopped it). hapticmaster: 002
+    Table 7.1 (PD with none, classic, one-sided arctan, LuGre and GMS, PID with none and GMS);
+    ballscrew: 000 section 4 (the sine at 1 and 5 m/min and a P2P stop, without and with the
+    sinc compensator)."""
     definition = MATRICES[matrix]
     rows = definition.rows
     folder = folder or Path("recordings") / f"reproduce-{matrix}-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -7,14 +7,18 @@ its steps), and a second one changes nothing (no ``KeyboardInterrupt`` inside th
 or the recording's end). The previous handlers come back with :meth:`OperatorStop.release`
 (once the trials are over) or when the command ends. The exit status follows the outcome
 (:func:`exit_status`): 0 only for a completed trial, 128 + the signal's number for a stop (130
-SIGINT, 143 SIGTERM), 1 for an abort, a drive fault or an unfinished run.
+SIGINT, 143 SIGTERM), 1 for an abort, a drive fault or an unfinished run. The commands that run
+trials on Dask (sweep, reproduce) take both signals as ``KeyboardInterrupt`` instead
+(:func:`interruptible`), which ends Dask's waits, and exit with the signal's status.
 """
 
 from __future__ import annotations
 
+import functools
 import signal
+from collections.abc import Callable
 from types import FrameType
-from typing import Any, Final
+from typing import Any, Final, TypeVar
 
 import click
 
@@ -26,6 +30,7 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "OperatorStop",
     "exit_status",
+    "interruptible",
     "operator_stop",
     "stop_status",
 ]
@@ -85,3 +90,49 @@ def exit_status(outcome: RunOutcome) -> int:
     if outcome.kind is OutcomeKind.STOPPED:
         return stop_status(outcome.stopped_by)
     return EXIT_FAILED
+
+
+class _Interrupts:
+    """The first SIGINT or SIGTERM raises ``KeyboardInterrupt`` (as Ctrl-C does by default),
+    its name kept; the later ones are ignored, so that the points in flight end cleanly: for
+    the commands whose waits a ``KeyboardInterrupt`` ends (Dask's)."""
+
+    def __init__(self) -> None:
+        self.received = ""
+        self._previous: dict[int, Any] = {}
+
+    def _on_signal(self, signum: int, _frame: FrameType | None) -> None:
+        if self.received:  # the stop is under way: a second signal must not cut it short
+            return
+        self.received = signal.Signals(signum).name
+        raise KeyboardInterrupt
+
+    def install(self) -> None:
+        self._previous = {sig: signal.signal(sig, self._on_signal) for sig in OPERATOR_SIGNALS}
+
+    def release(self) -> None:
+        previous, self._previous = self._previous, {}
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def interruptible(func: F) -> F:
+    """A command that SIGTERM interrupts as Ctrl-C does (``KeyboardInterrupt``), exiting with
+    the status of the signal that came first (130 SIGINT, 143 SIGTERM) when the interrupt
+    reaches the command (a stopped sweep raises it again once it has kept what finished)."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        interrupts = _Interrupts()
+        interrupts.install()
+        try:
+            return func(*args, **kwargs)
+        except KeyboardInterrupt:
+            raise SystemExit(stop_status(interrupts.received or "SIGINT")) from None
+        finally:
+            interrupts.release()
+
+    return wrapper  # type: ignore[return-value]

@@ -10,11 +10,9 @@ flight at a cycle boundary and keeps what finished.
 from __future__ import annotations
 
 import logging
-import signal
 import time
 from dataclasses import replace
 from pathlib import Path
-from types import FrameType
 from typing import TYPE_CHECKING, cast
 
 import click
@@ -22,6 +20,7 @@ import click
 from hil.cli.cluster_options import engine_option, scheduler_option
 from hil.cli.common import friendly_errors
 from hil.cli.progress import ProgressLine
+from hil.cli.signals import interruptible
 
 if TYPE_CHECKING:
     from hil.sweep.point import Engine
@@ -72,6 +71,7 @@ def _recording(folder: Path, sweep_name: str, index: int) -> Path:
 )  # fmt: skip
 @click.option("--format", "fmt", type=click.Choice(["png", "svg"]), default="png")
 @friendly_errors
+@interruptible
 def sweep_command(
     sweep_name: str,
     engine: str,
@@ -85,7 +85,8 @@ def sweep_command(
 ) -> None:
     """Run SWEEP (a shipped sweep name or a .toml file: a base trial, a grid over its keys,
     seeds and random draws) on Dask: a local cluster by default, or the one at --scheduler.
-    Exit status 1 if a point failed (its row says why), 130 if stopped."""
+    Exit status 1 if a point failed (its row says why), 130 / 143 if SIGINT / SIGTERM stopped
+    it."""
     from hil.sweep.results import ResultsTable, fingerprint, metric_columns
     from hil.sweep.spec import load_sweep
     from hil.sweep.trials import check_sweep
@@ -130,7 +131,7 @@ def sweep_command(
             click.echo(f"plot: no values of {metric} to draw")
     if not completed:
         click.echo("stopped: run the same command again to go on")
-        raise SystemExit(130)
+        raise KeyboardInterrupt  # the status of the signal that stopped it (interruptible)
     if failed:
         raise click.ClickException(f"{len(failed)} of {len(rows)} points failed")
 
@@ -216,7 +217,6 @@ def _run(
         writes.maybe()
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         with dask_client(scheduler, workers, engine) as client:
             workers_now = len(client.scheduler_info()["workers"])
@@ -226,8 +226,6 @@ def _run(
             return finished
     except KeyboardInterrupt:  # before the tasks were submitted
         return False
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 class _Writes:
@@ -247,8 +245,3 @@ class _Writes:
         took = time.monotonic() - now
         self.interval = max(WRITE_EVERY_S, 20.0 * took)
         self.next = time.monotonic() + self.interval
-
-
-def _interrupt(signum: int, _frame: FrameType | None) -> None:
-    """SIGTERM stops a sweep as Ctrl-C does."""
-    raise KeyboardInterrupt

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hil.identify.errors import IdentificationError
+from hil.link.cyclic import StopSignal
 from hil.trial.spec import TrialSpec, parse_trial
 
 __all__ = [
@@ -670,13 +671,14 @@ def fit_record(experiment: str, record: Record, plant: str) -> Identified:
 
 def run_trial_recorded(
     spec: TrialSpec, output: Path | None, *, engine: str = "bus", overwrite: bool = False,
-    bus_config: Any = None,
+    bus_config: Any = None, stop: StopSignal | None = None,
 ) -> Path:  # fmt: skip
     """Run ``spec`` like ``hil run`` (``engine`` "bus": the emulated drive's process over CAN,
     or a real drive through ``bus_config``; "direct": in this process) and record it; returns
-    the recording.
+    the recording. ``stop`` ends it at a cycle boundary.
 
-    :raises IdentificationError: the trial aborted (the recording is kept).
+    :raises IdentificationError: the trial did not complete (it was stopped, it aborted, a
+        drive faulted; the recording is kept): only a whole trial is fitted.
     """
     from hil.trial.direct import run_direct
     from hil.trial.prepare import prepare_trial
@@ -684,31 +686,34 @@ def run_trial_recorded(
 
     prepared = prepare_trial(spec, output=output, force=overwrite, bus_config=bus_config)
     if engine == "direct":
-        result = run_direct(prepared, record=True).result
+        result = run_direct(prepared, record=True, stop=stop).result
     else:
-        result = execute_trial(prepared)
-    if result.aborted:
+        result = execute_trial(prepared, stop=stop)
+    if not result.outcome.completed:
         raise IdentificationError(
-            f"{spec.name} ({result.output})", f"a complete run, it aborted: {result.aborted}"
+            f"{spec.name} ({result.output})", f"a completed run, got {result.outcome.describe()}"
         )
     return result.output
 
 
 def identify(
     experiment: str, setup: Setup, *, engine: str = "bus", output: Path | None = None,
-    overwrite: bool = False, bus_config: Any = None,
+    overwrite: bool = False, bus_config: Any = None, stop: StopSignal | None = None,
 ) -> Identified:  # fmt: skip
     """Run ``experiment`` on ``setup``, record it and fit it. ``frf`` runs two trials, the
     closed-loop one (to ``output``) and the presliding one (beside it, ``-presliding``);
     ``hysteresis`` without an amplitude first measures the break-away at the loop's rest
-    position (beside it, ``-breakaway``) and takes :data:`HYSTERESIS_FRACTION` of the lower."""
+    position (beside it, ``-breakaway``) and takes :data:`HYSTERESIS_FRACTION` of the lower.
+    ``stop`` ends the trial running (and the identification: an error)."""
     probe: Path | None = None
     level = math.nan
     if experiment == "hysteresis" and setup.options.get("amplitude") is None:
-        setup, probe, level = _hysteresis_amplitude(setup, engine, output, overwrite, bus_config)
+        setup, probe, level = _hysteresis_amplitude(
+            setup, engine, output, overwrite, bus_config, stop
+        )
     spec = experiment_trial(experiment, setup)
     path = run_trial_recorded(spec, output, engine=engine, overwrite=overwrite,
-                              bus_config=bus_config)  # fmt: skip
+                              bus_config=bus_config, stop=stop)  # fmt: skip
     result = fit_record(experiment, read_record(path), spec.plant)
     if probe is not None:
         result.notes.append(
@@ -722,7 +727,7 @@ def identify(
     presliding = experiment_trial("frf-presliding", setup)
     second = path.with_name(f"{path.stem}-presliding{path.suffix}")
     path2 = run_trial_recorded(presliding, second, engine=engine, overwrite=overwrite,
-                               bus_config=bus_config)  # fmt: skip
+                               bus_config=bus_config, stop=stop)  # fmt: skip
     try:
         second_fit = fit_record("frf", read_record(path2), spec.plant)
     except IdentificationError as err:  # the closed-loop FRF stands; say why this did not
@@ -733,8 +738,9 @@ def identify(
 
 
 def _hysteresis_amplitude(
-    setup: Setup, engine: str, output: Path | None, overwrite: bool, bus_config: Any
-) -> tuple[Setup, Path, float]:
+    setup: Setup, engine: str, output: Path | None, overwrite: bool, bus_config: Any,
+    stop: StopSignal | None,
+) -> tuple[Setup, Path, float]:  # fmt: skip
     """The setup with the loop's amplitude by the rule of :data:`HYSTERESIS_FRACTION`, the
     break-away probe's recording and its mean break-away force [N]."""
     from hil.identify.breakaway_fit import fit_breakaway
@@ -742,7 +748,7 @@ def _hysteresis_amplitude(
     spec = experiment_trial("hysteresis-probe", setup)
     target = None if output is None else output.with_name(f"{output.stem}-breakaway{output.suffix}")
     path = run_trial_recorded(spec, target, engine=engine, overwrite=overwrite,
-                              bus_config=bus_config)  # fmt: skip
+                              bus_config=bus_config, stop=stop)  # fmt: skip
     record = read_record(path)
     fit = fit_breakaway(record.t, record.position, record.u_sent, record.u_extra)
     forces = [abs(r.force) for r in fit.ramps]

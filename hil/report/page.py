@@ -176,7 +176,7 @@ def metrics_rows(analysis: AnalysisResult) -> list[tuple[str, str]]:
     um, mm_s, us = style.MICROMETRES, style.MM_PER_S, 1e6
     tr, rev, zv = analysis.tracking, analysis.reversals, analysis.zero_velocity
     tm, bus, integrity = analysis.timing, analysis.bus, analysis.integrity
-    status = "truncated: " + integrity.problem if integrity.truncated else "complete"
+    status = "truncated: " + integrity.problem if integrity.truncated else "whole"
     if integrity.problem and not integrity.truncated:
         status += f" ({integrity.problem})"
     regions = ", ".join(f"{z.pattern} {_number(z.peak_error_m, '.1f', um)} µm" for z in zv.each[:8])
@@ -194,7 +194,8 @@ def metrics_rows(analysis: AnalysisResult) -> list[tuple[str, str]]:
         f"{_number(bus.load_nominal, '.1%')} nominal ({bus.time_base} time)"
     )
     return [
-        ("status", status),
+        ("outcome", analysis.outcome.text),
+        ("file integrity", status),
         ("records", records),
         ("duration", f"{_number(integrity.duration_s, '.3f')} s"),
         ("peak position error", f"{_number(tr.peak_position_error_m, '.2f', um)} µm"),
@@ -226,7 +227,9 @@ def _comparison_cells(stem: str, row: ComparisonRow) -> tuple[str, ...]:
     um, mm_s = style.MICROMETRES, style.MM_PER_S
     return (
         stem,
-        row.trial + (" (truncated)" if row.truncated else ""),
+        row.trial
+        + (" (truncated)" if row.truncated else "")
+        + ("" if row.outcome == "completed" else f" ({row.outcome})"),
         row.controller,
         compensation_label(row),
         _number(row.peak_position_error_m, ".1f", um),

@@ -115,11 +115,8 @@ def _run(task: PointTask, stop: StopSignal | None, started: float) -> PointOutco
         metrics["contour"] = contour.as_dict()
     if task.output is None:
         metrics["file"] = ""  # a scratch file, gone
-    error = result.aborted or (
-        f"stopped after {result.cycles} of {result.planned_cycles} cycles"
-        if result.stopped_early
-        else ""
-    )
+    # only a completed trial's figures are a result: any other row says how it ended
+    error = "" if result.outcome.completed else result.outcome.describe()
     return PointOutcome(
         index=task.index,
         key=task.key,
