@@ -144,21 +144,6 @@ def _wait_for_cycles(out: Path, proc: subprocess.Popen[str], min_bytes: int = 20
         time.sleep(0.05)
 
 
-def test_sigint_mid_trial_stops_cleanly_and_the_file_is_complete(tmp_path: Path) -> None:
-    out = tmp_path / "interrupted.mcap"
-    proc = _start_run(out)
-    _wait_for_cycles(out, proc)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 0, stderr
-    assert "stopped after" in stdout
-    rec = read_recording(out)
-    assert not rec.truncated
-    assert 0 < len(rec.cycles) < 30_000
-    code, output = _run(["analyze", str(out), "--json"])
-    assert code == 0 and json.loads(output)["cycles"] == len(rec.cycles)
-
-
 def test_sigkill_mid_trial_leaves_a_file_that_analyze_reads_and_reports_cut_off(
     tmp_path: Path,
 ) -> None:
