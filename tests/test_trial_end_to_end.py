@@ -167,8 +167,10 @@ def test_sigkill_mid_trial_leaves_a_file_that_analyze_reads_and_reports_cut_off(
     report = json.loads(output)
     assert report["truncated"] is True
     assert report["cycles"] > 100
+    assert report["outcome"] == "unfinished"  # no run record: never called complete
     code, text = _run(["analyze", str(out)])
     assert code == 0 and "truncated" in text.lower()
+    assert "outcome             UNFINISHED: no run record" in text and "complete" not in text
 
 
 def test_bad_input_gives_one_line_errors_and_never_overwrites(tmp_path: Path) -> None:
@@ -228,9 +230,16 @@ def test_a_trial_whose_emulated_drive_dies_aborts_with_a_message_and_keeps_the_f
     last = stderr.strip().splitlines()[-1]
     assert last.startswith("Error: trial aborted: node 1: no feedback for 25 cycles in a row")
     assert "emulated drive exited with status -9" in last
-    assert "stopped after" in stdout
     rec = read_recording(out)
     assert not rec.truncated and len(rec.cycles) > 100
+    run = rec.metadata["run"]
+    assert (
+        run["outcome"] == "aborted"
+        and run["outcome_reason"] == last[len("Error: trial aborted: ") :]
+    )
+    assert (
+        f"\noutcome             ABORTED after {len(rec.cycles)} of 30000 cycles: node 1" in stdout
+    )
 
 
 def test_the_drive_faults_beyond_the_trials_position_limits_and_the_trial_aborts(

@@ -98,7 +98,7 @@ def test_sigint_twice_in_the_start_up_stops_the_trial_before_a_cycle_and_exits_1
 def test_sigterm_twice_in_the_cycles_disables_the_drive_and_exits_143(tmp_path: Path) -> None:
     out = tmp_path / "cycles.mcap"
     proc = _start(out, "--duration", "20")
-    _wait_for(lambda: out.exists() and out.stat().st_size > 60_000, proc)
+    _wait_for(lambda: out.exists() and out.stat().st_size > 200_000, proc)  # in the cycles
     proc.send_signal(signal.SIGTERM)
     time.sleep(0.01)
     proc.send_signal(signal.SIGTERM)
