@@ -164,7 +164,10 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
     done = [r for r in rows if r["status"] == "ok"]
     assert 1 <= len(done) < 20, output
     stopped = [r for r in rows if r["status"] == "error"]
-    assert all("stopped after" in r["error"] for r in stopped), stopped
+    assert all(
+        r["error"].startswith("STOPPED by the operator (sweep stopped) after ") for r in stopped
+    ), stopped
+    assert all(r["outcome.kind"] == "stopped" for r in stopped), stopped
     again = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"{len(done)} already in" in again.stdout

@@ -216,12 +216,19 @@ def test_the_matrix_on_the_direct_engine_shows_what_this_plant_does_of_001s_find
     # out of differences of a few nm (the encoder resolves 11.4 nm), either way
 
 
+BUS_START_UP_LOOKS = 9
+"""How often the bus runner asks for a stop in the start-up of a two-node trial (after the
+recording's taps, after the bus, before each node's connect, configure and enable, and after
+the enables)."""
+
+
 class _StopAfter:
     """A stop request (Ctrl-C: the CLI's :class:`hil.stop.StopFlag`) that is set once the
-    cycle loop has asked ``cycles`` times, i.e. after that many cycles."""
+    cycle loop has asked ``cycles`` times, i.e. after that many cycles (``start_up``: the looks
+    of the runner's start-up before them)."""
 
-    def __init__(self, cycles: int) -> None:
-        self.left = cycles
+    def __init__(self, cycles: int, start_up: int = BUS_START_UP_LOOKS) -> None:
+        self.left = cycles + start_up
 
     def is_set(self) -> bool:
         self.left -= 1

@@ -18,12 +18,14 @@ import functools
 import signal
 from collections.abc import Callable
 from types import FrameType
-from typing import Any, Final, TypeVar
+from typing import TYPE_CHECKING, Any, Final, TypeVar
 
 import click
 
-from hil.recording.run_summary import OutcomeKind, RunOutcome
 from hil.stop import StopFlag
+
+if TYPE_CHECKING:  # the recording package is loaded once a trial runs, not before the checks
+    from hil.recording.run_summary import RunOutcome
 
 __all__ = [
     "EXIT_FAILED",
@@ -85,6 +87,8 @@ def stop_status(reason: str) -> int:
 
 def exit_status(outcome: RunOutcome) -> int:
     """0 for a completed trial, :func:`stop_status` for a stopped one, 1 otherwise."""
+    from hil.recording.run_summary import OutcomeKind
+
     if outcome.kind is OutcomeKind.COMPLETED:
         return 0
     if outcome.kind is OutcomeKind.STOPPED:

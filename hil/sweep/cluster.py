@@ -133,6 +133,7 @@ class _SweepStop:
 
     def __init__(self, name: str) -> None:
         self.name = name
+        self.reason = "sweep stopped"  # who asked, for the stopped trial's outcome
         self._next = 0.0
         self._set = False
 
