@@ -14,12 +14,16 @@ import sys
 import time
 from pathlib import Path
 
+import click
 import pytest
 from click.testing import CliRunner
 from mcap.reader import make_reader
 
-from hil.cli.main import cli
-from hil.recording import read_recording
+from hil.cli.main import _LazyGroup, cli
+from hil.cli.signals import interruptible
+from hil.identify.errors import IdentificationError
+from hil.identify.experiments import run_trial_recorded
+from hil.recording import Recording, read_recording
 from hil.recording.run_summary import OutcomeKind, RunOutcome, recorded_outcome, trial_outcome
 from hil.sweep.point import PointTask, run_point
 from hil.trial.direct import run_direct
@@ -29,6 +33,7 @@ from hil.trial.spec import load_trial
 from protocols.emcy_meaning import emcy_meaning
 
 TRIAL = "hapticmaster-pd-none"
+CONTROLWORD_SDO = bytes.fromhex("2b 40 60 00")  # expedited download of 2 bytes to 0x6040
 LIMITS = "[-0.01, 0.05]"  # [m] the reversal goes down to -0.2 m: it crosses -1 cm in 0.4 s
 
 
@@ -58,6 +63,22 @@ def _start(out: Path, *extra: str) -> subprocess.Popen[str]:
         args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env=dict(os.environ, PYTHONUNBUFFERED="1"),
     )  # fmt: skip
+
+
+def _assert_shut_down_last(rec: Recording) -> None:
+    """The drive's last commands: zero torque (RPDO1), then the controlword shutdown 0x0006
+    written by SDO and confirmed, after the enable 0x000F (the state change's event TPDO may
+    come after the NMT pre-operational that follows, or not at all: CiA 301 sends no PDO
+    then)."""
+    data = [bytes(d) for d in rec.frames["data"]]
+    frames = list(zip(rec.frames["id"].tolist(), data, strict=True))
+    writes = [k for k, (i, d) in enumerate(frames) if i == 0x601 and d[:4] == CONTROLWORD_SDO]
+    words = [int.from_bytes(frames[k][1][4:6], "little") for k in writes]
+    assert 0x000F in words and words[-1] == 0x0006 and words.index(0x000F) < len(words) - 1
+    last = writes[-1]
+    assert (0x581, bytes.fromhex("60 40 60 00 00 00 00 00")) in frames[last + 1 :]
+    torques = [d for i, d in frames[:last] if i == 0x201]
+    assert torques and torques[-1] == b"\x00\x00"
 
 
 def _wait_for(condition: object, proc: subprocess.Popen[str]) -> None:
@@ -109,9 +130,7 @@ def test_sigterm_twice_in_the_cycles_disables_the_drive_and_exits_143(tmp_path: 
     assert 0 < int(run["cycles"]) < int(run["planned_cycles"]) == 50_000
     rec = read_recording(out)
     assert not rec.truncated and len(rec.cycles) == int(run["cycles"])
-    # the drive left OPERATION ENABLED after the last cycle, for READY TO SWITCH ON
-    states = [e.message for e in rec.log if e.message.startswith("CiA 402 state")]
-    assert "-> OPERATION_ENABLED" in states[-2] and "-> READY_TO_SWITCH_ON" in states[-1]
+    _assert_shut_down_last(rec)
     text, data = _analyze(out)
     assert _outcome_line(text) == (
         f"STOPPED by the operator (SIGTERM) after {len(rec.cycles)} of 50000 cycles"
@@ -140,8 +159,8 @@ def test_a_stop_after_the_enable_runs_no_cycle_and_leaves_the_drive_disabled(
     result = run_trial(spec, output=tmp_path / "enabled.mcap", stop=_StopAt(6))
     assert result.outcome == RunOutcome(OutcomeKind.STOPPED, "", "test", 0, 2500, None)
     rec = read_recording(tmp_path / "enabled.mcap")
-    states = [e.message for e in rec.log if e.message.startswith("CiA 402 state")]
-    assert "-> OPERATION_ENABLED" in states[-2] and "-> READY_TO_SWITCH_ON" in states[-1]
+    assert any(e.message.endswith("-> OPERATION_ENABLED (statusword 0x1237)") for e in rec.log)
+    _assert_shut_down_last(rec)
     assert len(rec.cycles) == 0 and rec.metadata["run"]["outcome"] == "stopped"
 
 
@@ -233,3 +252,43 @@ def test_outcomes_read_from_any_run_record_never_call_a_partial_run_complete() -
 )
 def test_an_emcy_code_is_explained(code: int, meaning: str) -> None:
     assert emcy_meaning(code).startswith(meaning)
+
+
+def test_a_dask_command_exits_with_the_first_signals_status_and_ignores_the_second() -> None:
+    """sweep and reproduce: SIGTERM interrupts as Ctrl-C does; while the interrupted command
+    finishes its points, a second signal is ignored; the status is SIGTERM's."""
+    finished = []
+
+    @interruptible
+    def command() -> None:
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5.0)  # the handler interrupts the wait
+        except KeyboardInterrupt:
+            os.kill(os.getpid(), signal.SIGINT)  # ignored: the points in flight are kept
+            finished.append(True)
+            raise
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit) as stopped:
+        command()
+    assert stopped.value.code == 143 and finished == [True]
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_ctrl_c_before_a_command_took_the_signal_over_exits_130() -> None:
+    @click.group(cls=_LazyGroup)
+    def group() -> None:
+        pass
+
+    @group.command("boom")
+    def boom() -> None:
+        raise KeyboardInterrupt
+
+    assert CliRunner().invoke(group, ["boom"]).exit_code == 130
+
+
+def test_identification_fits_only_a_completed_trial(tmp_path: Path) -> None:
+    spec = load_trial(TRIAL).with_overrides(duration=0.2)
+    with pytest.raises(IdentificationError, match=r"a completed run, got STOPPED .* after 0 of"):
+        run_trial_recorded(spec, tmp_path / "id.mcap", engine="direct", stop=_StopAt(1))
