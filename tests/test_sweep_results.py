@@ -15,6 +15,7 @@ from hil.analysis.result import (
     BusLoad,
     Integrity,
     Jitter,
+    Outcome,
     RecorderCounts,
     ReversalError,
     ReversalErrors,
@@ -47,6 +48,10 @@ def _result(peak: float) -> AnalysisResult:
     )  # fmt: skip
     return AnalysisResult(
         file="x.mcap",
+        outcome=Outcome(
+            kind="completed", text="completed: 30000 of 30000 cycles", reason="",
+            stopped_by=None, planned_cycles=30000, emcy_code=None, emcy_meaning=None,
+        ),
         integrity=Integrity(
             truncated=False, problem="", cycles=30000, truth_cycles=30000, frames=90000,
             duration_s=12.0,
@@ -134,6 +139,8 @@ def test_a_row_has_the_swept_values_and_every_metric_in_si(tmp_path: Path) -> No
     assert columns["tracking.peak_position_error_m"] == pa.float64()
     assert columns["integrity.cycles"] == pa.int64() and columns["bus.time_base"] == pa.string()
     assert columns["zero_velocity.worst_pattern"] == pa.string()
+    assert columns["outcome.kind"] == pa.string() and columns["outcome.emcy_code"] == pa.int64()
+    assert ok["outcome.kind"] == "completed" and ok["outcome.planned_cycles"] == 30000
     assert error_line(ConfigError("f.toml", "k", "x")) == "f.toml: 'k': x"
     with pytest.raises(ValueError, match="a result or an error"):
         result_row(sweep, sweep_points(sweep)[0], engine="direct", wall_time_s=0.0)

@@ -153,10 +153,10 @@ class _StopAt:
 def test_a_stop_after_the_enable_runs_no_cycle_and_leaves_the_drive_disabled(
     tmp_path: Path,
 ) -> None:
-    """On the bus, the runner looks after the taps, the bus, before the drive's connection,
-    configuration and enable, and after the enable: the sixth look stops it there."""
+    """On the bus, the runner looks after opening the bus, before the drive's connection,
+    configuration and enable, and after the enable: the fifth look stops it there."""
     spec = load_trial(TRIAL).with_overrides(duration=1.0)
-    result = run_trial(spec, output=tmp_path / "enabled.mcap", stop=_StopAt(6))
+    result = run_trial(spec, output=tmp_path / "enabled.mcap", stop=_StopAt(5))
     assert result.outcome == RunOutcome(OutcomeKind.STOPPED, "", "test", 0, 2500, None)
     rec = read_recording(tmp_path / "enabled.mcap")
     assert any(e.message.endswith("-> OPERATION_ENABLED (statusword 0x1237)") for e in rec.log)

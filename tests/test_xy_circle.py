@@ -216,10 +216,9 @@ def test_the_matrix_on_the_direct_engine_shows_what_this_plant_does_of_001s_find
     # out of differences of a few nm (the encoder resolves 11.4 nm), either way
 
 
-BUS_START_UP_LOOKS = 9
+BUS_START_UP_LOOKS = 8
 """How often the bus runner asks for a stop in the start-up of a two-node trial (after the
-recording's taps, after the bus, before each node's connect, configure and enable, and after
-the enables)."""
+bus, before each node's connect, configure and enable, and after the enables)."""
 
 
 class _StopAfter:

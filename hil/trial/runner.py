@@ -6,7 +6,7 @@ record every CAN frame, every controller cycle and (emulated drive) the drive's 
 The recorder never blocks the loop.
 
 Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary,
-or the start-up between two of its steps (the recording opened, the bus opened, the emulator
+or the start-up between two of its steps (the recording and the bus opened, the emulator
 started, each drive connected, configured, enabled); then, whatever happened, the drive gets
 zero torque and is disabled, the emulator is stopped and the recording is finished (with what
 the run came to and how it ended, metadata record ``"run"``:
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from contextlib import ExitStack
+from contextlib import ExitStack, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -190,54 +190,50 @@ def _run(
     lockstep = spec.mode is Mode.LOCKSTEP
     problems: list[str] = []
     started = False  # the emulated drive (if any) is up: its truth stream will end
-    stats = CycleStats(spec.mode, 1.0 / plan.rate)
-    port: FramePort | None = None
+    stats = CycleStats(spec.mode, 1.0 / plan.rate)  # none ran, unless the cycles start
     faulted, fault_codes = False, tuple[int, ...]()
-    try:
-        with ExitStack() as stack:
-            taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
-            stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
+    with ExitStack() as stack:
+        stack.enter_context(suppress(_StopDuringStartError))  # left last: the rest undone
+        taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
+        stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
+        port = FramePort(
+            stack.enter_context(trial.bus.open()),
+            tap=taps.tap,
+            idle=taps.idle if lockstep else None,
+        )
+        _checkpoint(stop)
+        if trial.emulated:
+            overrides = spec.plant_overrides.to_json() if spec.plant_overrides else None
+            emulator = EmulatedDriveProcess(
+                trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
+                truth_socket=taps.truth_socket, plant_overrides=overrides,
+            )  # fmt: skip
+            stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
+            stack.enter_context(emulator)
+        started = True
+        links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
+        master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
+        connected: list[CiA402Link] = []  # the ones to stop
+        stack.callback(_stop, connected, port, taps, problems)
+        decoders = []
+        for link in links:
             _checkpoint(stop)
-            port = FramePort(
-                stack.enter_context(trial.bus.open()),
-                tap=taps.tap,
-                idle=taps.idle if lockstep else None,
-            )
+            link.sync_loss_cycles = master.watchdog_cycles()
+            info = link.connect()
+            connected.append(link)
+            scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
+            mappings = trial.pdo.mappings(link.node_id, link.dictionary)
+            decoders.append(FrameDecoder(link.node_id, mappings, scaling))
+        recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
+        for link in links:
             _checkpoint(stop)
-            if trial.emulated:
-                overrides = spec.plant_overrides.to_json() if spec.plant_overrides else None
-                emulator = EmulatedDriveProcess(
-                    trial.bus, spec.plant, seed=spec.seed, node_id=spec.node_id,
-                    truth_socket=taps.truth_socket, plant_overrides=overrides,
-                )  # fmt: skip
-                stack.callback(lambda: problems.extend(_exit_problems(emulator)))  # once stopped
-                stack.enter_context(emulator)
-            started = True
-            links = [CiA402Link(port, a.spec.node_id, plan=trial.pdo) for a in trial.axis_trials()]
-            master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
-            connected: list[CiA402Link] = []  # the ones to stop
-            stack.callback(_stop, connected, port, taps, problems)
-            decoders = []
-            for link in links:
-                _checkpoint(stop)
-                link.sync_loss_cycles = master.watchdog_cycles()
-                info = link.connect()
-                connected.append(link)
-                scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
-                mappings = trial.pdo.mappings(link.node_id, link.dictionary)
-                decoders.append(FrameDecoder(link.node_id, mappings, scaling))
-            recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
-            for link in links:
-                _checkpoint(stop)
-                link.configure(1.0 / plan.rate, spec.position_limits)
-            for link in links:  # enabled last, one after the other: a few SDOs apart
-                _checkpoint(stop)
-                link.enable()
+            link.configure(1.0 / plan.rate, spec.position_limits)
+        for link in links:  # enabled last, one after the other: a few SDOs apart
             _checkpoint(stop)
-            stats = _Cycles(trial, taps).run(master, stop, progress)
-            faulted, fault_codes = _faults(links)
-    except _StopDuringStartError:
-        pass  # the steps taken were undone; no cycle ran
+            link.enable()
+        _checkpoint(stop)
+        stats = _Cycles(trial, taps).run(master, stop, progress)
+        faulted, fault_codes = _faults(links)
     outcome = trial_outcome(
         cycles=stats.cycles, planned_cycles=plan.cycles, aborted=stats.aborted,
         problems=problems, stopped=stop is not None and stop.is_set(),
@@ -254,8 +250,8 @@ def _run(
         wall_time=stats.wall_time,
         truth_records=taps.truth_records,
         truth_malformed=taps.truth_malformed,
-        frames_sent=port.sent if port is not None else 0,
-        frames_received=port.received if port is not None else 0,
+        frames_sent=port.sent,
+        frames_received=port.received,
         dropped_records=recorder.stats.dropped,
         rate=plan.rate,
         aborted=aborted,
