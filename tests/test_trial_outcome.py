@@ -186,11 +186,8 @@ def test_a_drive_fault_is_named_by_its_emcy_code_and_exits_1(tmp_path: Path) -> 
     cycles = int(run["cycles"])
     assert 0 < cycles < 2500
     headline = f"DRIVE FAULT after {cycles} of 2500 cycles: EMCY 0x8612 position limit"
-    assert (
-        result.output.strip()
-        .splitlines()[-1]
-        .startswith(f"Error: trial ended by a drive fault: {headline}")
-    )
+    last = result.output.strip().splitlines()[-1]
+    assert last.startswith(f"Error: trial ended: {headline}")
     text, data = _analyze(out)
     assert _outcome_line(text).startswith(headline) and "complete" not in text
     assert (data["outcome"], data["fault_emcy_code"]) == ("fault", 0x8612)

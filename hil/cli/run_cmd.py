@@ -237,7 +237,7 @@ def _summary(prepared: PreparedTrial, result: TrialResult) -> None:
     outcome = result.outcome
     status = exit_status(outcome)
     if outcome.kind is OutcomeKind.FAULT:
-        raise click.ClickException(f"trial ended by a drive fault: {outcome.describe()}")
+        raise click.ClickException(f"trial ended: {outcome.describe()}")
     if status == EXIT_FAILED:
         raise click.ClickException(f"trial aborted: {outcome.reason or outcome.describe()}")
     if status:
