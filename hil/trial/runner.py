@@ -5,29 +5,33 @@ drive answers with feedback; the recording taps (:class:`hil.recording.trial_tap
 record every CAN frame, every controller cycle and (emulated drive) the drive's ground truth.
 The recorder never blocks the loop.
 
-Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary;
-then, whatever happened, the drive gets zero torque and is disabled, the emulator is stopped
-and the recording is finished (with what the run came to, metadata record ``"run"``).
+Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary,
+or the start-up between two of its steps (the recording and the bus opened, the emulator
+started, each drive connected, configured, enabled); then, whatever happened, the drive gets
+zero torque and is disabled, the emulator is stopped and the recording is finished (with what
+the run came to and how it ended, metadata record ``"run"``:
+:class:`hil.recording.run_summary.RunOutcome`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from contextlib import ExitStack
+from contextlib import ExitStack, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.bus import BusConfig
-from hil.link.base import Feedback
+from hil.link.base import DriveLink, Feedback
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CycleRecord, CycleStats, CyclicMaster, Mode, StopSignal, stop_drives
 from hil.link.port import FramePort
 from hil.recording import Recorder
 from hil.recording.pdo_decoder import FrameDecoder, FrameDecoders
-from hil.recording.run_summary import REALTIME_METADATA, RUN_METADATA
+from hil.recording.run_summary import REALTIME_METADATA, RUN_METADATA, RunOutcome, trial_outcome
 from hil.recording.trial_taps import TrialTaps
 from hil.recording.writer import LiveSink
+from hil.stop import stop_reason
 from hil.trial.controller import AxesController
 from hil.trial.deadlines import deadline_metadata
 from hil.trial.emulator import EmulatedDriveProcess
@@ -36,6 +40,7 @@ from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.realtime_host import realtime_host
 from hil.trial.spec import TrialSpec
 from hil.trial.story import end_entries, host_entry, logged_warnings, preflight_entry, start_entry
+from kernel.errors import BenchError
 from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
@@ -77,6 +82,8 @@ class TrialResult:
     realtime: dict[str, str] = field(default_factory=dict)
     """Realtime: what the host granted the loop and the deadline statistics (the
     ``"realtime"`` record without the pre-flight's part); empty in lockstep."""
+    outcome: RunOutcome = field(kw_only=True)
+    """How it ended (completed, stopped, aborted, drive fault), with why."""
 
     @property
     def real_time_factor(self) -> float:
@@ -97,6 +104,7 @@ class TrialResult:
             "truth_records": str(self.truth_records),
             "truth_malformed": str(self.truth_malformed),
             "aborted": self.aborted,
+            **self.outcome.metadata(),
         }
 
 
@@ -153,14 +161,44 @@ def execute_trial(
         if not lockstep:
             recorder.log(preflight_entry(preflight))
         with logged_warnings(recorder.log):
-            result = _run(trial, recorder, stop, progress)
-        for entry in end_entries(result):
-            recorder.log(entry)
-        recorder.add_metadata(RUN_METADATA, result.metadata())
+            try:
+                result = _run(trial, recorder, stop, progress)
+            except BenchError as err:  # the recording says so too, then the caller is told
+                _finish(recorder, _failed(trial, f"{type(err).__name__}: {err}"))
+                raise
+        _finish(recorder, result)
         if not lockstep:
             checked = preflight.metadata() if preflight else {"preflight_verdict": "skipped"}
             recorder.add_metadata(REALTIME_METADATA, checked | result.realtime)
         return result
+
+
+def _finish(recorder: Recorder, result: TrialResult) -> None:
+    """How the trial ended, on ``/log`` and in the ``"run"`` record."""
+    for entry in end_entries(result):
+        recorder.log(entry)
+    recorder.add_metadata(RUN_METADATA, result.metadata())
+
+
+def _failed(trial: PreparedTrial, why: str) -> TrialResult:
+    """The result of a trial that an error ended (a drive that did not answer its SDOs, ...)."""
+    plan = trial.plan
+    outcome = trial_outcome(cycles=0, planned_cycles=plan.cycles, aborted=why)
+    return TrialResult(
+        output=plan.output, cycles=0, planned_cycles=plan.cycles, stopped_early=True,
+        lost_feedback=0, missed_deadlines=0, wall_time=0.0, truth_records=0, frames_sent=0,
+        frames_received=0, dropped_records=0, rate=plan.rate, aborted=why, outcome=outcome,
+    )  # fmt: skip
+
+
+class _StopDuringStartError(Exception):
+    """The stop was asked for during the start-up: the steps taken are undone."""
+
+
+def _checkpoint(stop: StopSignal | None) -> None:
+    """Between two start-up steps: a stop asked for ends the start-up here."""
+    if stop is not None and stop.is_set():
+        raise _StopDuringStartError
 
 
 def _run(
@@ -169,12 +207,17 @@ def _run(
     """The trial's resources, opened in order and closed in the reverse order whatever
     happens: the recording's taps (closed last, so that the truth stream holds every record
     the drive sent), the bus (before the drive, so that its boot-up is on the record), the
-    emulated drive, the link (zero torque and disabled first)."""
+    emulated drive, the link (zero torque and disabled first). A stop asked for during the
+    start-up ends it between two steps (and none of the cycles runs)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
     problems: list[str] = []
     started = False  # the emulated drive (if any) is up: its truth stream will end
+    stats = CycleStats(spec.mode, 1.0 / plan.rate)  # none ran, unless the cycles start
+    faulted, fault_codes = False, tuple[int, ...]()
+    realtime: dict[str, str] = {}  # realtime: what the host granted, the deadline statistics
     with ExitStack() as stack:
+        stack.enter_context(suppress(_StopDuringStartError))  # left last: the rest undone
         taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
         stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
         port = FramePort(
@@ -182,6 +225,7 @@ def _run(
             tap=taps.tap,
             idle=taps.idle if lockstep else None,
         )
+        _checkpoint(stop)
         if trial.emulated:
             overrides = spec.plant_overrides.to_json() if spec.plant_overrides else None
             emulator = EmulatedDriveProcess(
@@ -196,27 +240,38 @@ def _run(
             for a in trial.axis_trials()
         ]
         master = CyclicMaster(port, links, period=1.0 / plan.rate, mode=spec.mode)
-        stack.callback(_stop, links, port, taps, problems)
+        connected: list[CiA402Link] = []  # the ones to stop
+        stack.callback(_stop, connected, port, taps, problems)
         decoders = []
         for link in links:
+            _checkpoint(stop)
             link.sync_loss_cycles = master.watchdog_cycles()
             info = link.connect()
+            connected.append(link)
             scaling = DriveScaling(info.counts_per_rev, info.rated_torque, info.lead)
             mappings = link.plan.mappings(link.node_id, link.dictionary)
             decoders.append(FrameDecoder(link.node_id, mappings, scaling))
         recorder.decode_frames(decoders[0] if len(decoders) == 1 else FrameDecoders(decoders))
         for link in links:
+            _checkpoint(stop)
             link.configure(1.0 / plan.rate, spec.position_limits)
-        realtime: dict[str, str] = {}
         if not lockstep:  # after the emulator started (it would inherit the set-up)
             host = stack.enter_context(realtime_host(plan.rate))
             recorder.log(host_entry(host))
             realtime = host.metadata()
         for link in links:  # enabled last, one after the other: a few SDOs apart
+            _checkpoint(stop)
             link.enable()
+        _checkpoint(stop)
         stats = _Cycles(trial, taps).run(master, stop, progress)
         if not lockstep:
             realtime |= deadline_metadata(stats)
+        faulted, fault_codes = _faults(links)
+    outcome = trial_outcome(
+        cycles=stats.cycles, planned_cycles=plan.cycles, aborted=stats.aborted,
+        problems=problems, stopped=stop is not None and stop.is_set(),
+        stopped_by=stop_reason(stop), fault_codes=fault_codes, faulted=faulted,
+    )  # fmt: skip
     aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
     return TrialResult(
         output=plan.output,
@@ -234,7 +289,14 @@ def _run(
         rate=plan.rate,
         aborted=aborted,
         realtime=realtime,
+        outcome=outcome,
     )
+
+
+def _faults(links: Sequence[DriveLink]) -> tuple[bool, tuple[int, ...]]:
+    """Whether a drive is in FAULT as the cycles end, and the EMCY codes of the faults."""
+    faulted = [link for link in links if link.fault() is not None]
+    return bool(faulted), tuple(c for link in faulted for c in link.fault_codes() if c)
 
 
 def _stop(links: list[CiA402Link], port: FramePort, taps: TrialTaps, problems: list[str]) -> None:
