@@ -75,20 +75,29 @@ class DriveScaling:
 
     counts_per_rev: motor encoder resolution [counts/rev], > 0;
     rated_torque: motor rated torque [N m], > 0 (the 1000 per mille reference);
-    lead: screw lead [m/rev] for linear equivalents, or None for a rotary-only axis.
+    lead: screw lead [m/rev] for linear equivalents, or None for a rotary-only axis;
+    polarity: 1, or -1 when the drive's positive direction is the master's negative: every
+    signed value (position, velocity, torque, force) changes sign between SI and drive units,
+    magnitudes (the max torque 0x6072) do not.
     """
 
     counts_per_rev: int
     rated_torque: float
     lead: float | None = None
+    polarity: int = 1
 
     @classmethod
     def from_objects(
-        cls, encoder_increments: int, rated_torque_mnm: int, lead: float | None = None
+        cls,
+        encoder_increments: int,
+        rated_torque_mnm: int,
+        lead: float | None = None,
+        polarity: int = 1,
     ) -> DriveScaling:
         """The scaling a master reads from a drive: 0x608F:1 [counts/rev], 0x6076 [mN m] and
-        the lead [m/rev] (0x6092 through :func:`micrometres_to_lead`, or given)."""
-        return cls(encoder_increments, rated_torque_mnm / 1000.0, lead)
+        the lead [m/rev] (0x6092 through :func:`micrometres_to_lead`, or given); the
+        polarity is the master's to state."""
+        return cls(encoder_increments, rated_torque_mnm / 1000.0, lead, polarity)
 
     def __post_init__(self) -> None:
         if self.counts_per_rev <= 0:
@@ -97,17 +106,19 @@ class DriveScaling:
             raise UnitRangeError(f"rated_torque must be > 0 N m, got {self.rated_torque!r}")
         if self.lead is not None and not (math.isfinite(self.lead) and self.lead > 0.0):
             raise UnitRangeError(f"lead must be > 0 m/rev, got {self.lead!r}")
+        if self.polarity not in (1, -1):
+            raise UnitRangeError(f"polarity must be 1 or -1, got {self.polarity!r}")
 
     # -- position -------------------------------------------------------------------------
     def angle_to_counts(self, angle: float, *, saturate: bool = False) -> int:
         """Motor angle [rad] -> position [counts] (INTEGER32)."""
-        counts = angle * self.counts_per_rev / TWO_PI
+        counts = self.polarity * angle * self.counts_per_rev / TWO_PI
         return _to_int(counts, DataType.INTEGER32, "position", saturate=saturate)
 
     def counts_to_angle(self, counts: int) -> float:
         """Position [counts] (INTEGER32) -> motor angle [rad]."""
         _check_raw(counts, DataType.INTEGER32, "position")
-        return counts * TWO_PI / self.counts_per_rev
+        return self.polarity * counts * TWO_PI / self.counts_per_rev
 
     def position_to_counts(self, position: float, *, saturate: bool = False) -> int:
         """Linear position at the nut [m] -> position [counts] (needs ``lead``)."""
@@ -120,13 +131,13 @@ class DriveScaling:
     # -- velocity -------------------------------------------------------------------------
     def angular_velocity_to_counts(self, velocity: float, *, saturate: bool = False) -> int:
         """Motor velocity [rad/s] -> velocity [counts/s] (INTEGER32)."""
-        cps = velocity * self.counts_per_rev / TWO_PI
+        cps = self.polarity * velocity * self.counts_per_rev / TWO_PI
         return _to_int(cps, DataType.INTEGER32, "velocity", saturate=saturate)
 
     def counts_to_angular_velocity(self, counts_per_second: int) -> float:
         """Velocity [counts/s] -> motor velocity [rad/s]."""
         _check_raw(counts_per_second, DataType.INTEGER32, "velocity")
-        return counts_per_second * TWO_PI / self.counts_per_rev
+        return self.polarity * counts_per_second * TWO_PI / self.counts_per_rev
 
     def linear_velocity_to_counts(self, velocity: float, *, saturate: bool = False) -> int:
         """Linear velocity at the nut [m/s] -> velocity [counts/s] (needs ``lead``)."""
@@ -139,13 +150,13 @@ class DriveScaling:
     # -- torque ---------------------------------------------------------------------------
     def torque_to_permille(self, torque: float, *, saturate: bool = False) -> int:
         """Torque [N m] -> per mille of rated torque (INTEGER16: 0x6071, 0x6074, 0x6077)."""
-        permille = torque * 1000.0 / self.rated_torque
+        permille = self.polarity * torque * 1000.0 / self.rated_torque
         return _to_int(permille, DataType.INTEGER16, "torque", saturate=saturate)
 
     def permille_to_torque(self, permille: int) -> float:
         """Per mille of rated torque (INTEGER16) -> torque [N m]."""
         _check_raw(permille, DataType.INTEGER16, "torque")
-        return permille * self.rated_torque / 1000.0
+        return self.polarity * permille * self.rated_torque / 1000.0
 
     def max_torque_to_permille(self, torque: float, *, saturate: bool = False) -> int:
         """Torque magnitude [N m] -> per mille of rated torque (UNSIGNED16: 0x6072)."""

@@ -23,6 +23,7 @@ from hil.bus import BusConfig
 from hil.cli.main import cli
 from hil.commission.check import TimingReport, check_drive
 from hil.commission.scan import scan
+from hil.link.cia402 import CiA402Link
 from hil.link.description import load_description
 from hil.link.fixed_pdo import fixed_plan, mapping_is_fixed
 from hil.link.port import FramePort
@@ -155,7 +156,6 @@ def test_a_trial_on_the_second_drive_moves_the_axis_as_on_the_shipped_one(
     # of the other direction differs by 2 %) and the drive's own counts are its negative
     mirrored = tmp_path / "mirrored.toml"
     text = DESCRIPTION.read_text(encoding="utf-8").replace("polarity = 1", "polarity = -1")
-    text = text.replace("position = [-0.10, 0.15]", "position = [-0.15, 0.10]")
     mirrored.write_text(text.replace('eds = "fixed-map-drive.eds"', f'eds = "{EDS}"'), "utf-8")
     out_mirrored = tmp_path / "mirrored.mcap"
     args[args.index(str(DESCRIPTION))] = str(mirrored)
@@ -170,6 +170,26 @@ def test_a_trial_on_the_second_drive_moves_the_axis_as_on_the_shipped_one(
     drive_position = m.pdo["position_raw"][-1] * 0.0102 / 4096  # the drive's own view
     assert abs(drive_position) > 0.5 * travel
     assert abs(drive_position + m.cycles["position"][-1]) < 3 * 0.0102 / 4096
+
+
+def test_polarity_minus_one_mirrors_the_position_limits_on_the_drive(
+    second_drive: BusConfig, tmp_path: Path
+) -> None:
+    """The description's and the trial's limits are the bench's [m at the nut]: with the
+    drive turning the other way, its own 0x607D low is the bench's high, negated."""
+    mirrored = tmp_path / "mirrored.toml"
+    text = DESCRIPTION.read_text(encoding="utf-8").replace("polarity = 1", "polarity = -1")
+    mirrored.write_text(text.replace('eds = "fixed-map-drive.eds"', f'eds = "{EDS}"'), "utf-8")
+    description = load_description(mirrored)
+    assert description.position_limits == (-0.10, 0.15)
+    counts_per_metre = 4096 / 0.0102
+    with second_drive.open() as bus:
+        link = CiA402Link(FramePort(bus), NODE_ID, description=description)
+        link.connect()
+        link.configure(1.0 / 200.0, (-0.08, 0.20))  # the trial's: narrower below only
+        low, high = (link.sdo.read_int(0x607D, sub) for sub in (1, 2))
+        link.disable()
+    assert (low, high) == (round(-0.15 * counts_per_metre), round(0.08 * counts_per_metre))
 
 
 def test_canopen_reads_the_second_drive_from_its_eds(second_drive: BusConfig) -> None:

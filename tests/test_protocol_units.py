@@ -92,3 +92,21 @@ def test_saturation_only_when_asked() -> None:
 def test_times() -> None:
     assert units.microseconds_to_seconds(1000) == pytest.approx(0.001)
     assert units.milliseconds_to_seconds(20) == pytest.approx(0.02)
+
+
+def test_polarity_changes_the_sign_of_signed_values_only() -> None:
+    mirrored = DriveScaling(4096, 2.0, 0.01, polarity=-1)
+    assert mirrored.position_to_counts(0.01) == -4096
+    assert mirrored.counts_to_position(4096) == pytest.approx(-0.01)
+    assert mirrored.linear_velocity_to_counts(0.02) == -8192
+    assert mirrored.counts_to_linear_velocity(-8192) == pytest.approx(0.02)
+    assert mirrored.torque_to_permille(1.0) == -500 and mirrored.permille_to_torque(-500) == 1.0
+    force = 2.0 * math.pi / 0.01  # 1 N m at the motor
+    assert mirrored.force_to_permille(force) == -500
+    assert mirrored.permille_to_force(-500) == pytest.approx(force)
+    assert mirrored.feedback_factors() == tuple(-f for f in S.feedback_factors())
+    # magnitudes keep their sign: the max torque 0x6072
+    assert mirrored.max_torque_to_permille(1.0) == 500
+    assert mirrored.permille_to_max_force(500) == pytest.approx(force)
+    with pytest.raises(UnitRangeError, match="polarity"):
+        DriveScaling(4096, 2.0, 0.01, polarity=0)

@@ -3,7 +3,7 @@ torque mode (mode 10), paced by the SYNC that :mod:`hil.link.cyclic` produces.
 
 Set-up is explicit and bounded: every SDO has a timeout, every state change is awaited with a
 named timeout and fails with the state the drive is in. Conversions between SI and drive units
-go through :class:`protocols.units.DriveScaling` only. Every data type (SDO values, the PDO
+go through :class:`protocols.units.DriveScaling` only (a description's polarity too). Every data type (SDO values, the PDO
 mappings) comes from the drive's object dictionary: the shipped EDS unless one is given.
 
 The link writes only objects the dictionary has, and manufacturer-specific ones (0x2000-0x5FFF)
@@ -230,7 +230,7 @@ class CiA402Link(DriveLink):
                     f"node {self.node_id} is not the drive {described.source} describes: "
                     + "; ".join(wrong)
                 )
-        self._scaling = DriveScaling.from_objects(encoder, rated, lead)
+        self._scaling = DriveScaling.from_objects(encoder, rated, lead, self._polarity)
         if max_permille is None:
             limit = described.torque_limit if described is not None else None
             if limit is None:
@@ -312,8 +312,10 @@ class CiA402Link(DriveLink):
                     f"node {self.node_id}: the drive has no writable software position limit "
                     "0x607D for the position limits asked for"
                 )
-            self.sdo.write(index, 1, scaling.position_to_counts(low))
-            self.sdo.write(index, 2, scaling.position_to_counts(high))
+            # the drive's own low and high: a polarity of -1 swaps them
+            counts = sorted((scaling.position_to_counts(low), scaling.position_to_counts(high)))
+            self.sdo.write(index, 1, counts[0])
+            self.sdo.write(index, 2, counts[1])
         period_us = units.seconds_to_microseconds(cycle_period)
         self._write_if_writable(Index.COMMUNICATION_CYCLE_PERIOD, 0, period_us)
         if self.sync_loss_object is not None:
@@ -477,7 +479,7 @@ class CiA402Link(DriveLink):
 
     def _send_force(self, force: float) -> None:
         scaling = self._require_connected()
-        permille = scaling.force_to_permille(force * self._polarity, saturate=True)
+        permille = scaling.force_to_permille(force, saturate=True)
         controlword = self._controlword
         for can_id, mapping, kinds, layout in self._rpdo_layouts:
             values = [
@@ -512,9 +514,7 @@ class CiA402Link(DriveLink):
         by the factors of :class:`DriveScaling` (the hot path of every cycle)."""
         scaling = self._require_connected()
         layout = codec.pdo_struct(self._mappings[spec])
-        to_metres, to_metres_per_s, to_newtons = (
-            factor * self._polarity for factor in scaling.feedback_factors()
-        )
+        to_metres, to_metres_per_s, to_newtons = scaling.feedback_factors()
         setters: list[Callable[[int], None]] = []
         for obj in spec.objects:
             if obj == POSITION_ACTUAL:
