@@ -106,6 +106,14 @@ def test_check_compares_with_the_description_and_never_enables(
     assert (0x1400, 5) in written  # its dead-master monitor instead of a SYNC-loss object
     assert not any(0x1600 <= index < 0x1604 or 0x1A00 <= index < 0x1A04 for index, _ in written)
     assert not any(0x200 < m.arbitration_id < 0x580 for m in sent)  # no PDO sent
+    # the TPDO COB-IDs keep the EDS's bit 30 (no RTR): a drive without RTR refuses it cleared
+    cob_ids = [
+        int.from_bytes(m.data[4:8], "little")
+        for m in sent
+        if 0x601 <= m.arbitration_id <= 0x67F and m.data[0] == 0x23
+        and 0x1800 <= m.data[1] | m.data[2] << 8 < 0x1804 and m.data[3] == 1
+    ]  # fmt: skip
+    assert cob_ids and all(cob & 1 << 30 for cob in cob_ids), [f"{c:08X}" for c in cob_ids]
 
     wrong = tmp_path / "wrong.toml"
     text = DESCRIPTION.read_text(encoding="utf-8").replace(

@@ -56,6 +56,9 @@ from protocols.units import DriveScaling
 
 CIA402_PROFILE = 402
 COB_ID_INVALID = 1 << 31
+COB_ID_NO_RTR = 1 << 30
+"""CiA 301 PDO COB-ID bit 30: no remote transmission request on this PDO (1). The link keeps
+what the drive's dictionary says: a drive without RTR refuses to have it switched on."""
 _NO_SUCH_OBJECT = (AbortCode.OBJECT_DOES_NOT_EXIST, AbortCode.SUBINDEX_DOES_NOT_EXIST)
 
 
@@ -368,8 +371,15 @@ class CiA402Link(DriveLink):
 
     def _disable_pdo(self, com_index: int, number: int) -> None:
         functions = _RPDO_FUNCTIONS if com_index < Index.TPDO1_COMMUNICATION else _TPDO_FUNCTIONS
-        can_id = codec.cob_id(functions[number], self.node_id)
+        can_id = codec.cob_id(functions[number], self.node_id) | self._rtr_bit(com_index)
         self._write_if_writable(com_index, 1, COB_ID_INVALID | can_id)
+
+    def _rtr_bit(self, com_index: int) -> int:
+        """Bit 30 of the PDO's COB-ID as the dictionary (EDS default, DCF value) has it."""
+        if (com_index, 1) not in self.dictionary:
+            return 0
+        value = self.dictionary.entry(com_index, 1).default
+        return value & COB_ID_NO_RTR if isinstance(value, int) else 0
 
     def _map(
         self, com_base: int, map_base: int, spec: PdoSpec, functions: dict[int, codec.Function]
@@ -378,7 +388,7 @@ class CiA402Link(DriveLink):
         type, valid."""
         com, map_index = com_base + spec.number - 1, map_base + spec.number - 1
         mapping = self._mappings[spec]
-        can_id = codec.cob_id(functions[spec.number], self.node_id)
+        can_id = codec.cob_id(functions[spec.number], self.node_id) | self._rtr_bit(com)
         if not self._writable(com, 1):  # a fixed PDO: as the drive has it (fixed_pdo checked)
             return
         self.sdo.write(com, 1, COB_ID_INVALID | can_id)
