@@ -9,6 +9,7 @@ its dictionary from the EDS."""
 from __future__ import annotations
 
 import json
+import uuid
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -22,7 +23,7 @@ from click.testing import CliRunner
 from hil.bus import BusConfig
 from hil.cli.main import cli
 from hil.commission.check import TimingReport, check_drive
-from hil.commission.scan import scan
+from hil.commission.scan import describe, scan
 from hil.link.cia402 import CiA402Link
 from hil.link.description import load_description
 from hil.link.fixed_pdo import fixed_plan, mapping_is_fixed
@@ -279,3 +280,43 @@ def test_a_bad_description_is_named_by_file_and_key(
         load_description(path)
     assert (err.value.source, err.value.key) == (str(path), key)
     assert words in err.value.expected
+
+
+def test_scan_says_what_a_node_refused_and_goes_on() -> None:
+    """A real drive may abort an upload with another code than "no such object" (here 0x6092
+    with 0x08000020, "cannot be transferred: local control"): the scan reports it for that
+    object and reads the rest, and finds the node that sent no boot-up nor heartbeat."""
+    channel = f"scan-{uuid.uuid4().hex[:8]}"
+    node = 5
+    answers = {
+        (0x1000, 0): (0x00020192).to_bytes(4, "little"),
+        (0x6076, 0): (272).to_bytes(4, "little"),
+    }
+
+    with (
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as bus,
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as node_bus,
+    ):
+
+        def answer(msg: can.Message) -> None:
+            if msg.arbitration_id != 0x600 + node or msg.data[0] != 0x40:
+                return
+            index, sub = msg.data[1] | msg.data[2] << 8, msg.data[3]
+            code = 0x08000020 if index == 0x6092 else 0x06020000
+            if (index, sub) in answers:
+                data = bytes([0x43, *msg.data[1:4]]) + answers[index, sub]
+            else:
+                data = bytes([0x80, *msg.data[1:4]]) + code.to_bytes(4, "little")
+            node_bus.send(can.Message(arbitration_id=0x580 + node, data=data, is_extended_id=False))
+
+        notifier = can.Notifier(node_bus, [answer])
+        try:
+            (report,) = scan(FramePort(bus), listen=0.0, timeout=0.1)
+        finally:
+            notifier.stop()
+    assert (report.node_id, report.device_type, report.nmt_state) == (node, 0x00020192, None)
+    assert report.is_drive and report.rated_torque_mnm == 272 and report.feed_um is None
+    assert [r.split(": ")[0] for r in report.refused] == ["0x6092:01", "0x6092:02"]
+    assert all("SDO abort 0x08000020" in r for r in report.refused)
+    lines = describe(report)
+    assert "  refused       0x6092:01: SDO abort 0x08000020 at 0x6092:01" in lines

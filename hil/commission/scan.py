@@ -81,6 +81,9 @@ class NodeReport:
     heartbeat_ms: int | None = None
     unanswered: tuple[str, ...] = ()
     """Objects the node did not answer for within the timeout."""
+    refused: tuple[str, ...] = ()
+    """Objects the node answered with an abort other than "no such object", or with data
+    their standard type cannot hold: ``0x6092:01: SDO abort 0x08000020 ...``."""
 
     @property
     def is_drive(self) -> bool:
@@ -101,6 +104,7 @@ class NodeReport:
         """Every field, and the derived power state and drive flag."""
         out: dict[str, object] = asdict(self)
         out["unanswered"] = list(self.unanswered)
+        out["refused"] = list(self.refused)
         out["power_state"] = self.power_state
         out["is_drive"] = self.is_drive
         return out
@@ -167,17 +171,20 @@ def _read(
         return NodeReport(node, None, nmt_state)
     client = SdoClient(port, node, timeout=timeout)
     values: dict[str, Value | None] = {}
-    unanswered = []
-    device_type = _upload(client, Index.DEVICE_TYPE, 0, DataType.UNSIGNED32)
-    for field, (index, sub, data_type) in _OBJECTS.items():
+    unanswered: list[str] = []
+    refused: list[str] = []
+    objects = {"device_type": (Index.DEVICE_TYPE, 0, DataType.UNSIGNED32), **_OBJECTS}
+    for field, (index, sub, data_type) in objects.items():
+        values[field] = None
         try:
             values[field] = _upload(client, index, sub, data_type)
         except LinkTimeoutError:
-            values[field] = None
             unanswered.append(f"0x{index:04X}:{sub:02X}")
+        except LinkError as err:  # one object's odd answer: said, and the scan goes on
+            refused.append(str(err).removeprefix(f"node {node}: "))
     return NodeReport(
-        node, _int(device_type), nmt_state, unanswered=tuple(unanswered),
-        name=str(values["name"]) if values["name"] is not None else None,
+        node, _int(values.pop("device_type")), nmt_state, unanswered=tuple(unanswered),
+        refused=tuple(refused), name=str(values["name"]) if values["name"] is not None else None,
         **{k: _int(v) for k, v in values.items() if k != "name"},
     )  # fmt: skip
 
@@ -216,7 +223,9 @@ def describe(report: NodeReport) -> list[str]:
         "not heard" if r.heartbeat_ms in (None, 0) else f"not heard (heartbeat {r.heartbeat_ms} ms)"
     )
     if r.device_type is None:
-        return [f"node {r.node_id}: no SDO answer; NMT {heard}"]
+        why = "; ".join([*r.refused, *(f"no answer for {u}" for u in r.unanswered)])
+        answer = f"no device type 0x1000 ({why})" if why else "no SDO answer"
+        return [f"node {r.node_id}: {answer}; NMT {heard}"]
     kind = "CiA 402 drive" if r.is_drive else f"profile {r.device_type & 0xFFFF}"
     lines = [f"node {r.node_id}: {r.name or '(no device name 0x1008)'}"]
     lines.append(f"  device type   0x{r.device_type:08X} ({kind})")
@@ -242,4 +251,6 @@ def describe(report: NodeReport) -> list[str]:
     lines.append(f"  state         NMT {heard}; {state}")
     if r.unanswered:
         lines.append(f"  no answer for {', '.join(r.unanswered)}")
+    for refusal in r.refused:
+        lines.append(f"  refused       {refusal}")
     return lines
