@@ -126,6 +126,13 @@ def state():
     return [os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)), gc.isenabled(),
             locked_kib()]
 
+def resident_kib():
+    with open("/proc/self/status") as status:
+        return next(int(l.split()[1]) for l in status if l.startswith("VmRSS:"))
+
+import mmap
+reserved = mmap.mmap(-1, 256 * 2**20)  # mapped, never touched (as thread stacks, arenas)
+
 if sys.argv[1] == "unprivileged":
     resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
     resource.setrlimit(resource.RLIMIT_MEMLOCK, (64 * 1024, 64 * 1024))
@@ -133,11 +140,13 @@ if sys.argv[1] == "unprivileged":
         # (what nobody could not import later: the interpreter may live in root's home)
         import ctypes.util; ctypes.util.find_library("c")
         os.setgroups([]); os.setgid(65534); os.setuid(65534)
-before = state()
+before, resident = state(), resident_kib()
 with realtime_host(100.0, fifo=True) as host:
     inside = state()
 after = state()
-print(json.dumps({"host": host.__dict__, "before": before, "inside": inside, "after": after}))
+grown_kib = resident_kib() - resident
+print(json.dumps({"host": host.__dict__, "before": before, "inside": inside, "after": after,
+                  "grown_kib": grown_kib}))
 """
 
 
@@ -171,9 +180,11 @@ def test_the_host_setup_says_granted_when_linux_grants() -> None:
     host, inside = got["host"], got["inside"]
     assert host["fifo"] and host["scheduler"] == "SCHED_FIFO priority 40"
     assert inside[0] == os.SCHED_FIFO
-    assert host["locked"] and host["memory"].startswith("memory locked (")
-    assert inside[3] > 0
+    assert host["locked"] and host["memory"].startswith("memory locked as touched (")
+    assert inside[3] > 256 * 1024  # the untouched mapping is locked too (as it is touched)
     assert got["after"] == got["before"]  # policy, affinity, gc, no page locked
+    # ... without faulting in the 256 MiB never touched: they would stay resident for good
+    assert got["grown_kib"] < 64 * 1024, got["grown_kib"]
 
 
 RATE = 100.0

@@ -1,7 +1,7 @@
 """What Linux offers a realtime cycle loop without root, asked for and reported: the calling
 thread on one CPU (``sched_setaffinity``), ``SCHED_FIFO`` (``sched_setscheduler``: refused
 without ``CAP_SYS_NICE`` or an ``RLIMIT_RTPRIO``), every page locked in memory (``mlockall``
-with ``MCL_CURRENT | MCL_FUTURE``: refused beyond ``RLIMIT_MEMLOCK``), the garbage collector
+with ``MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT``: refused beyond ``RLIMIT_MEMLOCK``), the garbage collector
 run once, frozen and off. Whatever is refused is left as it was and said so; everything is
 undone on leaving :func:`realtime_host`.
 
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import errno
 import gc
 import os
 import resource
@@ -49,7 +50,12 @@ FIFO_BUDGET_SHARE: Final = 0.5
 """The share of the kernel's real-time budget the loop's spinning may take under ``SCHED_FIFO``."""
 MCL_CURRENT: Final = 1
 MCL_FUTURE: Final = 2
-"""``mlockall`` flags (Linux, <sys/mman.h>)."""
+MCL_ONFAULT: Final = 4
+"""``mlockall`` flags (Linux, <sys/mman.h>). ``MCL_ONFAULT`` (Linux 4.4): lock the pages
+resident now and each page as it is first touched, instead of faulting in everything mapped:
+a Python process maps several times what it uses (thread stacks, arenas, libraries), and
+populating it all would grow its memory by that much for good (``munlockall`` unlocks, it
+does not give the pages back). Without it (older kernels: ``EINVAL``) the lock populates."""
 MEMLOCK_HEADROOM: Final = 2.0
 """With a finite ``RLIMIT_MEMLOCK`` (and no root), memory is locked only when the limit is at
 least this many times what the process maps: with ``MCL_FUTURE`` an allocation beyond the limit
@@ -189,11 +195,16 @@ def _lock(stack: ExitStack) -> tuple[bool, str]:
     if finite and mapped <= limit < MEMLOCK_HEADROOM * mapped:
         return False, f"memory lock not asked ({limits}: no room to grow): pages may be swapped"
     libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
-        errno = ctypes.get_errno()
-        return False, f"memory lock refused ({os.strerror(errno)}; {limits}): pages may be swapped"
+    how = "as touched"
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0:
+        how = "all of it"
+        if ctypes.get_errno() != errno.EINVAL or libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+            code = ctypes.get_errno()
+            return False, (
+                f"memory lock refused ({os.strerror(code)}; {limits}): pages may be swapped"
+            )
     stack.callback(libc.munlockall)
-    return True, f"memory locked ({limits})"
+    return True, f"memory locked {how} ({limits})"
 
 
 def _gc_off(stack: ExitStack) -> str:
