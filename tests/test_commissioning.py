@@ -32,7 +32,7 @@ from hil.recording.reader import read_recording
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.spec import load_trial
-from kernel.errors import ConfigError
+from kernel.errors import ConfigError, LinkError
 from protocols import od
 from tests.bench_support import drive_process
 
@@ -320,3 +320,18 @@ def test_scan_says_what_a_node_refused_and_goes_on() -> None:
     assert all("SDO abort 0x08000020" in r for r in report.refused)
     lines = describe(report)
     assert "  refused       0x6092:01: SDO abort 0x08000020 at 0x6092:01" in lines
+
+
+def test_without_a_description_a_foreign_drive_is_refused_before_any_write(
+    second_drive: BusConfig,
+) -> None:
+    """The link without a description takes the drive for the bench's own (the shipped EDS and
+    its manufacturer object 0x2000, written at configure): another drive (here product 0xB02,
+    not 0x402) is refused at connect, naming --drive, with nothing downloaded."""
+    sent: list[can.Message] = []
+    with second_drive.open() as bus:
+        port = FramePort(bus, tap=lambda msg, own: sent.append(msg) if own else None)
+        link = CiA402Link(port, NODE_ID, lead=0.0102)
+        with pytest.raises(LinkError, match=r"0x00000B02 is not the bench's emulated drive.*--drive"):
+            link.connect()
+    assert not _downloads(sent)

@@ -112,6 +112,7 @@ class CiA402Link(DriveLink):
                 "dictionary",
                 f"its own object dictionary, not node {self.dictionary.node_id}'s",
             )
+        self._shipped = shipped
         self.sync_loss_object: tuple[int, int] | None = (
             (Index.SYNC_LOSS_LIMIT, 0)
             if shipped
@@ -226,6 +227,8 @@ class CiA402Link(DriveLink):
             "feed_um": self._feed[0],
             "feed_revs": self._feed[1],
         }
+        if self._shipped:
+            self._check_shipped_identity(identity[0], identity[1])
         if described is not None:
             wrong = [f.text for f in described.compare(self.readings) if not f.ok]
             if wrong:
@@ -258,6 +261,22 @@ class CiA402Link(DriveLink):
             lead=lead,
         )
         return self.info
+
+    def _check_shipped_identity(self, vendor: int | None, product: int | None) -> None:
+        """Without a description or a dictionary the link takes the drive for the bench's
+        emulated one (the shipped EDS, its manufacturer object 0x2000): the drive's identity
+        0x1018 must be that EDS's, or nothing is written to it."""
+        expected = [self.dictionary.entry(Index.IDENTITY, sub).default for sub in (1, 2)]
+        if [vendor, product] != expected:
+            shown = ", ".join(
+                "absent" if v is None else f"0x{v:08X}" if isinstance(v, int) else repr(v)
+                for v in (vendor, product)
+            )
+            raise LinkError(
+                f"node {self.node_id}: identity 0x1018 (vendor, product) {shown} is not the "
+                f"bench's emulated drive's {', '.join(f'0x{e:08X}' for e in expected)}: give "
+                "the drive's description (hil run --drive FILE, docs/real-drives.md)"
+            )
 
     def read_optional(self, index: int, subindex: int = 0) -> int | None:
         """An integer object by SDO, None if the dictionary or the drive has no such object."""
