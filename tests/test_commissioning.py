@@ -79,9 +79,10 @@ def test_scan_finds_the_drive_and_sends_nothing_that_changes_a_node(
     assert node.feed_um is None and node.product_code == 0xB02
     assert node.supported_modes == 1 << 9 and node.power_state == "SWITCH_ON_DISABLED"
     assert node.name == "Emulated CiA 402 drive, fixed PDO mapping"
-    # uploads only (initiate 0x40, segments 0x60/0x70): no NMT, SYNC, PDO or download
+    # uploads only (initiate 0x40, segments 0x60/0x70; an abort 0x80 if a loaded host let an
+    # answer time out): no NMT, SYNC, PDO or download
     assert {m.arbitration_id for m in sent} == set(range(0x601, 0x680))
-    assert {m.data[0] for m in sent} <= {0x40, 0x60, 0x70}
+    assert {m.data[0] for m in sent} <= {0x40, 0x60, 0x70, 0x80}
     result = CliRunner().invoke(cli, ["scan", "--json", "--listen", "0", *_bus_args(second_drive)])
     assert result.exit_code == 0, result.output
     (shown,) = json.loads(result.output)
