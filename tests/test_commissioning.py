@@ -333,6 +333,7 @@ def test_without_a_description_a_foreign_drive_is_refused_before_any_write(
     with second_drive.open() as bus:
         port = FramePort(bus, tap=lambda msg, own: sent.append(msg) if own else None)
         link = CiA402Link(port, NODE_ID, lead=0.0102)
-        with pytest.raises(LinkError, match=r"0x00000B02 is not the bench's emulated drive.*--drive"):
+        foreign = r"0x00000B02 is not the bench's emulated drive.*--drive"
+        with pytest.raises(LinkError, match=foreign):
             link.connect()
     assert not _downloads(sent)

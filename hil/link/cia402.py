@@ -3,8 +3,9 @@ torque mode (mode 10), paced by the SYNC that :mod:`hil.link.cyclic` produces.
 
 Set-up is explicit and bounded: every SDO has a timeout, every state change is awaited with a
 named timeout and fails with the state the drive is in. Conversions between SI and drive units
-go through :class:`protocols.units.DriveScaling` only (a description's polarity too). Every data type (SDO values, the PDO
-mappings) comes from the drive's object dictionary: the shipped EDS unless one is given.
+go through :class:`protocols.units.DriveScaling` only (a description's polarity too). Every
+data type (SDO values, the PDO mappings) comes from the drive's object dictionary: the shipped
+EDS unless one is given.
 
 The link writes only objects the dictionary has, and manufacturer-specific ones (0x2000-0x5FFF)
 only where it was told what they mean: the shipped EDS's SYNC-loss limit 0x2000, or what a
@@ -268,14 +269,15 @@ class CiA402Link(DriveLink):
         0x1018 must be that EDS's, or nothing is written to it."""
         expected = [self.dictionary.entry(Index.IDENTITY, sub).default for sub in (1, 2)]
         if [vendor, product] != expected:
-            shown = ", ".join(
-                "absent" if v is None else f"0x{v:08X}" if isinstance(v, int) else repr(v)
-                for v in (vendor, product)
-            )
+
+            def shown(values: list[object]) -> str:
+                return ", ".join(f"0x{v:08X}" if isinstance(v, int) else "absent" for v in values)
+
             raise LinkError(
-                f"node {self.node_id}: identity 0x1018 (vendor, product) {shown} is not the "
-                f"bench's emulated drive's {', '.join(f'0x{e:08X}' for e in expected)}: give "
-                "the drive's description (hil run --drive FILE, docs/real-drives.md)"
+                f"node {self.node_id}: identity 0x1018 (vendor, product) "
+                f"{shown([vendor, product])} is not the bench's emulated drive's "
+                f"{shown(list(expected))}: give the drive's description (hil run --drive FILE, "
+                "docs/real-drives.md)"
             )
 
     def read_optional(self, index: int, subindex: int = 0) -> int | None:

@@ -1,9 +1,9 @@
 """What Linux offers a realtime cycle loop without root, asked for and reported: the calling
 thread on one CPU (``sched_setaffinity``), ``SCHED_FIFO`` (``sched_setscheduler``: refused
 without ``CAP_SYS_NICE`` or an ``RLIMIT_RTPRIO``), every page locked in memory (``mlockall``
-with ``MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT``: refused beyond ``RLIMIT_MEMLOCK``), the garbage collector
-run once, frozen and off. Whatever is refused is left as it was and said so; everything is
-undone on leaving :func:`realtime_host`.
+with ``MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT``: refused beyond ``RLIMIT_MEMLOCK``), the
+garbage collector run once, frozen and off. Whatever is refused is left as it was and said so;
+everything is undone on leaving :func:`realtime_host`.
 
 ``SCHED_FIFO`` is asked for only where the loop leaves the kernel's real-time budget room
 (``/proc/sys/kernel/sched_rt_runtime_us`` of every ``sched_rt_period_us``, by default 950 000
