@@ -337,3 +337,19 @@ def test_without_a_description_a_foreign_drive_is_refused_before_any_write(
         with pytest.raises(LinkError, match=foreign):
             link.connect()
     assert not _downloads(sent)
+
+
+def test_an_eds_lacking_what_the_plan_maps_is_named_by_its_file(tmp_path: Path) -> None:
+    """A description whose EDS has no controlword 0x6040 (a vendor file cut short): the error
+    names that EDS and the object, before any frame."""
+    eds = tmp_path / "vendor.eds"
+    text = od.eds_text()
+    eds.write_text(text[: text.index("[6040]")] + text[text.index("[6041]") :], encoding="ascii")
+    description = tmp_path / "drive.toml"
+    source = (ROOT / "docs" / "drives" / "emulated-drive.toml").read_text(encoding="utf-8")
+    description.write_text(source.replace('eds = "drive.eds"', 'eds = "vendor.eds"'), "utf-8")
+    loaded = load_description(description)
+    with can.Bus(interface="virtual", channel=f"eds-{uuid.uuid4().hex[:8]}") as bus:
+        with pytest.raises(ConfigError) as err:
+            CiA402Link(FramePort(bus), 1, description=loaded)
+    assert (err.value.source, err.value.key) == (str(eds), "0x6040:00")

@@ -129,7 +129,12 @@ class CiA402Link(DriveLink):
         self._polarity = description.polarity if description is not None else 1
         # each PDO's mapping as the dictionary types it (a ConfigError now for an object it
         # lacks, before any frame)
-        self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
+        try:
+            self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
+        except ConfigError as err:  # a description's EDS: named by its file
+            if description is None:
+                raise
+            raise ConfigError(str(description.eds), err.key, err.expected) from None
         # per cyclic RPDO: COB-ID, mapping, what each object carries (_TORQUE, _MODE or the
         # controlword) and the struct of the mapping (the hot path of send_force)
         self._rpdo_layouts = [
