@@ -349,7 +349,7 @@ def test_an_eds_lacking_what_the_plan_maps_is_named_by_its_file(tmp_path: Path) 
     source = (ROOT / "docs" / "drives" / "emulated-drive.toml").read_text(encoding="utf-8")
     description.write_text(source.replace('eds = "drive.eds"', 'eds = "vendor.eds"'), "utf-8")
     loaded = load_description(description)
-    with can.Bus(interface="virtual", channel=f"eds-{uuid.uuid4().hex[:8]}") as bus:
-        with pytest.raises(ConfigError) as err:
-            CiA402Link(FramePort(bus), 1, description=loaded)
+    channel = f"eds-{uuid.uuid4().hex[:8]}"
+    with can.Bus(interface="virtual", channel=channel) as bus, pytest.raises(ConfigError) as err:
+        CiA402Link(FramePort(bus), 1, description=loaded)
     assert (err.value.source, err.value.key) == (str(eds), "0x6040:00")
