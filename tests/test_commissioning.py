@@ -310,7 +310,7 @@ def test_scan_says_what_a_node_refused_and_goes_on() -> None:
                 data = bytes([0x80, *msg.data[1:4]]) + code.to_bytes(4, "little")
             node_bus.send(can.Message(arbitration_id=0x580 + node, data=data, is_extended_id=False))
 
-        notifier = can.Notifier(node_bus, [answer])
+        notifier = can.Notifier(node_bus, [answer], timeout=0.05)
         try:
             (report,) = scan(FramePort(bus), listen=0.0, timeout=0.1)
         finally:
