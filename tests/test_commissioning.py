@@ -9,6 +9,7 @@ its dictionary from the EDS."""
 from __future__ import annotations
 
 import json
+import uuid
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -22,7 +23,8 @@ from click.testing import CliRunner
 from hil.bus import BusConfig
 from hil.cli.main import cli
 from hil.commission.check import TimingReport, check_drive
-from hil.commission.scan import scan
+from hil.commission.scan import describe, scan
+from hil.link.cia402 import CiA402Link
 from hil.link.description import load_description
 from hil.link.fixed_pdo import fixed_plan, mapping_is_fixed
 from hil.link.port import FramePort
@@ -30,7 +32,7 @@ from hil.recording.reader import read_recording
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.spec import load_trial
-from kernel.errors import ConfigError
+from kernel.errors import ConfigError, LinkError
 from protocols import od
 from tests.bench_support import drive_process
 
@@ -77,9 +79,10 @@ def test_scan_finds_the_drive_and_sends_nothing_that_changes_a_node(
     assert node.feed_um is None and node.product_code == 0xB02
     assert node.supported_modes == 1 << 9 and node.power_state == "SWITCH_ON_DISABLED"
     assert node.name == "Emulated CiA 402 drive, fixed PDO mapping"
-    # uploads only (initiate 0x40, segments 0x60/0x70): no NMT, SYNC, PDO or download
+    # uploads only (initiate 0x40, segments 0x60/0x70; an abort 0x80 if a loaded host let an
+    # answer time out): no NMT, SYNC, PDO or download
     assert {m.arbitration_id for m in sent} == set(range(0x601, 0x680))
-    assert {m.data[0] for m in sent} <= {0x40, 0x60, 0x70}
+    assert {m.data[0] for m in sent} <= {0x40, 0x60, 0x70, 0x80}
     result = CliRunner().invoke(cli, ["scan", "--json", "--listen", "0", *_bus_args(second_drive)])
     assert result.exit_code == 0, result.output
     (shown,) = json.loads(result.output)
@@ -105,6 +108,14 @@ def test_check_compares_with_the_description_and_never_enables(
     assert (0x1400, 5) in written  # its dead-master monitor instead of a SYNC-loss object
     assert not any(0x1600 <= index < 0x1604 or 0x1A00 <= index < 0x1A04 for index, _ in written)
     assert not any(0x200 < m.arbitration_id < 0x580 for m in sent)  # no PDO sent
+    # the TPDO COB-IDs keep the EDS's bit 30 (no RTR): a drive without RTR refuses it cleared
+    cob_ids = [
+        int.from_bytes(m.data[4:8], "little")
+        for m in sent
+        if 0x601 <= m.arbitration_id <= 0x67F and m.data[0] == 0x23
+        and 0x1800 <= m.data[1] | m.data[2] << 8 < 0x1804 and m.data[3] == 1
+    ]  # fmt: skip
+    assert cob_ids and all(cob & 1 << 30 for cob in cob_ids), [f"{c:08X}" for c in cob_ids]
 
     wrong = tmp_path / "wrong.toml"
     text = DESCRIPTION.read_text(encoding="utf-8").replace(
@@ -155,7 +166,6 @@ def test_a_trial_on_the_second_drive_moves_the_axis_as_on_the_shipped_one(
     # of the other direction differs by 2 %) and the drive's own counts are its negative
     mirrored = tmp_path / "mirrored.toml"
     text = DESCRIPTION.read_text(encoding="utf-8").replace("polarity = 1", "polarity = -1")
-    text = text.replace("position = [-0.10, 0.15]", "position = [-0.15, 0.10]")
     mirrored.write_text(text.replace('eds = "fixed-map-drive.eds"', f'eds = "{EDS}"'), "utf-8")
     out_mirrored = tmp_path / "mirrored.mcap"
     args[args.index(str(DESCRIPTION))] = str(mirrored)
@@ -170,6 +180,26 @@ def test_a_trial_on_the_second_drive_moves_the_axis_as_on_the_shipped_one(
     drive_position = m.pdo["position_raw"][-1] * 0.0102 / 4096  # the drive's own view
     assert abs(drive_position) > 0.5 * travel
     assert abs(drive_position + m.cycles["position"][-1]) < 3 * 0.0102 / 4096
+
+
+def test_polarity_minus_one_mirrors_the_position_limits_on_the_drive(
+    second_drive: BusConfig, tmp_path: Path
+) -> None:
+    """The description's and the trial's limits are the bench's [m at the nut]: with the
+    drive turning the other way, its own 0x607D low is the bench's high, negated."""
+    mirrored = tmp_path / "mirrored.toml"
+    text = DESCRIPTION.read_text(encoding="utf-8").replace("polarity = 1", "polarity = -1")
+    mirrored.write_text(text.replace('eds = "fixed-map-drive.eds"', f'eds = "{EDS}"'), "utf-8")
+    description = load_description(mirrored)
+    assert description.position_limits == (-0.10, 0.15)
+    counts_per_metre = 4096 / 0.0102
+    with second_drive.open() as bus:
+        link = CiA402Link(FramePort(bus), NODE_ID, description=description)
+        link.connect()
+        link.configure(1.0 / 200.0, (-0.08, 0.20))  # the trial's: narrower below only
+        low, high = (link.sdo.read_int(0x607D, sub) for sub in (1, 2))
+        link.disable()
+    assert (low, high) == (round(-0.15 * counts_per_metre), round(0.08 * counts_per_metre))
 
 
 def test_canopen_reads_the_second_drive_from_its_eds(second_drive: BusConfig) -> None:
@@ -251,3 +281,75 @@ def test_a_bad_description_is_named_by_file_and_key(
         load_description(path)
     assert (err.value.source, err.value.key) == (str(path), key)
     assert words in err.value.expected
+
+
+def test_scan_says_what_a_node_refused_and_goes_on() -> None:
+    """A real drive may abort an upload with another code than "no such object" (here 0x6092
+    with 0x08000020, "cannot be transferred: local control"): the scan reports it for that
+    object and reads the rest, and finds the node that sent no boot-up nor heartbeat."""
+    channel = f"scan-{uuid.uuid4().hex[:8]}"
+    node = 5
+    answers = {
+        (0x1000, 0): (0x00020192).to_bytes(4, "little"),
+        (0x6076, 0): (272).to_bytes(4, "little"),
+    }
+
+    with (
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as bus,
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as node_bus,
+    ):
+
+        def answer(msg: can.Message) -> None:
+            if msg.arbitration_id != 0x600 + node or msg.data[0] != 0x40:
+                return
+            index, sub = msg.data[1] | msg.data[2] << 8, msg.data[3]
+            code = 0x08000020 if index == 0x6092 else 0x06020000
+            if (index, sub) in answers:
+                data = bytes([0x43, *msg.data[1:4]]) + answers[index, sub]
+            else:
+                data = bytes([0x80, *msg.data[1:4]]) + code.to_bytes(4, "little")
+            node_bus.send(can.Message(arbitration_id=0x580 + node, data=data, is_extended_id=False))
+
+        notifier = can.Notifier(node_bus, [answer], timeout=0.05)
+        try:
+            (report,) = scan(FramePort(bus), listen=0.0, timeout=0.1)
+        finally:
+            notifier.stop()
+    assert (report.node_id, report.device_type, report.nmt_state) == (node, 0x00020192, None)
+    assert report.is_drive and report.rated_torque_mnm == 272 and report.feed_um is None
+    assert [r.split(": ")[0] for r in report.refused] == ["0x6092:01", "0x6092:02"]
+    assert all("SDO abort 0x08000020" in r for r in report.refused)
+    lines = describe(report)
+    assert "  refused       0x6092:01: SDO abort 0x08000020 at 0x6092:01" in lines
+
+
+def test_without_a_description_a_foreign_drive_is_refused_before_any_write(
+    second_drive: BusConfig,
+) -> None:
+    """The link without a description takes the drive for the bench's own (the shipped EDS and
+    its manufacturer object 0x2000, written at configure): another drive (here product 0xB02,
+    not 0x402) is refused at connect, naming --drive, with nothing downloaded."""
+    sent: list[can.Message] = []
+    with second_drive.open() as bus:
+        port = FramePort(bus, tap=lambda msg, own: sent.append(msg) if own else None)
+        link = CiA402Link(port, NODE_ID, lead=0.0102)
+        foreign = r"0x00000B02 is not the bench's emulated drive.*--drive"
+        with pytest.raises(LinkError, match=foreign):
+            link.connect()
+    assert not _downloads(sent)
+
+
+def test_an_eds_lacking_what_the_plan_maps_is_named_by_its_file(tmp_path: Path) -> None:
+    """A description whose EDS has no controlword 0x6040 (a vendor file cut short): the error
+    names that EDS and the object, before any frame."""
+    eds = tmp_path / "vendor.eds"
+    text = od.eds_text()
+    eds.write_text(text[: text.index("[6040]")] + text[text.index("[6041]") :], encoding="ascii")
+    description = tmp_path / "drive.toml"
+    source = (ROOT / "docs" / "drives" / "emulated-drive.toml").read_text(encoding="utf-8")
+    description.write_text(source.replace('eds = "drive.eds"', 'eds = "vendor.eds"'), "utf-8")
+    loaded = load_description(description)
+    channel = f"eds-{uuid.uuid4().hex[:8]}"
+    with can.Bus(interface="virtual", channel=channel) as bus, pytest.raises(ConfigError) as err:
+        CiA402Link(FramePort(bus), 1, description=loaded)
+    assert (err.value.source, err.value.key) == (str(eds), "0x6040:00")

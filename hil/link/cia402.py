@@ -3,8 +3,9 @@ torque mode (mode 10), paced by the SYNC that :mod:`hil.link.cyclic` produces.
 
 Set-up is explicit and bounded: every SDO has a timeout, every state change is awaited with a
 named timeout and fails with the state the drive is in. Conversions between SI and drive units
-go through :class:`protocols.units.DriveScaling` only. Every data type (SDO values, the PDO
-mappings) comes from the drive's object dictionary: the shipped EDS unless one is given.
+go through :class:`protocols.units.DriveScaling` only (a description's polarity too). Every
+data type (SDO values, the PDO mappings) comes from the drive's object dictionary: the shipped
+EDS unless one is given.
 
 The link writes only objects the dictionary has, and manufacturer-specific ones (0x2000-0x5FFF)
 only where it was told what they mean: the shipped EDS's SYNC-loss limit 0x2000, or what a
@@ -56,6 +57,9 @@ from protocols.units import DriveScaling
 
 CIA402_PROFILE = 402
 COB_ID_INVALID = 1 << 31
+COB_ID_NO_RTR = 1 << 30
+"""CiA 301 PDO COB-ID bit 30: no remote transmission request on this PDO (1). The link keeps
+what the drive's dictionary says: a drive without RTR refuses to have it switched on."""
 _NO_SUCH_OBJECT = (AbortCode.OBJECT_DOES_NOT_EXIST, AbortCode.SUBINDEX_DOES_NOT_EXIST)
 
 
@@ -109,6 +113,7 @@ class CiA402Link(DriveLink):
                 "dictionary",
                 f"its own object dictionary, not node {self.dictionary.node_id}'s",
             )
+        self._shipped = shipped
         self.sync_loss_object: tuple[int, int] | None = (
             (Index.SYNC_LOSS_LIMIT, 0)
             if shipped
@@ -124,7 +129,12 @@ class CiA402Link(DriveLink):
         self._polarity = description.polarity if description is not None else 1
         # each PDO's mapping as the dictionary types it (a ConfigError now for an object it
         # lacks, before any frame)
-        self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
+        try:
+            self._mappings = {p: p.mapping(self.dictionary) for p in (*plan.rpdos, *plan.tpdos)}
+        except ConfigError as err:  # a description's EDS: named by its file
+            if description is None:
+                raise
+            raise ConfigError(str(description.eds), err.key, err.expected) from None
         # per cyclic RPDO: COB-ID, mapping, what each object carries (_TORQUE, _MODE or the
         # controlword) and the struct of the mapping (the hot path of send_force)
         self._rpdo_layouts = [
@@ -223,6 +233,8 @@ class CiA402Link(DriveLink):
             "feed_um": self._feed[0],
             "feed_revs": self._feed[1],
         }
+        if self._shipped:
+            self._check_shipped_identity(identity[0], identity[1])
         if described is not None:
             wrong = [f.text for f in described.compare(self.readings) if not f.ok]
             if wrong:
@@ -230,7 +242,7 @@ class CiA402Link(DriveLink):
                     f"node {self.node_id} is not the drive {described.source} describes: "
                     + "; ".join(wrong)
                 )
-        self._scaling = DriveScaling.from_objects(encoder, rated, lead)
+        self._scaling = DriveScaling.from_objects(encoder, rated, lead, self._polarity)
         if max_permille is None:
             limit = described.torque_limit if described is not None else None
             if limit is None:
@@ -255,6 +267,23 @@ class CiA402Link(DriveLink):
             lead=lead,
         )
         return self.info
+
+    def _check_shipped_identity(self, vendor: int | None, product: int | None) -> None:
+        """Without a description or a dictionary the link takes the drive for the bench's
+        emulated one (the shipped EDS, its manufacturer object 0x2000): the drive's identity
+        0x1018 must be that EDS's, or nothing is written to it."""
+        expected = [self.dictionary.entry(Index.IDENTITY, sub).default for sub in (1, 2)]
+        if [vendor, product] != expected:
+
+            def shown(values: list[object]) -> str:
+                return ", ".join(f"0x{v:08X}" if isinstance(v, int) else "absent" for v in values)
+
+            raise LinkError(
+                f"node {self.node_id}: identity 0x1018 (vendor, product) "
+                f"{shown([vendor, product])} is not the bench's emulated drive's "
+                f"{shown(list(expected))}: give the drive's description (hil run --drive FILE, "
+                "docs/real-drives.md)"
+            )
 
     def read_optional(self, index: int, subindex: int = 0) -> int | None:
         """An integer object by SDO, None if the dictionary or the drive has no such object."""
@@ -312,8 +341,10 @@ class CiA402Link(DriveLink):
                     f"node {self.node_id}: the drive has no writable software position limit "
                     "0x607D for the position limits asked for"
                 )
-            self.sdo.write(index, 1, scaling.position_to_counts(low))
-            self.sdo.write(index, 2, scaling.position_to_counts(high))
+            # the drive's own low and high: a polarity of -1 swaps them
+            counts = sorted((scaling.position_to_counts(low), scaling.position_to_counts(high)))
+            self.sdo.write(index, 1, counts[0])
+            self.sdo.write(index, 2, counts[1])
         period_us = units.seconds_to_microseconds(cycle_period)
         self._write_if_writable(Index.COMMUNICATION_CYCLE_PERIOD, 0, period_us)
         if self.sync_loss_object is not None:
@@ -366,8 +397,15 @@ class CiA402Link(DriveLink):
 
     def _disable_pdo(self, com_index: int, number: int) -> None:
         functions = _RPDO_FUNCTIONS if com_index < Index.TPDO1_COMMUNICATION else _TPDO_FUNCTIONS
-        can_id = codec.cob_id(functions[number], self.node_id)
+        can_id = codec.cob_id(functions[number], self.node_id) | self._rtr_bit(com_index)
         self._write_if_writable(com_index, 1, COB_ID_INVALID | can_id)
+
+    def _rtr_bit(self, com_index: int) -> int:
+        """Bit 30 of the PDO's COB-ID as the dictionary (EDS default, DCF value) has it."""
+        if (com_index, 1) not in self.dictionary:
+            return 0
+        value = self.dictionary.entry(com_index, 1).default
+        return value & COB_ID_NO_RTR if isinstance(value, int) else 0
 
     def _map(
         self, com_base: int, map_base: int, spec: PdoSpec, functions: dict[int, codec.Function]
@@ -376,7 +414,7 @@ class CiA402Link(DriveLink):
         type, valid."""
         com, map_index = com_base + spec.number - 1, map_base + spec.number - 1
         mapping = self._mappings[spec]
-        can_id = codec.cob_id(functions[spec.number], self.node_id)
+        can_id = codec.cob_id(functions[spec.number], self.node_id) | self._rtr_bit(com)
         if not self._writable(com, 1):  # a fixed PDO: as the drive has it (fixed_pdo checked)
             return
         self.sdo.write(com, 1, COB_ID_INVALID | can_id)
@@ -484,7 +522,7 @@ class CiA402Link(DriveLink):
 
     def _send_force(self, force: float) -> None:
         scaling = self._require_connected()
-        permille = scaling.force_to_permille(force * self._polarity, saturate=True)
+        permille = scaling.force_to_permille(force, saturate=True)
         controlword = self._controlword
         for can_id, mapping, kinds, layout in self._rpdo_layouts:
             values = [
@@ -519,9 +557,7 @@ class CiA402Link(DriveLink):
         by the factors of :class:`DriveScaling` (the hot path of every cycle)."""
         scaling = self._require_connected()
         layout = codec.pdo_struct(self._mappings[spec])
-        to_metres, to_metres_per_s, to_newtons = (
-            factor * self._polarity for factor in scaling.feedback_factors()
-        )
+        to_metres, to_metres_per_s, to_newtons = scaling.feedback_factors()
         setters: list[Callable[[int], None]] = []
         for obj in spec.objects:
             if obj == POSITION_ACTUAL:
