@@ -181,6 +181,12 @@ class ControlLaw:
         self._previous_friction = friction
         return ControlTerms(ref.t, error, velocity_error, inertia, friction, feedback, extra, total)
 
+    def command_sent(self, force: float) -> None:
+        """The force [N] that went to the drive this cycle, when it is not the total the law
+        asked (the supervision shaped it): the next cycle's compensator and extra terms see
+        it as the previous command."""
+        self._previous = force
+
     def reset(self) -> None:
         """Reset the feedback controller, the compensator and every extra term."""
         self.feedback.reset()

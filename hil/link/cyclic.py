@@ -13,10 +13,18 @@ The drives apply those commands at the next SYNC (RPDO transmission type 1).
 
 Nothing here blocks without a bound; ``stop`` (anything with ``is_set()``) ends the loop at a
 cycle boundary, so Ctrl-C handled by the caller stops cleanly.
+
+Supervision (:mod:`hil.control.supervisor`, through the controller): a controller that raises
+:class:`TripError`, or a ``supervision`` whose :meth:`Supervision.cycle_ended` gives a reason (the
+deadlines, real time), ends the cycles: every drive gets its quick stop, SYNC goes on (zero
+torque, the quick-stop controlword) until each drive has left QUICK STOP ACTIVE or
+``QUICK_STOP_TIME`` passed, and the reason is the run's ``aborted``; disabling is the caller's
+(:func:`stop_drives`), as after any run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 from collections.abc import Callable, Sequence
@@ -26,18 +34,23 @@ from typing import Protocol
 from hil.link.base import DriveLink, Feedback
 from hil.link.mode import Mode
 from hil.link.port import FramePort
-from kernel.errors import ConfigError
+from kernel.errors import ConfigError, LinkError
 from kernel.params import check_number
 from protocols import codec
+from protocols.cia402 import PowerState
+from protocols.errors import DecodeError
 
 __all__ = [
     "LOCKSTEP_FEEDBACK_TIMEOUT",
     "MIN_SILENCE",
+    "QUICK_STOP_TIME",
     "CycleRecord",
     "CycleStats",
     "CyclicMaster",
     "Mode",
     "StopSignal",
+    "Supervision",
+    "TripError",
     "stop_drives",
 ]
 
@@ -50,8 +63,25 @@ MIN_SILENCE = 0.1
 """[s] the shortest silence of a drive that ends the cycles (see ``max_silent_cycles``)."""
 
 
+QUICK_STOP_TIME = 0.5
+"""[s] of cycles a quick stop after a trip gets to complete before the caller disables."""
+
+
 class StopSignal(Protocol):
     def is_set(self) -> bool: ...
+
+
+class TripError(Exception):
+    """A controller's refusal to command another cycle (a limit of the supervision tripped):
+    the message is the one-line reason."""
+
+
+class Supervision(Protocol):
+    """What watches the cycle loop itself (real time: the deadlines)."""
+
+    def cycle_ended(self, k: int, missed: int) -> str:
+        """Cycle ``k`` passed ``missed`` deadlines (0: on time): a trip's reason, or empty."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -161,9 +191,11 @@ class CyclicMaster:
         stop: StopSignal | None = None,
         observer: Observer | None = None,
         before_sync: Callable[[int], None] | None = None,
+        supervision: Supervision | None = None,
     ) -> CycleStats:
-        """Run up to ``cycles`` cycles (fewer if ``stop`` is set); return the statistics.
-        ``before_sync(k)`` is told each cycle's index before its SYNC goes out."""
+        """Run up to ``cycles`` cycles (fewer if ``stop`` is set or a limit trips); return the
+        statistics. ``before_sync(k)`` is told each cycle's index before its SYNC goes out;
+        ``supervision`` how many deadlines each cycle passed (real time)."""
         stats = CycleStats(self.mode, self.period)
         realtime = self.mode is Mode.REALTIME
         collecting = gc.isenabled()
@@ -177,7 +209,8 @@ class CyclicMaster:
         elif freezing:
             gc.freeze()
         try:
-            self._loop(controller, cycles, stats, stop, observer, before_sync)
+            if self._loop(controller, cycles, stats, stop, observer, before_sync, supervision):
+                self._quick_stop()
         finally:
             if realtime and collecting:
                 gc.enable()
@@ -194,7 +227,9 @@ class CyclicMaster:
         stop: StopSignal | None,
         observer: Observer | None,
         before_sync: Callable[[int], None] | None,
-    ) -> None:
+        supervision: Supervision | None,
+    ) -> bool:
+        """The cycles; True if a limit tripped (its reason in ``stats.aborted``)."""
         clock = self.port.clock
         port, links, period = self.port, self.links, self.period
         realtime = self.mode is Mode.REALTIME
@@ -206,6 +241,7 @@ class CyclicMaster:
         start = clock()
         next_deadline = start
         pending: CycleRecord | None = None  # observed once the next SYNC is out
+        tripped = False
         for k in range(cycles):
             if stop is not None and stop.is_set():
                 break
@@ -237,9 +273,16 @@ class CyclicMaster:
             if problem:
                 stats.aborted = problem
                 break
-            forces = controller(k, feedback)
+            # -- supervision: the controller's limits (feedback, force) --------------------
+            try:
+                forces = controller(k, feedback)
+            except TripError as trip:
+                stats.aborted, tripped = str(trip), True
+                break
+            # ------------------------------------------------------------------------------
             sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
             slack = math.nan
+            behind = 0
             if realtime:
                 next_deadline += period
                 slack = next_deadline - clock()
@@ -251,9 +294,43 @@ class CyclicMaster:
                     next_deadline += (behind - 1) * period
             stats.cycles += 1
             pending = CycleRecord(k, sync_time - start, feedback, sent, slack)
+            # -- supervision: the loop's limits (deadlines) ----------------------------------
+            if supervision is not None and realtime:
+                reason = supervision.cycle_ended(k, behind)
+                if reason:
+                    stats.aborted, tripped = reason, True
+                    break
+            # ------------------------------------------------------------------------------
         stats.wall_time = clock() - start
         if pending is not None and observer is not None:
             observer(pending)
+        return tripped
+
+    def _quick_stop(self) -> None:
+        """After a trip: every drive its quick stop; then cycles (SYNC, zero torque with the
+        quick-stop controlword, paced as the run was) until every drive has left QUICK STOP
+        ACTIVE (its stop done) or ``QUICK_STOP_TIME`` of cycles passed. Best effort: a drive
+        that does not answer is left to the caller's disable."""
+        links, port = self.links, self.port
+        for link in links:
+            with contextlib.suppress(LinkError):
+                link.quick_stop()
+        sync_data = codec.encode_sync()
+        realtime = self.mode is Mode.REALTIME
+        wait = 0.7 * self.period if realtime else self.feedback_timeout
+        deadline = port.clock()
+        for _ in range(math.ceil(QUICK_STOP_TIME / self.period)):
+            if realtime:
+                self._wait_until(deadline)
+                deadline = max(deadline + self.period, port.clock())
+            for link in links:
+                link.begin_cycle()
+            port.send(self.sync_cob_id, sync_data)
+            port.wait_for(self._all_fed, wait)
+            if not any(_stopping(link.feedback().statusword) for link in links):
+                return
+            for link in links:
+                link.send_force(0.0)
 
     def _problem(self, feedback: tuple[Feedback, ...], silent: list[int]) -> str:
         """Why the cycles must stop: a drive faulted, or answered no SYNC for
@@ -277,6 +354,15 @@ class CyclicMaster:
             if remaining > self.spin:
                 self.port.poll(remaining - self.spin)
             # the last ``spin`` seconds are spent polling the clock: sleep is too coarse
+
+
+def _stopping(statusword: int) -> bool:
+    """True while a drive is still enabled or in its quick stop."""
+    try:
+        state = PowerState.from_statusword(statusword)
+    except DecodeError:
+        return False
+    return state in (PowerState.OPERATION_ENABLED, PowerState.QUICK_STOP_ACTIVE)
 
 
 def stop_drives(links: Sequence[DriveLink]) -> list[str]:

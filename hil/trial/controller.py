@@ -3,7 +3,11 @@
 :class:`TrialController` is what every engine runs per cycle (the bus engines through
 :class:`~hil.link.cyclic.CyclicMaster`, the direct engine in its own loop): cycle ``k``'s
 reference at ``k h``, its zero-velocity pattern, the law's force from the feedback, and the
-recorded :class:`~hil.recording.schemas.ControllerCycle` of what was sent.
+recorded :class:`~hil.recording.schemas.ControllerCycle` of what was sent. Every cycle the
+axis' :class:`~hil.control.supervisor.AxisSupervisor` judges the feedback and the law's force
+(a trip raises :class:`~hil.link.cyclic.TripError`, which the engine answers with a quick stop)
+and shapes the force sent (soft start, slew limit): ``u_total`` records what the law asked,
+``u_sent`` what went to the drive.
 
 The pattern (000's P2N, N2P, P2P, N2N) comes from a
 :class:`~hil.reference.patterns.PatternClassifier` of the controller's own, stepped on the
@@ -18,8 +22,9 @@ from collections.abc import Sequence
 from typing import Final
 
 from hil.control.law import ControlTerms
+from hil.control.supervisor import AxisSupervisor, DeadlineMonitor, Limits
 from hil.link.base import Feedback
-from hil.link.cyclic import CycleRecord
+from hil.link.cyclic import CycleRecord, TripError
 from hil.recording import ControllerCycle
 from hil.reference.base import ReferenceSample
 from hil.reference.patterns import PatternClassifier, VelocityPattern, default_epsilon
@@ -40,10 +45,14 @@ def pattern_epsilon(trial: PreparedTrial) -> float:
 
 
 class TrialController:
-    """The reference and control law of ``trial`` (one axis), one cycle at a time; ``slot`` is
-    the place of its drive in the cycle's feedback and forces."""
+    """The reference, control law and supervision of ``trial`` (one axis), one cycle at a
+    time; ``slot`` is the place of its drive in the cycle's feedback and forces;
+    ``peak_force`` [N] the drive's largest force (the soft start ramps up to it; default the
+    law's limit)."""
 
-    def __init__(self, trial: PreparedTrial, slot: int = 0) -> None:
+    def __init__(
+        self, trial: PreparedTrial, slot: int = 0, peak_force: float | None = None
+    ) -> None:
         self.trial = trial
         self.slot = slot
         self.node_id = trial.spec.node_id
@@ -52,15 +61,27 @@ class TrialController:
         self.ref: ReferenceSample = trial.reference.sample(0.0)
         self.patterns = PatternClassifier(pattern_epsilon(trial))
         self.pattern = ""  # of the last cycle: a VelocityPattern name, "" for none
+        force = trial.law.force_limit if peak_force is None else peak_force
+        self.supervisor = AxisSupervisor(limits_of(trial), self.h, force, self.node_id)
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
         """Cycle ``k``'s force command [N at the nut] from its feedback (and the reference's
-        pattern: call once a cycle, in order)."""
+        pattern: call once a cycle, in order), as the supervision shapes it.
+
+        :raises TripError: when the feedback or the law's force is beyond a limit.
+        """
         fb = feedback[self.slot]
         self.ref = ref = self.trial.reference.sample(k * self.h)
         self.pattern = _LABELS[self.patterns.update(ref.velocity, ref.acceleration)]
         self.terms = out = self.trial.law.step(ref, fb.position, fb.velocity)
-        return [out.total]
+        supervisor = self.supervisor
+        reason = supervisor.check(k, ref.position, fb.position, fb.velocity, fb.fresh, out.total)
+        if reason:
+            raise TripError(reason)
+        force = supervisor.shape(k, out.total, out.feedback + sum(out.extra))
+        if force != out.total:
+            self.trial.law.command_sent(force)
+        return [force]
 
     def record(self, record: CycleRecord) -> ControllerCycle:
         """The recorded cycle (the last one :meth:`control` computed): reference and its
@@ -90,13 +111,29 @@ class TrialController:
         )
 
 
+def limits_of(trial: PreparedTrial) -> Limits:
+    """The limits of a prepared trial's axis (its spec holds every key once prepared)."""
+    return Limits(**trial.spec.limits)
+
+
 class AxesController:
     """The controllers of every axis of ``trial`` (one for a one-axis trial), in the order
     of the cycle's drives: one cycle computes every axis' force, and records one
-    :class:`~hil.recording.schemas.ControllerCycle` per axis."""
+    :class:`~hil.recording.schemas.ControllerCycle` per axis; ``peak_forces`` [N] each
+    drive's largest force (default: each law's limit). In real time it watches the deadlines
+    (:meth:`cycle_ended`, the first axis' limits)."""
 
-    def __init__(self, trial: PreparedTrial) -> None:
-        self.axes = [TrialController(t, i) for i, t in enumerate(trial.axis_trials())]
+    def __init__(self, trial: PreparedTrial, peak_forces: Sequence[float] | None = None) -> None:
+        trials = trial.axis_trials()
+        forces = [None] * len(trials) if peak_forces is None else list(peak_forces)
+        self.axes = [
+            TrialController(t, i, f) for i, (t, f) in enumerate(zip(trials, forces, strict=True))
+        ]
+        self.deadlines = DeadlineMonitor(limits_of(trials[0]), trial.plan.rate)
+
+    def cycle_ended(self, k: int, missed: int) -> str:
+        """Cycle ``k`` passed ``missed`` deadlines (real time): a trip's reason, or empty."""
+        return self.deadlines.cycle_ended(k, missed)
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
         """Cycle ``k``'s force command of each axis [N at the nut], in drive order."""

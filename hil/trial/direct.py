@@ -27,7 +27,7 @@ from pathlib import Path
 from drive_emulator.direct_drive import DirectDrive
 from drive_emulator.host import build_axes
 from drive_emulator.presets import load_preset
-from hil.link.cyclic import CycleRecord, StopSignal, stop_drives
+from hil.link.cyclic import CycleRecord, StopSignal, TripError, stop_drives
 from hil.link.direct import DirectLink
 from hil.link.mode import Mode
 from hil.recording import Recorder, Recording
@@ -182,7 +182,7 @@ def _loop(
     """The cycles; returns how many ran and why they ended early (empty if they did not).
     Each cycle: every controlled drive's SYNC (in node-id order), then the idle ones', then
     every axis' control, as the lockstep master and the drive process order them."""
-    controller = AxesController(trial)
+    controller = AxesController(trial, [link.force_limit for link in links])
     control, records_of = controller.control, controller.records
     cycles = trial.plan.cycles
     every = max(1, cycles // 200)
@@ -217,7 +217,12 @@ def _loop(
             if fault is not None:
                 _log_fault(records.log, now, drive)
                 return k, fault
-        forces = control(k, feedback)
+        try:  # the supervision: a trip stops every drive quickly, the reason ends the run
+            forces = control(k, feedback)
+        except TripError as trip:
+            for link in links:
+                link.quick_stop()
+            return k, str(trip)
         sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
         for cycle in records_of(CycleRecord(k, sync_time, feedback, sent, math.nan)):
             cycle_list.append((now, cycle))

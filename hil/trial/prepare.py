@@ -33,6 +33,7 @@ from hil.control.law import ControlLaw, ExtraTerm
 from hil.control.open_loop import GatedController
 from hil.control.ptc import PerfectTracking
 from hil.control.rigid_body import RigidBody
+from hil.control.supervisor import default_limits
 from hil.link.pdo_plan import PLANS, PdoPlan, check_plans
 from hil.recording.errors import RecordingExistsError
 from hil.reference.base import Reference
@@ -214,6 +215,62 @@ def _peak_force(spec: TrialSpec) -> float:
     return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
 
 
+def _moving_mass(spec: TrialSpec) -> float:
+    """The emulated plant's moving mass at the nut [kg]: every rotating inertia through the
+    lead (J (2 pi / p)^2) and the load, as :mod:`drive_emulator.mechanics` reflects them."""
+    from drive_emulator.presets import load_preset
+
+    axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis or first_axis(spec))
+    radius = axis.transmission.lead / (2.0 * math.pi)
+    inertia = axis.motor.rotor_inertia + axis.transmission.screw_inertia
+    return inertia / radius**2 + axis.transmission.load_mass
+
+
+REFERENCE_SAMPLES = 20_000
+"""The most samples the reference's span and peak speed are taken from (one per cycle for a
+trial shorter than that)."""
+
+
+def _reference_bounds(reference: Reference, h: float) -> tuple[tuple[float, float], float]:
+    """The span of the reference's positions (low, high) [m] and its peak speed [m/s], from a
+    sample every cycle (every duration / 20 000 s for a longer one) and at its end."""
+    duration = reference.duration
+    count = max(1, min(REFERENCE_SAMPLES, math.ceil(duration / h)))
+    samples = [reference.sample(duration * i / count) for i in range(count + 1)]
+    positions = [s.position for s in samples]
+    return (min(positions), max(positions)), max(abs(s.velocity) for s in samples)
+
+
+def _resolved_limits(spec: TrialSpec, reference: Reference, h: float) -> TrialSpec:
+    """The trial (one axis) with every key of its limits: the ``[limits]`` given, the others
+    by :func:`~hil.control.supervisor.default_limits` of its plant and reference. A drive on
+    a bus has no plant here: its ``velocity`` and ``force_slew`` must be given.
+
+    :raises ConfigError: naming ``limits.KEY``.
+    """
+    given = dict(spec.limits)
+    span, peak_velocity = _reference_bounds(reference, h)
+    if spec.bus is None:
+        peak_force, mass = _peak_force(spec), _moving_mass(spec)
+    else:
+        missing = [k for k in ("velocity", "force_slew") if k not in given]
+        if missing:
+            raise ConfigError(
+                spec.source, f"limits.{missing[0]}", "a value for a drive on a [bus]: its "
+                "plant is unknown here, so no default can be derived from it",
+            )  # fmt: skip
+        peak_force, mass = given["force_slew"] * h, 1.0  # velocity and slew given: unused
+    defaults = default_limits(
+        h=h, peak_force=peak_force, mass=mass, span=span, peak_velocity=peak_velocity,
+        position_limits=spec.position_limits,
+    )  # fmt: skip
+    try:
+        limits = replace(defaults, **given)
+    except ConfigError as err:
+        raise ConfigError(spec.source, f"limits.{err.key}", err.expected) from err
+    return replace(spec, limits=asdict(limits))
+
+
 def _extra_terms(spec: TrialSpec, excitation: Excitation | None, h: float) -> list[ExtraTerm]:
     if excitation is not None:
         return [excitation]
@@ -256,6 +313,8 @@ def prepare_trial(
     if spec.axes:
         check_stand_in(spec)
     law, spec = _law(spec, reference, h)
+    if not spec.axes:
+        spec = _resolved_limits(spec, reference, h)
     pdo = PLANS[spec.pdo]
     emulated = spec.bus is None
     if bus_config is not None:
@@ -335,10 +394,12 @@ def _with_axes(trial: PreparedTrial, h: float, base_dir: Path | None) -> Prepare
             except ConfigError as err:
                 raise with_source(err, spec.source) from err
         law, one = _law(one, reference, h)
+        one = _resolved_limits(one, reference, h)
         axes.append(replace(trial, spec=one, reference=reference, law=law))
     # the parameters each compensator got (the identified ones, for a kind alone), recorded
     resolved = tuple(
-        replace(a, compensator=t.spec.compensator) for a, t in zip(spec.axes, axes, strict=True)
+        replace(a, compensator=t.spec.compensator, limits=t.spec.limits)
+        for a, t in zip(spec.axes, axes, strict=True)
     )
     first = axes[0]
     spec = replace(spec, axes=resolved, compensator=first.spec.compensator)

@@ -69,8 +69,9 @@ class TrialResult:
     rate: float = math.nan
     """Cycle rate [Hz]."""
     aborted: str = ""
-    """Why the trial ended early on its own (the drive faulted or fell silent; the emulator
-    died), empty otherwise; a stop by the operator is not an abort."""
+    """Why the trial ended early on its own (a limit of the controller side's supervision
+    tripped, ``supervision: ...``; the drive faulted or fell silent; the emulator died), empty
+    otherwise; a stop by the operator is not an abort."""
 
     @property
     def real_time_factor(self) -> float:
@@ -183,7 +184,8 @@ def _run(
             link.configure(1.0 / plan.rate, spec.position_limits)
         for link in links:  # enabled last, one after the other: a few SDOs apart
             link.enable()
-        stats = _Cycles(trial, taps).run(master, stop, progress)
+        peak_forces = [link.force_limit for link in links]
+        stats = _Cycles(trial, taps, peak_forces).run(master, stop, progress)
     aborted = "; ".join(p for p in (stats.aborted, *problems) if p)
     return TrialResult(
         output=plan.output,
@@ -222,10 +224,10 @@ def _exit_problems(emulator: EmulatedDriveProcess) -> list[str]:
 class _Cycles:
     """The controller and the observer of one trial's cycle loop on the bus."""
 
-    def __init__(self, trial: PreparedTrial, taps: TrialTaps) -> None:
+    def __init__(self, trial: PreparedTrial, taps: TrialTaps, peak_forces: Sequence[float]) -> None:
         self.trial = trial
         self.taps = taps
-        self.controller = AxesController(trial)
+        self.controller = AxesController(trial, peak_forces)
 
     def run(
         self, master: CyclicMaster, stop: StopSignal | None, progress: Progress | None
@@ -241,8 +243,9 @@ class _Cycles:
                 progress(record.index + 1, cycles)
 
         stats = master.run(
-            self.control, cycles, stop=stop, observer=observe, before_sync=self.taps.cycle_starting
-        )
+            self.control, cycles, stop=stop, observer=observe,
+            before_sync=self.taps.cycle_starting, supervision=self.controller,
+        )  # fmt: skip
         self.taps.cycles_ended()
         return stats
 

@@ -2,9 +2,10 @@
 
 A trial names a plant (a preset of the emulated drive, or a real drive reached through the
 ``[bus]`` table), a controller, a reference, an optional friction compensator, the cycle rate,
-the duration, lockstep or real time, a seed, where the recording goes and, for an emulated
-drive, ``[plant_overrides]`` (changes to the emulated plant that the compensator does not see,
-:mod:`drive_emulator.overrides`). Shipped trials live
+the duration, lockstep or real time, a seed, where the recording goes, the controller side's
+``[limits]`` (:mod:`hil.control.supervisor`: each key left out gets its default from the plant
+and the reference) and, for an emulated drive, ``[plant_overrides]`` (changes to the emulated
+plant that the compensator does not see, :mod:`drive_emulator.overrides`). Shipped trials live
 in ``hil/trial/presets/``; ``hil run NAME`` takes one of them, ``hil run FILE.toml`` a file.
 Every key is checked; an error names the file, the key and what was expected.
 """
@@ -18,6 +19,7 @@ from typing import Any
 
 from drive_emulator.overrides import PlantOverrides, parse_overrides
 from drive_emulator.preset_files import preset_path
+from hil.control.supervisor import LIMIT_KEYS, LIMIT_UNITS
 from hil.link.mode import Mode
 from hil.link.pdo_plan import PLANS
 from kernel.errors import ConfigError
@@ -66,6 +68,9 @@ class AxisSpec:
     reference_kind: str | None = None
     reference: Mapping[str, Any] = field(default_factory=dict)
     node_id: int | None = None
+    limits: Mapping[str, Any] = field(default_factory=dict)
+    """The axis' limits as resolved by :func:`hil.trial.prepare.prepare_trial` (every key:
+    the trial's ``[limits]`` and the defaults of this axis' plant and reference)."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +107,8 @@ class TrialSpec:
     compensator_parameters: Path | None = None  # a parameter file instead of the shipped preset
     excitation_kind: str = "none"  # identification's excitation force (recorded as u_extra)
     excitation: Mapping[str, Any] = field(default_factory=dict)
+    limits: Mapping[str, Any] = field(default_factory=dict)
+    """The ``[limits]`` keys given (SI); once prepared, every key, the defaults included."""
 
     def with_overrides(self, **changes: Any) -> TrialSpec:
         """A copy with command-line overrides (None values are ignored)."""
@@ -186,6 +193,30 @@ def _position_limits(root: Table) -> tuple[float, float] | None:
     if not low < high:
         raise root.error("position_limits", f"[low, high] with low < high, got {[low, high]}")
     return low, high
+
+
+_COUNTS = ("stale_cycles", "missed_deadlines")
+_FRACTIONS = ("stale_fraction", "missed_fraction")
+
+
+def _limits(root: Table) -> dict[str, Any]:
+    """The ``[limits]`` table (:class:`hil.control.supervisor.Limits`): the keys given, each
+    checked; a key left out gets its default when the trial is prepared."""
+    table = root.table("limits", required=False)
+    if table is None:
+        return {}
+    given: dict[str, Any] = {}
+    for key in LIMIT_KEYS:
+        if not table.has(key):
+            continue
+        if key in _COUNTS:
+            given[key] = table.integer(key, at_least=1, at_most=1_000_000)
+        elif key in _FRACTIONS:
+            given[key] = table.number(key, above=0.0, at_most=1.0)
+        else:
+            given[key] = table.number(key, above=0.0, unit=LIMIT_UNITS[key])
+    table.finish()
+    return given
 
 
 FEEDFORWARDS = ("inertia", "ptc")
@@ -302,7 +333,7 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
     pdo = root.string("pdo", "compact", choices=sorted(PLANS))
     node_id = root.integer("node_id", 1, at_least=1, at_most=127)
     output = root.string("output", "")
-    limits = _position_limits(root)
+    position_limits = _position_limits(root)
     axes = _axes(root)
     reference_kind, reference = _kind_and_params(root.table("reference"))
     if axes:  # the first axis stands for the trial where one axis is asked for
@@ -319,6 +350,7 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
         root.table("excitation", required=False), default="none"
     )
     dob, bus = _dob(root), _bus(root)
+    limits = _limits(root)
     spec = TrialSpec(
         name=name, description=description, source=source, text=text, plant=plant, axis=axis,
         rate=rate, duration=duration, mode=mode, seed=seed, pdo=pdo, node_id=node_id,
@@ -326,10 +358,10 @@ def parse_trial(data: Mapping[str, Any], source: str, text: str = "") -> TrialSp
         reference_kind=reference_kind, reference=reference, feedforward_mass=mass,
         feedforward_kind=feedforward, feedforward_viscous=viscous,
         compensator_kind=compensator_kind, compensator=compensator,
-        dob=dob, bus=bus, output=Path(output) if output else None, position_limits=limits,
+        dob=dob, bus=bus, output=Path(output) if output else None, position_limits=position_limits,
         plant_overrides=_plant_overrides(root, source, bus), axes=axes,
         compensator_parameters=parameters, excitation_kind=excitation_kind,
-        excitation=excitation,
+        excitation=excitation, limits=limits,
     )  # fmt: skip
     root.finish()
     return spec
