@@ -1,0 +1,134 @@
+"""The supervision in the engines: a limit of the ``[limits]`` table trips the trial at the
+same cycle on the direct engine and on the bus (lockstep), the drive gets its quick stop then
+its disable (on the wire: controlword 0x0002, then 0x0006), the reason (limit, value, cycle) is
+the run's ``aborted`` and the log's, and ``hil run`` exits non-zero with it on one line; the
+soft start and the slew limit shape the force the drive applies (its truth), while ``u_total``
+keeps what the law asked; ``[limits]`` is read strictly."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hil.cli.main import cli
+from hil.recording import read_recording
+from hil.recording.log_topic import LogLevel
+from hil.trial.direct import run_direct
+from hil.trial.prepare import prepare_trial
+from hil.trial.runner import run_trial
+from hil.trial.spec import BusSpec, TrialSpec, load_trial, trial_path
+from kernel.errors import ConfigError
+
+QUICK_STOP = bytes.fromhex("2b40600002000000")  # SDO download 0x6040 = 0x0002 (node 1)
+SHUTDOWN = bytes.fromhex("2b40600006000000")  # SDO download 0x6040 = 0x0006
+
+
+def _trial_file(tmp_path: Path, name: str, limits: str) -> Path:
+    """A shipped trial with a ``[limits]`` table added."""
+    text = trial_path(name).read_text(encoding="utf-8") + "\n[limits]\n" + limits
+    path = tmp_path / f"{name}-limited.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _spec(tmp_path: Path, name: str, limits: str, duration: float) -> TrialSpec:
+    return load_trial(str(_trial_file(tmp_path, name, limits))).with_overrides(duration=duration)
+
+
+def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle_with_a_quick_stop(
+    tmp_path: Path,
+) -> None:
+    """002's PD without compensation lags by up to 159 µm: a 50 µm limit trips it."""
+    spec = _spec(tmp_path, "hapticmaster-pd-none", "following_error = 5e-5\n", duration=0.2)
+    direct = run_direct(prepare_trial(spec, output=tmp_path / "d.mcap")).result
+    bus = run_trial(spec, output=tmp_path / "b.mcap")
+    assert bus.aborted == direct.aborted
+    assert bus.aborted.startswith("supervision: node 1: following error ")
+    assert bus.aborted.endswith(f"beyond 50.0 µm (limits.following_error) at cycle {bus.cycles}")
+    assert bus.cycles == direct.cycles < bus.planned_cycles
+    recording = read_recording(bus.output)
+    errors = recording.cycles["error"]
+    assert len(errors) == bus.cycles and np.all(np.abs(errors) <= 5e-5)  # sent within it
+    assert recording.metadata["run"]["aborted"] == bus.aborted
+    assert any(e.level is LogLevel.ERROR and bus.aborted in e.message for e in recording.log)
+    # on the wire, after the last cycle's command: the quick stop, then the disable
+    frames = recording.frames
+    sdo = [
+        (i, bytes(frames["data"][i]))
+        for i in range(len(frames))
+        if frames["id"][i] == 0x601 and frames["direction"][i] == "tx"
+    ]
+    quick = [i for i, data in sdo if data == QUICK_STOP]
+    shutdown = [i for i, data in sdo if data == SHUTDOWN]
+    assert len(quick) == 1 and shutdown and shutdown[-1] > quick[0]
+    last_cycle = int(np.flatnonzero(frames["cycle"] == bus.cycles - 1)[0])
+    assert quick[0] > last_cycle
+    states = [e.message for e in recording.log if e.name == "node 1"]
+    assert any("-> QUICK_STOP_ACTIVE" in s for s in states), states
+
+
+def test_hil_run_exits_non_zero_with_the_trips_reason_on_one_line(tmp_path: Path) -> None:
+    path = _trial_file(tmp_path, "hapticmaster-pd-none", "velocity = 0.005\n")
+    out = tmp_path / "v.mcap"
+    result = CliRunner().invoke(
+        cli, ["run", str(path), "--engine", "direct", "--duration", "0.3", "--out", str(out)]
+    )
+    assert result.exit_code == 1, result.output
+    line = next(x for x in result.output.splitlines() if x.startswith("Error:"))
+    assert "supervision: node 1: velocity " in line and "beyond 5.0 mm/s (limits.velocity)" in line
+    assert "Traceback" not in result.output and out.exists()
+
+
+def test_the_soft_start_and_the_slew_limit_shape_what_the_drive_applies(tmp_path: Path) -> None:
+    """002's reversal with the classic compensator asks 44 N from the first cycle: a
+    slew limit of 2000 N/s (0.8 N a cycle) ramps it in; the drive applies the shaped force
+    (its truth, within a per mille of the rated torque) and ``u_total`` keeps the law's."""
+    limits = "force_slew = 2000.0\nsoft_start = 0.05\n"
+    spec = _spec(tmp_path, "hapticmaster-pd-classic", limits, duration=0.2)
+    trial = prepare_trial(spec, output=tmp_path / "s.mcap")
+    run = run_direct(trial, truth=True)
+    assert run.result.aborted == ""
+    c = run.recording.cycles
+    sent, asked = c["u_sent"], c["u_total"]
+    step = 2000.0 / trial.plan.rate
+    assert np.max(np.abs(np.diff(sent))) <= step * (1 + 1e-12) and abs(sent[0]) <= step
+    assert abs(asked[0]) > 40.0 and np.sum(sent != asked) > 40  # it asked more than was sent
+    assert np.max(np.abs(sent - asked)) > 30.0
+    truth = run.recording.truth
+    lead = 0.0102  # m/rev: the HapticMaster's (the trial's plant)
+    applied = truth["commanded_torque"] * 2.0 * math.pi / lead  # N at the nut
+    rated = 0.136 * 2.0 * math.pi / lead / 1000.0  # one per mille of the rated torque, N
+    # drive cycle n applies the command controller cycle n - 1 sent
+    assert np.max(np.abs(applied[1 : len(sent)] - sent[:-1])) <= rated
+
+
+def test_the_limits_table_is_read_strictly(tmp_path: Path) -> None:
+    def refused(limits: str) -> ConfigError:
+        with pytest.raises(ConfigError) as err:
+            load_trial(str(_trial_file(tmp_path, "ballscrew-x-pid-none", limits)))
+        assert err.value.source.endswith("ballscrew-x-pid-none-limited.toml")
+        return err.value
+
+    assert refused("folowing_error = 1e-3\n").key in ("limits.folowing_error", "limits")
+    assert refused("stale_cycles = 2.5\n").key == "limits.stale_cycles"
+    assert refused("following_error = 0.0\n").key == "limits.following_error"
+    assert refused("missed_fraction = 1.5\n").key == "limits.missed_fraction"
+    assert refused('velocity = "fast"\n').key == "limits.velocity"
+    given = load_trial(str(_trial_file(tmp_path, "ballscrew-x-pid-none", "stale_cycles = 3\n")))
+    prepared = prepare_trial(given, output=tmp_path / "p.mcap").spec.limits
+    assert prepared["stale_cycles"] == 3
+    # the defaults: 10 % of the sine's 20 mm span; the 000 structure's 1 m/min sine
+    assert prepared["following_error"] == pytest.approx(2e-3)
+    assert prepared["velocity"] == pytest.approx(1.25 * 0.0166667 + 10 / 2000 * 7492.7 / 2470.13, rel=1e-3)
+
+
+def test_a_drive_on_a_bus_needs_the_limits_no_plant_gives(tmp_path: Path) -> None:
+    real = BusSpec(interface="virtual")
+    spec = load_trial("ballscrew-x-pid-none").with_overrides(bus=real, rate=2000.0)
+    with pytest.raises(ConfigError) as err:
+        prepare_trial(spec, output=tmp_path / "r.mcap")
+    assert err.value.key == "limits.velocity" and "[bus]" in err.value.expected
