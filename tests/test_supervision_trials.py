@@ -123,7 +123,9 @@ def test_the_limits_table_is_read_strictly(tmp_path: Path) -> None:
     assert prepared["stale_cycles"] == 3
     # the defaults: 10 % of the sine's 20 mm span; the 000 structure's 1 m/min sine
     assert prepared["following_error"] == pytest.approx(2e-3)
-    assert prepared["velocity"] == pytest.approx(1.25 * 0.0166667 + 10 / 2000 * 7492.7 / 2470.13, rel=1e-3)
+    assert prepared["velocity"] == pytest.approx(
+        1.25 * 0.0166667 + 10 / 2000 * 7492.7 / 2470.13, rel=1e-3
+    )
 
 
 def test_a_drive_on_a_bus_needs_the_limits_no_plant_gives(tmp_path: Path) -> None:

@@ -95,8 +95,9 @@ def test_stale_feedback_trips_beyond_its_share_of_the_window() -> None:
     verdicts = [axis.check(k, 0.0, 0.0, 0.0, not s, 0.0) for k, s in enumerate(stale)]
     first = next(k for k, v in enumerate(verdicts) if v)
     assert first == 24  # the window is full at the 25th cycle
-    assert "28% of the last 25 cycles without fresh feedback (limits.stale_fraction 20%)" in (
-        verdicts[first]
+    assert (
+        "28% of the last 25 cycles without fresh feedback (limits.stale_fraction 20%)"
+        in (verdicts[first])
     )
     axis = _axis(stale_fraction=0.2, window=0.01)
     every_fifth = [axis.check(k, 0.0, 0.0, 0.0, k % 5 != 0, 0.0) for k in range(200)]
@@ -154,8 +155,9 @@ def test_missed_deadlines_trip_beyond_their_share_of_the_windows_periods() -> No
     verdicts = [monitor.cycle_ended(k, 4 if k % 10 == 9 else 0) for k in range(300)]
     first = next(k for k, v in enumerate(verdicts) if v)
     assert first == 19
-    assert "32% of the last 25 periods missed their deadline (limits.missed_fraction 20%)" in (
-        verdicts[first]
+    assert (
+        "32% of the last 25 periods missed their deadline (limits.missed_fraction 20%)"
+        in (verdicts[first])
     )
 
 

@@ -65,6 +65,8 @@ MIN_SILENCE = 0.1
 
 QUICK_STOP_TIME = 0.5
 """[s] of cycles a quick stop after a trip gets to complete before the caller disables."""
+QUICK_STOP_WALL_TIME = 2.0
+"""[s] of wall time the quick stop's cycles take at most (lockstep cycles are not periods)."""
 
 
 class StopSignal(Protocol):
@@ -309,8 +311,9 @@ class CyclicMaster:
     def _quick_stop(self) -> None:
         """After a trip: every drive its quick stop; then cycles (SYNC, zero torque with the
         quick-stop controlword, paced as the run was) until every drive has left QUICK STOP
-        ACTIVE (its stop done) or ``QUICK_STOP_TIME`` of cycles passed. Best effort: a drive
-        that does not answer is left to the caller's disable."""
+        ACTIVE (its stop done), ``QUICK_STOP_TIME`` of cycles passed or
+        ``QUICK_STOP_WALL_TIME`` of wall time. Best effort: a drive that does not answer is
+        left to the caller's disable."""
         links, port = self.links, self.port
         for link in links:
             with contextlib.suppress(LinkError):
@@ -318,8 +321,10 @@ class CyclicMaster:
         sync_data = codec.encode_sync()
         realtime = self.mode is Mode.REALTIME
         wait = 0.7 * self.period if realtime else self.feedback_timeout
-        deadline = port.clock()
+        deadline = start = port.clock()
         for _ in range(math.ceil(QUICK_STOP_TIME / self.period)):
+            if port.clock() - start > QUICK_STOP_WALL_TIME:
+                return  # a drive that no longer answers: lockstep would wait a timeout a cycle
             if realtime:
                 self._wait_until(deadline)
                 deadline = max(deadline + self.period, port.clock())

@@ -11,7 +11,9 @@ controller. The results equal the lockstep engine's for the same trial and seed,
 recording (when asked for) holds the controller cycles, the drive's truth and the metadata
 (``engine = "direct"``) and the log of its events (start, power-state changes of the drive's
 statusword, the EMCY of a fault as the drive would send it, end), and its frames and PDO topics
-are empty.
+are empty. The controller side's supervision is the same too (:mod:`hil.control.supervisor`,
+through the controller): a trip gives every drive its quick stop, then its disable, and ends
+the run with the reason (no deadlines here: nothing runs on the wall clock).
 """
 
 from __future__ import annotations

@@ -215,15 +215,17 @@ def _peak_force(spec: TrialSpec) -> float:
     return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
 
 
-def _moving_mass(spec: TrialSpec) -> float:
-    """The emulated plant's moving mass at the nut [kg]: every rotating inertia through the
-    lead (J (2 pi / p)^2) and the load, as :mod:`drive_emulator.mechanics` reflects them."""
+def _preset_force_and_mass(spec: TrialSpec) -> tuple[float, float]:
+    """The emulated plant's peak force [N] and moving mass [kg] at the nut, from its untouched
+    preset (the controller side does not see the overrides): the amplifier's torque through
+    the lead; every rotating inertia reflected through the lead (J (2 pi / p)^2) plus the
+    load, as :mod:`drive_emulator.mechanics` reflects them."""
     from drive_emulator.presets import load_preset
 
-    axis = load_preset(spec.plant, spec.plant_overrides).axis(spec.axis or first_axis(spec))
+    axis = load_preset(spec.plant).axis(spec.axis or first_axis(spec))
     radius = axis.transmission.lead / (2.0 * math.pi)
     inertia = axis.motor.rotor_inertia + axis.transmission.screw_inertia
-    return inertia / radius**2 + axis.transmission.load_mass
+    return axis.motor.max_torque / radius, inertia / radius**2 + axis.transmission.load_mass
 
 
 REFERENCE_SAMPLES = 20_000
@@ -243,7 +245,8 @@ def _reference_bounds(reference: Reference, h: float) -> tuple[tuple[float, floa
 
 def _resolved_limits(spec: TrialSpec, reference: Reference, h: float) -> TrialSpec:
     """The trial (one axis) with every key of its limits: the ``[limits]`` given, the others
-    by :func:`~hil.control.supervisor.default_limits` of its plant and reference. A drive on
+    by :func:`~hil.control.supervisor.default_limits` of its plant (the preset, without the
+    overrides the controller side does not see) and its reference. A drive on
     a bus has no plant here: its ``velocity`` and ``force_slew`` must be given.
 
     :raises ConfigError: naming ``limits.KEY``.
@@ -251,7 +254,7 @@ def _resolved_limits(spec: TrialSpec, reference: Reference, h: float) -> TrialSp
     given = dict(spec.limits)
     span, peak_velocity = _reference_bounds(reference, h)
     if spec.bus is None:
-        peak_force, mass = _peak_force(spec), _moving_mass(spec)
+        peak_force, mass = _preset_force_and_mass(spec)
     else:
         missing = [k for k in ("velocity", "force_slew") if k not in given]
         if missing:

@@ -5,9 +5,11 @@ drive answers with feedback; the recording taps (:class:`hil.recording.trial_tap
 record every CAN frame, every controller cycle and (emulated drive) the drive's ground truth.
 The recorder never blocks the loop.
 
-Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary;
-then, whatever happened, the drive gets zero torque and is disabled, the emulator is stopped
-and the recording is finished (with what the run came to, metadata record ``"run"``).
+Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary,
+and so does a trip of the controller side's supervision (:mod:`hil.control.supervisor`: a
+quick stop first, the reason the result's ``aborted``); then, whatever happened, the drive
+gets zero torque and is disabled, the emulator is stopped and the recording is finished (with
+what the run came to, metadata record ``"run"``).
 """
 
 from __future__ import annotations
