@@ -241,7 +241,11 @@ def test_a_trial_whose_emulated_drive_dies_aborts_with_a_message_and_keeps_the_f
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 1
     last = stderr.strip().splitlines()[-1]
-    assert last.startswith("Error: trial aborted: node 1: no feedback for 25 cycles in a row")
+    # the controller side's supervision notices first (stale feedback), then the drive's exit
+    assert last.startswith(
+        "Error: trial aborted: supervision: node 1: no fresh feedback for 6 cycles in a row "
+        "(limits.stale_cycles 5) at cycle "
+    )
     assert "emulated drive exited with status -9" in last
     assert "stopped after" in stdout
     rec = read_recording(out)

@@ -332,6 +332,8 @@ class CyclicMaster:
                 link.begin_cycle()
             port.send(self.sync_cob_id, sync_data)
             port.wait_for(self._all_fed, wait)
+            if not any(link.has_feedback() for link in links):
+                return  # no drive answers: none is braking on our cycles
             if not any(_stopping(link.feedback().statusword) for link in links):
                 return
             for link in links:
