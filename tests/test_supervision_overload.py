@@ -4,15 +4,16 @@ axis (the emulated drive's ground truth) within the following-error limit all al
 by the drive's position limit (EMCY 0x8612) or any other fault of the drive.
 
 The starvation: this test stops the ``hil run`` process (the controller; the emulated drive is
-its child, another process that keeps running) with SIGSTOP for 14-18 ms every 20-60 ms and
+its child, another process that keeps running) with SIGSTOP for 25-35 ms every 20-60 ms and
 lets it go on with SIGCONT. Stopping the process is decisive where CPU hogs are not: a hog
 shares the cores with the drive too and, on a host already loaded, adds to a load of unknown
 size; a stopped process gets no CPU at all, whatever else runs. Each stop is longer than 5
-periods of the 500 Hz loop (the missed-deadline limit: 7 to 9 deadlines missed in a row) and
-shorter than the drive's SYNC watchdog (20 periods, 40 ms), so the controller side must trip
-before the drive would; on a host too loaded to hold 500 Hz at all, it trips anyway, on its
-own deadlines. The 000 ball screw's PID runs at 500 Hz here (its 2000 Hz preset rate would
-leave the drive's watchdog 10 ms, below a stop that decides the controller's trip).
+periods of the 250 Hz loop (the missed-deadline limit: 7 to 9 deadlines missed in a row) and
+well shorter than the drive's SYNC watchdog (20 periods, 80 ms: a stop that oversleeps on a
+loaded host still leaves it tens of ms), so the controller side must trip before the drive
+would; on a host too loaded to hold 250 Hz at all, it trips anyway, on its own deadlines. The
+000 ball screw's PID runs at 250 Hz here (stable, 0.26 mm peak error; its 2000 Hz preset
+rate would leave the drive's watchdog 10 ms, below a stop that decides the controller's trip).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from hil.trial.spec import load_trial
 
 REPO = Path(__file__).resolve().parents[1]
 TRIAL = "ballscrew-x-pid-none"
-RATE = 500.0
+RATE = 250.0
 QUICK_STOP = bytes.fromhex("2b40600002000000")  # SDO download 0x6040 = 0x0002 (node 1)
 SHUTDOWN = bytes.fromhex("2b40600006000000")
 
@@ -55,7 +56,7 @@ def _starve(proc: subprocess.Popen[str], out: Path, seed: int = 1) -> int:
         except ProcessLookupError:
             break
         try:
-            time.sleep(rng.uniform(0.014, 0.018))
+            time.sleep(rng.uniform(0.025, 0.035))
         finally:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(proc.pid, signal.SIGCONT)

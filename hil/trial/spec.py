@@ -19,7 +19,6 @@ from typing import Any
 
 from drive_emulator.overrides import PlantOverrides, parse_overrides
 from drive_emulator.preset_files import preset_path
-from hil.control.supervisor import LIMIT_KEYS, LIMIT_UNITS
 from hil.link.mode import Mode
 from hil.link.pdo_plan import PLANS
 from kernel.errors import ConfigError
@@ -205,6 +204,9 @@ def _limits(root: Table) -> dict[str, Any]:
     table = root.table("limits", required=False)
     if table is None:
         return {}
+    # here, not at the top: a trial is checked before the controllers (numpy) are loaded
+    from hil.control.supervisor import LIMIT_KEYS, LIMIT_UNITS
+
     given: dict[str, Any] = {}
     for key in LIMIT_KEYS:
         if not table.has(key):
