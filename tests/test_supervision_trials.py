@@ -17,10 +17,11 @@ from click.testing import CliRunner
 from hil.cli.main import cli
 from hil.recording import read_recording
 from hil.recording.log_topic import LogLevel
+from hil.reference.factory import build_reference
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
-from hil.trial.spec import BusSpec, TrialSpec, load_trial, trial_path
+from hil.trial.spec import BusSpec, TrialSpec, load_trial, trial_names, trial_path
 from kernel.errors import ConfigError
 
 QUICK_STOP = bytes.fromhex("2b40600002000000")  # SDO download 0x6040 = 0x0002 (node 1)
@@ -134,3 +135,23 @@ def test_a_drive_on_a_bus_needs_the_limits_no_plant_gives(tmp_path: Path) -> Non
     with pytest.raises(ConfigError) as err:
         prepare_trial(spec, output=tmp_path / "r.mcap")
     assert err.value.key == "limits.velocity" and "[bus]" in err.value.expected
+
+
+@pytest.mark.parametrize("name", [n for n in trial_names() if n.startswith(("ballscrew", "xy"))])
+def test_the_ball_screw_and_xy_trials_keep_their_references_inside_position_limits(
+    name: str,
+) -> None:
+    """Every ball-screw and XY trial has the drive's software limits, and its reference (every
+    axis') stays inside them by more than twice its default following-error limit, so that a
+    trip at that limit leaves the drive's limit as far again."""
+    spec = load_trial(name)
+    assert spec.position_limits is not None
+    low, high = spec.position_limits
+    reference = build_reference(spec.reference_kind, spec.reference, spec.source)
+    axes = [reference.path.axis(i) for i in range(2)] if spec.axes else [reference]
+    for axis in axes:
+        t = np.arange(0.0, axis.duration, 0.01)
+        x = np.array([axis.sample(ti).position for ti in t])
+        span = float(x.max() - x.min())
+        following = max(1e-3, 0.1 * span)
+        assert low + 2 * following < x.min() and x.max() < high - 2 * following
