@@ -118,7 +118,8 @@ class CycleStats:
     slack: list[float] = field(default_factory=list)
     wall_time: float = 0.0
     aborted: str = ""
-    """Why the run ended before its last cycle on its own (a drive faulted or fell silent)."""
+    """Why the run ended before its last cycle on its own (a limit of the supervision tripped,
+    a drive faulted or fell silent)."""
 
     @property
     def cycles_per_second(self) -> float:
