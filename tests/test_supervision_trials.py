@@ -49,7 +49,7 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
     bus = run_trial(spec, output=tmp_path / "b.mcap")
     assert bus.aborted == direct.aborted
     assert bus.aborted.startswith("supervision: node 1: following error ")
-    assert bus.aborted.endswith(f"beyond 50.0 µm (limits.following_error) at cycle {bus.cycles}")
+    assert bus.aborted.endswith(f"beyond 50.00 µm (limits.following_error) at cycle {bus.cycles}")
     assert bus.cycles == direct.cycles < bus.planned_cycles
     recording = read_recording(bus.output)
     errors = recording.cycles["error"]
@@ -80,7 +80,7 @@ def test_hil_run_exits_non_zero_with_the_trips_reason_on_one_line(tmp_path: Path
     )
     assert result.exit_code == 1, result.output
     line = next(x for x in result.output.splitlines() if x.startswith("Error:"))
-    assert "supervision: node 1: velocity " in line and "beyond 5.0 mm/s (limits.velocity)" in line
+    assert "supervision: node 1: velocity " in line and "beyond 5.00 mm/s (limits.velocity)" in line
     assert "Traceback" not in result.output and out.exists()
 
 

@@ -63,7 +63,7 @@ def test_the_following_error_trips_just_beyond_its_limit_naming_it_the_value_and
     assert axis.check(0, 0.0, -0.999e-3, 0.0, True, 1.0) == ""
     reason = axis.check(7, 0.0, -1.0015e-3, 0.0, True, 1.0)
     assert reason == (
-        "supervision: node 3: following error 1001.5 µm beyond 1000.0 µm "
+        "supervision: node 3: following error 1001.50 µm beyond 1000.00 µm "
         "(limits.following_error) at cycle 7"
     )
     assert _axis().check(0, math.nan, 0.0, 0.0, True, 1.0).startswith("supervision")
@@ -72,7 +72,7 @@ def test_the_following_error_trips_just_beyond_its_limit_naming_it_the_value_and
 def test_the_velocity_trips_beyond_its_limit_either_way() -> None:
     axis = _axis(velocity=0.2)
     assert axis.check(0, 0.0, 0.0, -0.2, True, 0.0) == ""
-    assert "velocity -200.1 mm/s beyond 200.0 mm/s (limits.velocity) at cycle 1" in axis.check(
+    assert "velocity -200.10 mm/s beyond 200.00 mm/s (limits.velocity) at cycle 1" in axis.check(
         1, 0.0, 0.0, -0.2001, True, 0.0
     )
 

@@ -200,12 +200,12 @@ class AxisSupervisor:
         error = ref_position - position
         if not abs(error) <= limits.following_error:  # NaN trips too
             return self._trip(
-                k, f"following error {error * 1e6:.1f} µm beyond "
-                f"{limits.following_error * 1e6:.1f} µm (limits.following_error)",
+                k, f"following error {error * 1e6:.2f} µm beyond "
+                f"{limits.following_error * 1e6:.2f} µm (limits.following_error)",
             )  # fmt: skip
         if not abs(velocity) <= limits.velocity:
             return self._trip(
-                k, f"velocity {velocity * 1e3:.1f} mm/s beyond {limits.velocity * 1e3:.1f} "
+                k, f"velocity {velocity * 1e3:.2f} mm/s beyond {limits.velocity * 1e3:.2f} "
                 "mm/s (limits.velocity)",
             )  # fmt: skip
         if not math.isfinite(force):
