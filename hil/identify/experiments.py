@@ -104,8 +104,9 @@ def _option(setup: Setup, key: str, default: Any) -> Any:
 
 def _base_trial(setup: Setup, name: str) -> dict[str, Any]:
     """The trial table every experiment starts from: the plant (or the base trial's plant and
-    bus), its seed and overrides, the controller (the base trial's, else 002's PD on the
-    HapticMaster; another plant needs a trial file for its controller)."""
+    bus, position limits and ``[limits]``), its seed and overrides, the controller (the base
+    trial's, else 002's PD on the HapticMaster; another plant needs a trial file for its
+    controller)."""
     base = setup.base
     data: dict[str, Any] = {"name": name, "plant": setup.plant, "seed": setup.seed}
     controller = dict(DEFAULT_CONTROLLER)
@@ -116,6 +117,8 @@ def _base_trial(setup: Setup, name: str) -> dict[str, Any]:
             data["rate"] = base.rate
         if base.position_limits is not None:
             data["position_limits"] = list(base.position_limits)
+        if base.limits:  # the machine's limits (a real drive must give some: no plant here)
+            data["limits"] = dict(base.limits)
         data["pdo"] = base.pdo
         data["node_id"] = base.node_id
         if base.axis:
