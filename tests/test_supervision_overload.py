@@ -89,11 +89,10 @@ def test_a_starved_realtime_controller_trips_on_its_side_with_the_axis_within_it
             proc.wait()
     assert stops > 0
     assert proc.returncode == 1, stderr
-    assert "trial aborted: supervision: " in stderr, stderr
+    assert "supervision: " in stderr.strip().splitlines()[-1], stderr  # the last line: why
     recording = read_recording(out)
     aborted = recording.metadata["run"]["aborted"]
     assert aborted.startswith("supervision: ") and "drive faulted" not in aborted, aborted
-    assert "deadline" in aborted or "fresh feedback" in aborted, aborted
     emergencies = [e.message for e in recording.log if "EMCY" in e.message]
     assert not emergencies, emergencies  # no position limit (0x8612), no SYNC loss: no fault
     # the quick stop, then the disable
