@@ -7,10 +7,11 @@ The recorder never blocks the loop.
 
 Stopping: ``stop`` (set by the CLI on Ctrl-C and SIGTERM) ends the loop at a cycle boundary,
 or the start-up between two of its steps (the recording and the bus opened, the emulator
-started, each drive connected, configured, enabled); then, whatever happened, the drive gets
-zero torque and is disabled, the emulator is stopped and the recording is finished (with what
-the run came to and how it ended, metadata record ``"run"``:
-:class:`hil.recording.run_summary.RunOutcome`).
+started, each drive connected, configured, enabled), and so does a trip of the controller
+side's supervision (:mod:`hil.control.supervisor`: a quick stop first, the reason the result's
+``aborted``); then, whatever happened, the drive gets zero torque and is disabled, the emulator
+is stopped and the recording is finished (with what the run came to and how it ended, metadata
+record ``"run"``: :class:`hil.recording.run_summary.RunOutcome`).
 """
 
 from __future__ import annotations
@@ -77,8 +78,9 @@ class TrialResult:
     rate: float = math.nan
     """Cycle rate [Hz]."""
     aborted: str = ""
-    """Why the trial ended early on its own (the drive faulted or fell silent; the emulator
-    died), empty otherwise; a stop by the operator is not an abort."""
+    """Why the trial ended early on its own (a limit of the controller side's supervision
+    tripped, ``supervision: ...``; the drive faulted or fell silent; the emulator died), empty
+    otherwise; a stop by the operator is not an abort."""
     realtime: dict[str, str] = field(default_factory=dict)
     """Realtime: what the host granted the loop and the deadline statistics (the
     ``"realtime"`` record without the pre-flight's part); empty in lockstep."""
@@ -263,7 +265,8 @@ def _run(
             _checkpoint(stop)
             link.enable()
         _checkpoint(stop)
-        stats = _Cycles(trial, taps).run(master, stop, progress)
+        peak_forces = [link.force_limit for link in links]
+        stats = _Cycles(trial, taps, peak_forces).run(master, stop, progress)
         if not lockstep:
             realtime |= deadline_metadata(stats)
         faulted, fault_codes = _faults(links)
@@ -318,10 +321,10 @@ def _exit_problems(emulator: EmulatedDriveProcess) -> list[str]:
 class _Cycles:
     """The controller and the observer of one trial's cycle loop on the bus."""
 
-    def __init__(self, trial: PreparedTrial, taps: TrialTaps) -> None:
+    def __init__(self, trial: PreparedTrial, taps: TrialTaps, peak_forces: Sequence[float]) -> None:
         self.trial = trial
         self.taps = taps
-        self.controller = AxesController(trial)
+        self.controller = AxesController(trial, peak_forces)
 
     def run(
         self, master: CyclicMaster, stop: StopSignal | None, progress: Progress | None
@@ -337,8 +340,9 @@ class _Cycles:
                 progress(record.index + 1, cycles)
 
         stats = master.run(
-            self.control, cycles, stop=stop, observer=observe, before_sync=self.taps.cycle_starting
-        )
+            self.control, cycles, stop=stop, observer=observe,
+            before_sync=self.taps.cycle_starting, supervision=self.controller,
+        )  # fmt: skip
         self.taps.cycles_ended()
         return stats
 
