@@ -242,7 +242,8 @@ def test_a_trial_whose_emulated_drive_dies_aborts_with_a_message_and_keeps_the_f
         and run["outcome_reason"] == last[len("Error: trial aborted: ") :]
     )
     assert (
-        f"\noutcome             ABORTED after {len(rec.cycles)} of 30000 cycles: node 1" in stdout
+        f"\noutcome             ABORTED after {len(rec.cycles)} of 30000 cycles: supervision: "
+        "node 1: no fresh feedback" in stdout
     )
 
 

@@ -78,6 +78,11 @@ class DriveDescription:
     product_code: int | None = None
     torque_limit: float | None = None
     position_limits: tuple[float, float] | None = None
+    velocity_limit: float | None = None
+    """[m/s] at the nut: the controller side's speed limit for this machine (``limits.velocity``
+    of a trial on it, unless the trial gives its own)."""
+    force_slew_limit: float | None = None
+    """[N/s] at the nut: the controller side's force slew limit (``limits.force_slew``)."""
     sync_loss_limit: tuple[int, int] | None = None
     writes: tuple[tuple[int, int, int], ...] = ()
     """Manufacturer objects written at configure: (index, subindex, value)."""
@@ -241,8 +246,12 @@ def load_description(path: Path) -> DriveDescription:
         raise units.error("polarity", "1 or -1, got 0")
     units.finish()
     limits = root.table("limits", required=False)
-    torque = position = None
+    torque = position = velocity = slew = None
     if limits is not None:
+        if limits.has("velocity"):
+            velocity = limits.number("velocity", above=0.0, unit="m/s")
+        if limits.has("force_slew"):
+            slew = limits.number("force_slew", above=0.0, unit="N/s")
         torque = limits.number("torque", above=0.0, unit="N m") if limits.has("torque") else None
         if limits.has("position"):
             low, high = limits.numbers("position", length=2, unit="m")
@@ -255,7 +264,8 @@ def load_description(path: Path) -> DriveDescription:
     return DriveDescription(
         source=source, eds=eds, node_id=node_id, rated_torque=rated, counts_per_rev=counts,
         feed_per_rev=feed, polarity=polarity, vendor_id=vendor, product_code=product,
-        torque_limit=torque, position_limits=position, sync_loss_limit=sync_loss, writes=writes,
+        torque_limit=torque, position_limits=position, velocity_limit=velocity,
+        force_slew_limit=slew, sync_loss_limit=sync_loss, writes=writes,
     )  # fmt: skip
 
 

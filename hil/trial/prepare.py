@@ -250,11 +250,14 @@ def _reference_bounds(reference: Reference, h: float) -> tuple[tuple[float, floa
     return (min(positions), max(positions)), max(abs(s.velocity) for s in samples)
 
 
-def _resolved_limits(spec: TrialSpec, reference: Reference, h: float) -> TrialSpec:
+def _resolved_limits(
+    spec: TrialSpec, reference: Reference, h: float, description: DriveDescription | None
+) -> TrialSpec:
     """The trial (one axis) with every key of its limits: the ``[limits]`` given, the others
     by :func:`~hil.control.supervisor.default_limits` of its plant (the preset, without the
-    overrides the controller side does not see) and its reference. A drive on
-    a bus has no plant here: its ``velocity`` and ``force_slew`` must be given.
+    overrides the controller side does not see) and its reference. A drive on a bus has no
+    plant here: its ``velocity`` and ``force_slew`` must be given, by the trial or by the
+    drive's description (its ``[limits]``, the machine's).
 
     :raises ConfigError: naming ``limits.KEY``.
     """
@@ -263,11 +266,16 @@ def _resolved_limits(spec: TrialSpec, reference: Reference, h: float) -> TrialSp
     if spec.bus is None:
         peak_force, mass = _preset_force_and_mass(spec)
     else:
+        if description is not None and spec.drive is not None:
+            described = {"velocity": description.velocity_limit,
+                         "force_slew": description.force_slew_limit}  # fmt: skip
+            given = {k: v for k, v in described.items() if v is not None} | given
         missing = [k for k in ("velocity", "force_slew") if k not in given]
         if missing:
             raise ConfigError(
-                spec.source, f"limits.{missing[0]}", "a value for a drive on a [bus]: its "
-                "plant is unknown here, so no default can be derived from it",
+                spec.source, f"limits.{missing[0]}", "a value for a drive on a [bus] (in the "
+                "trial, or in the drive description's [limits]): its plant is unknown here, "
+                "so no default can be derived from it",
             )  # fmt: skip
         peak_force, mass = given["force_slew"] * h, 1.0  # velocity and slew given: unused
     defaults = default_limits(
@@ -323,10 +331,10 @@ def prepare_trial(
     if spec.axes:
         check_stand_in(spec)
     law, spec = _law(spec, reference, h)
-    if not spec.axes:
-        spec = _resolved_limits(spec, reference, h)
     pdo = PLANS[spec.pdo]
     description, spec, pdo = _described(spec, pdo)
+    if not spec.axes:
+        spec = _resolved_limits(spec, reference, h, description)
     emulated = spec.bus is None
     if bus_config is not None:
         config = bus_config
@@ -454,7 +462,7 @@ def _with_axes(trial: PreparedTrial, h: float, base_dir: Path | None) -> Prepare
             except ConfigError as err:
                 raise with_source(err, spec.source) from err
         law, one = _law(one, reference, h)
-        one = _resolved_limits(one, reference, h)
+        one = _resolved_limits(one, reference, h, None)  # a description is one drive
         axes.append(replace(trial, spec=one, reference=reference, law=law))
     # the parameters each compensator got (the identified ones, for a kind alone), recorded
     resolved = tuple(
