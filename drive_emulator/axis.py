@@ -52,6 +52,12 @@ class EmulatedAxis(Protocol):
         """Largest torque the amplifier can produce [N m] (peak current times Kt)."""
         ...
 
+    @property
+    def inertia(self) -> float:
+        """Inertia the motor moves [kg m^2]: rotor, screw and load reflected through the lead
+        (what a drive's autotuning finds; its own stop ramps are tuned to it)."""
+        ...
+
     def command_torque(self, torque: float) -> None:
         """Set the torque command [N m] that takes effect (after latency) in the next cycle."""
         ...

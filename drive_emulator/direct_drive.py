@@ -5,15 +5,17 @@ same :class:`~drive_emulator.cycle_node.DriveCycle` on the same object store, po
 machine and axis, stepped by calls instead of frames: :meth:`DirectDrive.sync` is what a SYNC
 does to a drive whose synchronous RPDO carried ``target`` (the target torque 0x6071, clamped
 to +-0x6072 in OPERATION ENABLED with mode 10, the axis advanced by 0x1006, the feedback in
-0x6064/0x606C/0x6077, the monitors run). A fault takes the node's transition 13: torque off
-at once, the error latched, FAULT at the next SYNC. There is no NMT, SDO, PDO, heartbeat or
-SYNC watchdog: nothing of the cycle's numbers depends on them.
+0x6064/0x606C/0x6077, the monitors run). A fault takes the node's transition 13: the error
+latched, the fault reaction 0x605E (braking to standstill, or torque off), FAULT at the SYNC
+after it ended; :meth:`DirectDrive.disable` lets a reaction under way run to its end, as a
+drive does without its master. There is no NMT, SDO, PDO, heartbeat or SYNC watchdog: nothing
+of the cycle's numbers depends on them.
 """
 
 from __future__ import annotations
 
 from drive_emulator.axis import EmulatedAxis
-from drive_emulator.cycle_node import DriveCycle
+from drive_emulator.cycle_node import STANDSTILL_VELOCITY, DriveCycle
 from drive_emulator.emcy_node import Fault
 from drive_emulator.od_node import ObjectStore
 from drive_emulator.state_machine import PowerStateMachine
@@ -23,6 +25,9 @@ from protocols.datatypes import Value
 from protocols.od import Index, load
 from protocols.truth import AxisTruth
 
+REACTION_CYCLES_AT_MOST = 100_000
+"""Cycles a fault reaction may take at the end of a run before the torque is removed."""
+
 
 class DirectDrive:
     """One emulated CiA 402 drive (CST) of node ``node_id`` stepping ``axis``; objects are read
@@ -30,7 +35,7 @@ class DirectDrive:
     SDO download has them)."""
 
     def __init__(
-        self, node_id: int, axis: EmulatedAxis, *, standstill_velocity: float = 0.01
+        self, node_id: int, axis: EmulatedAxis, *, standstill_velocity: float = STANDSTILL_VELOCITY
     ) -> None:
         self.node_id = node_id
         self._axis = axis
@@ -70,6 +75,8 @@ class DirectDrive:
         modes of operation 0x6060 is mirrored in 0x6061 as the node does."""
         entry = self._store.entry(index, subindex)
         self._store.check(entry, value)
+        if isinstance(value, int):
+            self._cycle.check_write(index, subindex, value)
         self._store.write(entry, value, checked=True)
         if index == Index.MODES_OF_OPERATION:
             self._store.put(Index.MODES_OF_OPERATION_DISPLAY, 0, value)
@@ -82,7 +89,15 @@ class DirectDrive:
             self._power.controlword(int(command), option)
 
     def disable(self) -> None:
-        """Controlword 0x0006 (shutdown): torque off."""
+        """Controlword 0x0006 (shutdown): torque off. A fault reaction under way first runs to
+        its end (FAULT), at most :data:`REACTION_CYCLES_AT_MOST` more cycles of zero target."""
+        for _ in range(REACTION_CYCLES_AT_MOST):
+            if self._power.state is not PowerState.FAULT_REACTION_ACTIVE:
+                break
+            self.sync(0)
+        if self._power.state is PowerState.FAULT_REACTION_ACTIVE:  # never came to rest
+            self._cycle.remove_torque()
+            self._power.fault_reaction_complete()
         option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
         self._store.put(Index.CONTROLWORD, 0, int(ControlCommand.SHUTDOWN))
         self._power.controlword(int(ControlCommand.SHUTDOWN), option)
@@ -90,11 +105,12 @@ class DirectDrive:
     def sync(self, target: int) -> None:
         """One SYNC with target torque ``target`` [per mille] in force: command, advance,
         feedback, monitors."""
-        self._power.fault_reaction_complete()
+        if self._cycle.fault_reaction_done:
+            self._power.fault_reaction_complete()
         self._store.put(Index.TARGET_TORQUE, 0, target)
         fault = self._cycle.run()
         if fault is not None and self._power.fault():
-            self._cycle.remove_torque()
+            self._cycle.begin_fault_reaction(fault)
             self.fault = fault
 
     def feedback(self) -> tuple[int, int, int]:

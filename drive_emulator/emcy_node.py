@@ -20,11 +20,14 @@ from protocols.od import Index
 
 @dataclass(frozen=True)
 class Fault:
-    """A condition that faults the drive: EMCY code, error-register bits, manufacturer bytes."""
+    """A condition that faults the drive: EMCY code, error-register bits, manufacturer bytes;
+    ``brake``: the fault reaction 0x605E may brake the axis (False when the drive cannot: no
+    feedback to close a loop on, or no SYNC to run its cycle)."""
 
     code: EmcyCode
     register: ErrorRegister
     manufacturer: bytes
+    brake: bool = True
 
 
 def manufacturer_bytes(code: ManufacturerCode, detail: bytes = b"") -> bytes:

@@ -26,6 +26,8 @@ logger = logging.getLogger(__name__)
 
 MAX_BACKLOG = 256
 """Frames handled before a tick at most (see :func:`serve`)."""
+MAX_AGE = 10.0
+"""Longest wait [s] a frame's timestamp is believed (see :func:`frame_age`)."""
 
 
 class StopSignal(Protocol):
@@ -68,16 +70,28 @@ def _handle(
     msg: can.Message,
     after_sync: Callable[[], None] | None,
 ) -> None:
-    """Every node handles ``msg`` and its answers go out; after a SYNC, then the truth hook,
-    then each node prepares its coming cycle (off the SYNC-to-feedback path)."""
+    """Every node handles ``msg`` (with the time it has waited since it arrived) and its answers
+    go out; after a SYNC, then the truth hook, then each node prepares its coming cycle (off the
+    SYNC-to-feedback path)."""
+    age = frame_age(msg)
     for node in nodes:
-        _send(bus, node.handle(msg))
+        _send(bus, node.handle(msg, age))
     synced = [node for node in nodes if node.is_sync(msg)]  # each node's own SYNC (0x1005)
     if synced:
         if after_sync is not None:
             after_sync()
         for node in synced:
             node.prepare_cycle()
+
+
+def frame_age(msg: can.Message, now: float | None = None) -> float:
+    """How long [s] ``msg`` has waited since it arrived: now (``time.time()``) minus its
+    timestamp (the interface's arrival time, epoch seconds), 0 for a frame without one and at
+    most :data:`MAX_AGE` (a clock step cannot make a frame older than that)."""
+    if msg.timestamp <= 0.0:
+        return 0.0
+    age = (time.time() if now is None else now) - msg.timestamp
+    return min(max(age, 0.0), MAX_AGE)
 
 
 def serve(

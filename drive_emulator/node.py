@@ -6,22 +6,35 @@ It does no I/O: :meth:`DriveNode.handle` takes one received frame and returns th
 send, :meth:`DriveNode.tick` does the time-driven work at the injected clock's time; the one
 receive loop that puts a node on a bus is :func:`drive_emulator.host.serve`.
 
-On each SYNC (NMT pre-operational or operational): buffered synchronous RPDOs take effect; the
-target torque 0x6071, clamped to +-0x6072, goes to the axis in OPERATION ENABLED with mode 10
-(zero torque otherwise); the axis advances by 0x1006; its feedback becomes 0x6064, 0x606C and
-0x6077; the monitors run; synchronous TPDOs go out (NMT operational only). Once the SYNC is
-answered the axis may begin the next cycle (:meth:`DriveNode.prepare_cycle`, the time before
-the command latency): a 0x1006 written between two SYNCs then applies from the cycle after.
+On each SYNC (after boot-up, in every NMT state: the drive's cycle follows the SYNC):
+buffered synchronous RPDOs take effect (NMT operational only); the target torque 0x6071,
+clamped to +-0x6072, goes to the axis in OPERATION ENABLED with mode 10 (the drive's own stop
+torque in QUICK STOP ACTIVE and a braking FAULT REACTION ACTIVE, zero otherwise); the axis
+advances by 0x1006; its feedback becomes 0x6064, 0x606C and 0x6077; the monitors run;
+synchronous TPDOs go out (NMT operational only). Once the SYNC is answered the axis may begin
+the next cycle (:meth:`DriveNode.prepare_cycle`, the time before the command latency): a
+0x1006 written between two SYNCs then applies from the cycle after.
 
-Faults (transition 13, torque removed at once, EMCY, 0x603F/0x1001 latched):
-* SYNC loss: in OPERATION ENABLED, more than (0x2000 + 1/2) periods 0x1006 without SYNC since
-  the last one (0x2000 = 0 disables) -> 0x8100, manufacturer byte 0x01, missed periods;
-* software position limit: in OPERATION ENABLED, position beyond 0x607D:1/0x607D:2 and moving
-  further out -> 0x8612 (moving back in, or standing, is allowed so the axis can recover);
-* non-finite plant feedback -> 0x7300.
-FAULT REACTION ACTIVE becomes FAULT at the next SYNC or tick. Transient errors only send an
-EMCY: RPDO too short 0x8210, too long 0x8220 (not processed either way), SYNC with more than one
-data byte 0x8240 (ignored), an RPDO value the object refuses 0x6320 (PDO not processed).
+Faults (transition 13, EMCY, 0x603F/0x1001 latched, then the fault reaction 0x605E: braking
+along a ramp, :mod:`drive_emulator.cycle_node`, FAULT once the axis stands still):
+* SYNC loss: in OPERATION ENABLED or QUICK STOP ACTIVE, more than (0x2000 + 1/2) periods 0x1006
+  of wall time since the last SYNC arrived (0x2000 = 0 disables) -> 0x8100, manufacturer byte
+  0x01, missed periods; torque off at once (no SYNC, no cycle to brake with);
+* software position limit: in OPERATION ENABLED, the braking distance reaching 0x607D:1/2 or
+  beyond it moving further out -> 0x8612 (standing beyond it, or moving back in, is allowed);
+* non-finite plant feedback -> 0x7300, torque off at once;
+* a lost connection with the abort connection option 0x6007 = 1 (see below).
+A braking reaction also ends (torque off) once the SYNC has been silent for
+max(0x2000, :data:`SILENT_REACTION_CYCLES`) periods. Transient errors only send an EMCY: RPDO
+too short 0x8210, too long 0x8220 (not processed either way), SYNC with more than one data byte
+0x8240 (ignored), an RPDO value the object refuses 0x6320 (PDO not processed).
+
+Lost connection, acted on in OPERATION ENABLED as 0x6007 says (0 nothing, 1 fault, 2 disable
+voltage, 3 quick stop): leaving NMT OPERATIONAL (stop, pre-operational, resets; fault code
+0x8100, manufacturer byte 0x0A); a heartbeat consumed by 0x1016 not received in time (EMCY
+0x8130); an RPDO not received within its event timer 0x140x:5 once received (EMCY 0x8250 and
+the target torque 0x6071 set to 0). Every watchdog counts from the frames' arrival times
+(:meth:`DriveNode.handle`'s ``age``), not from when a queued frame is processed.
 
 What a master does to reach OPERATION ENABLED in CST (node id n):
 1. wait for the boot-up 0x700+n [00]; in PRE-OPERATIONAL set by SDO (0x600+n) the cycle
@@ -49,7 +62,8 @@ from collections.abc import Callable
 import can
 
 from drive_emulator.axis import EmulatedAxis
-from drive_emulator.cycle_node import DriveCycle
+from drive_emulator.connection import ConnectionMonitor
+from drive_emulator.cycle_node import STANDSTILL_VELOCITY, DriveCycle
 from drive_emulator.emcy_node import ErrorState, Fault, detail_uint16, manufacturer_bytes
 from drive_emulator.nmt import NmtAction, NmtSlave
 from drive_emulator.od_node import ObjectStore
@@ -67,6 +81,8 @@ from drive_emulator.status import statusword
 from protocols import units
 from protocols.abort_codes import AbortCode
 from protocols.cia402 import (
+    AbortConnectionOption,
+    ControlCommand,
     OperationMode,
     PowerState,
     QuickStopOption,
@@ -74,6 +90,7 @@ from protocols.cia402 import (
 from protocols.codec import (
     NMT_COB_ID,
     Function,
+    NmtCommand,
     NmtState,
     cob_id,
     decode_nmt,
@@ -91,6 +108,9 @@ SUPPORTED_MODES = frozenset({OperationMode.NO_MODE, OperationMode.CYCLIC_SYNCHRO
 COMMUNICATION_OBJECTS = (0x1000, 0x1FFF)
 """Index range reloaded by NMT reset communication."""
 _SYNC_COB_BITS = (1 << 30) | (1 << 29) | 0x1FFF_F800  # producer, 29-bit, reserved
+SILENT_REACTION_CYCLES = 100
+"""Cycle periods without SYNC after which a braking fault reaction ends (0x2000 when larger):
+the emulated axis does not move without the SYNC that steps it."""
 
 
 class DriveNode:
@@ -101,7 +121,7 @@ class DriveNode:
     fault the drive, 0 = off), None for the EDS default; it survives NMT resets like a stored
     parameter;
     clock: monotonic time source [s] for heartbeat, watchdog and SDO timeouts;
-    standstill_velocity: |velocity| [rad/s] under which a quick stop counts as complete;
+    standstill_velocity: the standstill deadband 0x606F [rad/s] at start;
     sdo_timeout: idle time [s] after which a segmented SDO transfer is aborted.
     """
 
@@ -112,7 +132,7 @@ class DriveNode:
         *,
         sync_loss_cycles: int | None = None,
         clock: Callable[[], float] = time.monotonic,
-        standstill_velocity: float = 0.01,
+        standstill_velocity: float = STANDSTILL_VELOCITY,
         sdo_timeout: float = DEFAULT_TIMEOUT,
     ) -> None:
         self._axis = axis
@@ -125,6 +145,7 @@ class DriveNode:
         self._power = PowerStateMachine()
         self._sdo = SdoServer(self._store, timeout=sdo_timeout)
         self._pdo = PdoEngine(self._store)
+        self._connection = ConnectionMonitor(self._store)
         self._cycle = DriveCycle(
             self._store, self._power, axis, standstill_velocity=standstill_velocity
         )
@@ -134,7 +155,7 @@ class DriveNode:
         self._next_heartbeat: float | None = None
         self._last_sync: float | None = None
         self._load_application()
-        self._pdo.reload()
+        self._reload_pdos()
 
     # -- public view ----------------------------------------------------------------------
     @property
@@ -179,10 +200,12 @@ class DriveNode:
             return []
         return self._step(self._boot_up)
 
-    def handle(self, msg: can.Message) -> list[can.Message]:
-        """Process one received frame; return the frames to send in answer. Never raises on
-        malformed traffic; frames the node has no use for are ignored."""
-        return self._step(lambda: self._dispatch(msg), skip_if_unchanged=True)
+    def handle(self, msg: can.Message, age: float = 0.0) -> list[can.Message]:
+        """Process one received frame that arrived ``age`` [s] ago (a frame queued while the
+        node was busy); return the frames to send in answer. Never raises on malformed
+        traffic; frames the node has no use for are ignored. Supervision (SYNC watchdog,
+        heartbeat consumer, RPDO deadlines) counts from the arrival."""
+        return self._step(lambda: self._dispatch(msg, self._now - age), skip_if_unchanged=True)
 
     def tick(self) -> list[can.Message]:
         """Time-driven work at ``clock()``: fault reaction, SDO timeout, SYNC watchdog,
@@ -234,7 +257,7 @@ class DriveNode:
     def _emit(self, can_id: int, data: bytes) -> None:
         self._out.append(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
 
-    def _dispatch(self, msg: can.Message) -> None:
+    def _dispatch(self, msg: can.Message, received: float) -> None:
         if not self._nmt.booted or msg.is_error_frame or msg.is_extended_id:
             return
         can_id = msg.arbitration_id
@@ -243,8 +266,10 @@ class DriveNode:
             self._on_remote(can_id)
         elif can_id == NMT_COB_ID:
             self._on_nmt(data)
-        elif can_id == self._sync_cob_id() and self._nmt.emcy_allowed:
-            self._on_sync(data)
+        elif can_id == self._sync_cob_id():
+            self._on_sync(data, received)
+        elif self._connection.watches(can_id):
+            self._connection.heartbeat(can_id, received)
         elif can_id == cob_id(Function.SDO_RX, self.node_id) and self._nmt.sdo_allowed:
             response = self._sdo.request(data, self._now)
             if response is not None:
@@ -252,17 +277,19 @@ class DriveNode:
         elif self._nmt.pdo_allowed:
             config = self._pdo.rpdo_for(can_id)
             if config is not None:
-                self._on_rpdo(config, data)
+                self._on_rpdo(config, data, received)
 
     def _timed(self) -> None:
         if not self._nmt.booted:
             return
-        self._power.fault_reaction_complete()
+        self._end_silent_reaction()
+        self._complete_fault_reaction()
         if self._nmt.sdo_allowed:
             abort = self._sdo.tick(self._now)
             if abort is not None:
                 self._emit(cob_id(Function.SDO_TX, self.node_id), abort)
-        self._watchdog()
+        self._watchdog(self._now)
+        self._supervise_connection()
         self._heartbeat()
 
     # -- initialisation and NMT -----------------------------------------------------------
@@ -277,8 +304,9 @@ class DriveNode:
     def _boot_up(self) -> None:
         self._power.initialise()
         self._sdo.reset()
-        self._pdo.reload()
+        self._reload_pdos()
         self._pdo.restart()
+        self._connection.reload_heartbeat()
         self._last_sync = None
         self._nmt.boot()
         self._schedule_heartbeat()
@@ -291,6 +319,8 @@ class DriveNode:
             return
         before = self._nmt.state
         action = self._nmt.command(command, addressed)
+        if before is NmtState.OPERATIONAL and self._nmt.state is not NmtState.OPERATIONAL:
+            self._left_operational(command)
         if action is NmtAction.RESET_APPLICATION:
             self._axis.command_torque(0.0)
             self._load_application()
@@ -302,23 +332,27 @@ class DriveNode:
             self._boot_up()
         elif self._nmt.state is not before:
             self._pdo.restart()
+            self._connection.restart()
             if not self._nmt.sdo_allowed:
                 self._sdo.reset()
-                self._last_sync = None
 
     # -- SYNC and the drive cycle ---------------------------------------------------------
     def _sync_cob_id(self) -> int:
         return self._store.get_int(Index.COB_ID_SYNC) & CAN_ID_MASK
 
-    def _on_sync(self, data: bytes) -> None:
+    def _on_sync(self, data: bytes, received: float) -> None:
+        """The drive's cycle runs on every SYNC after boot-up (its clock follows the SYNC also
+        in NMT STOPPED); RPDOs take effect and TPDOs go out in OPERATIONAL only."""
         if len(data) > 1:
             detail = manufacturer_bytes(ManufacturerCode.SYNC_LENGTH, bytes((len(data),)))
             self._transient(
                 Fault(EmcyCode.UNEXPECTED_SYNC_LENGTH, ErrorRegister.COMMUNICATION, detail)
             )
             return
-        self._last_sync = self._now
-        self._power.fault_reaction_complete()
+        self._watchdog(received)  # the gap before this SYNC, counted from arrivals
+        self._last_sync = received if self._last_sync is None else max(received, self._last_sync)
+        self._complete_fault_reaction()
+        self._supervise_connection()
         if self._nmt.pdo_allowed:
             for config, pending in self._pdo.take_pending():
                 self._apply_rpdo(config, pending)
@@ -331,16 +365,34 @@ class DriveNode:
                 self._emit(can_id, tpdo)
         self._status_fresh = True
 
-    def _watchdog(self) -> None:
+    def _watchdog(self, now: float) -> None:
+        """The SYNC-loss monitor at ``now`` [s], from the arrival of the last SYNC."""
         if self._last_sync is None:
             return
-        fault = self._cycle.sync_lost(self._now - self._last_sync)
+        fault = self._cycle.sync_lost(now - self._last_sync)
         if fault is not None:
             self._last_sync = None
             self._fault(fault)
 
+    def _end_silent_reaction(self) -> None:
+        """A braking fault reaction ends once the SYNC that steps the axis has been silent for
+        max(0x2000, SILENT_REACTION_CYCLES) periods (or never came): torque off."""
+        if self._power.state is not PowerState.FAULT_REACTION_ACTIVE:
+            return
+        if self._cycle.fault_reaction_done:
+            return
+        limit = max(self._store.get_int(Index.SYNC_LOSS_LIMIT), SILENT_REACTION_CYCLES)
+        last = self._last_sync
+        if last is None or self._now - last > (limit + 0.5) * self._cycle.period:
+            self._cycle.remove_torque()
+
+    def _complete_fault_reaction(self) -> None:
+        """FAULT REACTION ACTIVE -> FAULT (14) once the reaction is done."""
+        if self._cycle.fault_reaction_done:
+            self._power.fault_reaction_complete()
+
     # -- PDOs -----------------------------------------------------------------------------
-    def _on_rpdo(self, config: PdoConfig, data: bytes) -> None:
+    def _on_rpdo(self, config: PdoConfig, data: bytes, received: float) -> None:
         if len(data) != config.length:
             code = (
                 EmcyCode.PDO_LENGTH_ERROR
@@ -351,6 +403,7 @@ class DriveNode:
             manufacturer = manufacturer_bytes(ManufacturerCode.RPDO_LENGTH, detail)
             self._transient(Fault(code, ErrorRegister.COMMUNICATION, manufacturer))
             return
+        self._connection.rpdo(config.number, received)
         if config.synchronous:
             self._pdo.buffer(config, data)
         else:
@@ -390,7 +443,7 @@ class DriveNode:
         if not self._power.fault():
             return
         logger.info("node %d: fault 0x%04X", self.node_id, fault.code)
-        self._cycle.remove_torque()
+        self._cycle.begin_fault_reaction(fault)
         self._send_emcy(self._errors.latch(fault.code, fault.register, fault.manufacturer))
 
     def _transient(self, error: Fault) -> None:
@@ -439,6 +492,8 @@ class DriveNode:
             raise SdoAbortError(AbortCode.INVALID_VALUE, index, subindex, "SYNC producer/29-bit id")
         elif index == Index.COB_ID_EMCY:
             check_cob_id_change(entry, self._store.get_int(index), value)
+        elif index == Index.MAX_TORQUE:
+            self._cycle.check_write(index, subindex, value)
         elif index == Index.MODES_OF_OPERATION and value not in SUPPORTED_MODES:
             raise SdoAbortError(AbortCode.INVALID_VALUE, index, subindex, "mode not supported")
         elif index == Index.SOFTWARE_POSITION_LIMIT:
@@ -462,5 +517,54 @@ class DriveNode:
             self._store.put(Index.MODES_OF_OPERATION_DISPLAY, 0, value)
         elif index == Index.PRODUCER_HEARTBEAT_TIME:
             self._schedule_heartbeat()
+        elif index == Index.CONSUMER_HEARTBEAT_TIME:
+            self._connection.reload_heartbeat()
         elif pdo_of_index(index) is not None:
-            self._pdo.reload()
+            self._reload_pdos()
+
+    # -- lost connection (0x6007) ---------------------------------------------------------
+    def _reload_pdos(self) -> None:
+        self._pdo.reload()
+        self._connection.reload_rpdos(self._pdo.rpdos)
+
+    def _supervise_connection(self) -> None:
+        """Heartbeats and RPDOs not received in time: EMCY, the RPDO's torque to zero, 0x6007."""
+        for loss in self._connection.lost(self._now):
+            if loss.rpdo:
+                self._store.put(Index.TARGET_TORQUE, 0, 0)  # the stale command is dropped
+                detail = bytes((loss.rpdo,)) + detail_uint16(loss.time_ms)
+                code, which = EmcyCode.RPDO_TIMEOUT, ManufacturerCode.RPDO_DEADLINE
+            else:
+                detail = bytes((loss.node_id,)) + detail_uint16(loss.time_ms)
+                code, which = EmcyCode.HEARTBEAT_ERROR, ManufacturerCode.HEARTBEAT_LOST
+            self._connection_lost(
+                Fault(code, ErrorRegister.COMMUNICATION, manufacturer_bytes(which, detail))
+            )
+
+    def _left_operational(self, command: NmtCommand) -> None:
+        """NMT stop, pre-operational or a reset while OPERATIONAL: the connection is aborted."""
+        detail = manufacturer_bytes(ManufacturerCode.NMT_STATE_CHANGE, bytes((int(command),)))
+        self._connection_lost(
+            Fault(EmcyCode.COMMUNICATION, ErrorRegister.COMMUNICATION, detail), report=False
+        )
+
+    def _connection_lost(self, fault: Fault, *, report: bool = True) -> None:
+        """The abort connection option 0x6007 in OPERATION ENABLED: none, fault (``fault``
+        latched, the fault reaction), disable voltage or quick stop. ``report``: send the EMCY
+        even when the drive does not fault."""
+        option = self._store.get_int(Index.ABORT_CONNECTION_OPTION_CODE)
+        acting = self._power.torque_enabled and option != AbortConnectionOption.NO_ACTION
+        if acting and option == AbortConnectionOption.FAULT:
+            self._fault(fault)
+            return
+        if report:
+            self._transient(fault)
+        if not acting:
+            return
+        if option == AbortConnectionOption.DISABLE_VOLTAGE:
+            command = ControlCommand.DISABLE_VOLTAGE
+        else:
+            command = ControlCommand.QUICK_STOP
+        self._power.controlword(int(command), self._quick_stop_option())
+        if self._power.state is PowerState.SWITCH_ON_DISABLED:
+            self._cycle.remove_torque()

@@ -150,6 +150,10 @@ class LeadScrewAxis:
     def max_torque(self) -> float:
         return self.params.motor.max_torque
 
+    @property
+    def inertia(self) -> float:
+        return sum(self.chain.masses) * self.radius**2
+
     def command_torque(self, torque: float) -> None:
         self._command = float(torque)
 

@@ -176,3 +176,24 @@ class QuickStopOption(IntEnum):
     def stays_in_quick_stop(self) -> bool:
         """True for 5-8: the drive remains in QUICK STOP ACTIVE once stopped."""
         return self >= QuickStopOption.SLOW_DOWN_RAMP_STAY
+
+
+class FaultReactionOption(IntEnum):
+    """Values of fault reaction option code 0x605E: how the drive stops before FAULT."""
+
+    DISABLE_DRIVE_FUNCTION = 0  # torque off at once, the axis coasts
+    SLOW_DOWN_RAMP = 1  # profile deceleration 0x6084
+    QUICK_STOP_RAMP = 2  # quick stop deceleration 0x6085
+    CURRENT_LIMIT = 3  # at the torque limit 0x6072
+    VOLTAGE_LIMIT = 4  # at the voltage limit
+
+
+class AbortConnectionOption(IntEnum):
+    """Values of abort connection option code 0x6007: what the drive does in OPERATION ENABLED
+    when the connection to its master is lost (heartbeat, RPDO deadline, NMT state change out
+    of OPERATIONAL)."""
+
+    NO_ACTION = 0
+    FAULT = 1  # fault signal: the fault reaction 0x605E, then FAULT
+    DISABLE_VOLTAGE = 2  # disable voltage command: torque off, SWITCH ON DISABLED
+    QUICK_STOP = 3  # quick stop command: the quick stop 0x605A

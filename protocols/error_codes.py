@@ -53,3 +53,6 @@ class ManufacturerCode(IntEnum):
     RPDO_LENGTH = 0x05  # detail: PDO number, received length, expected length (3 bytes)
     SYNC_LENGTH = 0x06  # detail: received SYNC length
     RPDO_VALUE = 0x07  # detail: index UNSIGNED16, subindex UNSIGNED8
+    HEARTBEAT_LOST = 0x08  # detail: the producer's node id, its heartbeat time [ms] UNSIGNED16
+    RPDO_DEADLINE = 0x09  # detail: PDO number, its event timer [ms] UNSIGNED16
+    NMT_STATE_CHANGE = 0x0A  # detail: the NMT command specifier that left OPERATIONAL

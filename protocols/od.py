@@ -46,6 +46,7 @@ class Index(IntEnum):
     COMMUNICATION_CYCLE_PERIOD = 0x1006  # [us]
     MANUFACTURER_DEVICE_NAME = 0x1008
     COB_ID_EMCY = 0x1014
+    CONSUMER_HEARTBEAT_TIME = 0x1016  # sub 1: producer node id << 16 | time [ms]
     PRODUCER_HEARTBEAT_TIME = 0x1017  # [ms]
     IDENTITY = 0x1018
     SDO_SERVER_PARAMETER = 0x1200
@@ -66,20 +67,26 @@ class Index(IntEnum):
     TPDO3_MAPPING = 0x1A02
     TPDO4_MAPPING = 0x1A03
     SYNC_LOSS_LIMIT = 0x2000  # manufacturer: missed SYNC periods that fault the drive, 0 = off
+    ABORT_CONNECTION_OPTION_CODE = 0x6007  # CiA 402: reaction to a lost connection
     ERROR_CODE = 0x603F
     CONTROLWORD = 0x6040
     STATUSWORD = 0x6041
     QUICK_STOP_OPTION_CODE = 0x605A
+    FAULT_REACTION_OPTION_CODE = 0x605E
     MODES_OF_OPERATION = 0x6060
     MODES_OF_OPERATION_DISPLAY = 0x6061
     POSITION_ACTUAL_VALUE = 0x6064  # [counts]
     VELOCITY_ACTUAL_VALUE = 0x606C  # [counts/s]
+    VELOCITY_THRESHOLD = 0x606F  # [counts/s]: standstill deadband
+    VELOCITY_THRESHOLD_TIME = 0x6070  # [ms]: standstill lasts this long
     TARGET_TORQUE = 0x6071  # [per mille of rated torque]
     MAX_TORQUE = 0x6072  # [per mille of rated torque]
     TORQUE_DEMAND = 0x6074  # [per mille of rated torque]
     MOTOR_RATED_TORQUE = 0x6076  # [mN m]
     TORQUE_ACTUAL_VALUE = 0x6077  # [per mille of rated torque]
     SOFTWARE_POSITION_LIMIT = 0x607D  # sub 1 min, sub 2 max [counts]
+    PROFILE_DECELERATION = 0x6084  # [counts/s^2]: the slow-down ramp
+    QUICK_STOP_DECELERATION = 0x6085  # [counts/s^2]: the quick-stop ramp
     POSITION_ENCODER_RESOLUTION = 0x608F  # sub 1 increments, sub 2 motor revolutions
     FEED_CONSTANT = 0x6092  # sub 1 feed [um], sub 2 driving shaft revolutions
     SUPPORTED_DRIVE_MODES = 0x6502

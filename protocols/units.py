@@ -5,7 +5,8 @@ motor's own units (rad, rad/s, N m) for the drive's side.
 
 Drive units of this bench: position [counts] (INTEGER32), velocity [counts/s] (INTEGER32),
 torque [per mille of the motor rated torque] (INTEGER16 for target/actual values, UNSIGNED16
-for the max torque 0x6072), motor rated torque [mN m] (UNSIGNED32).
+for the max torque 0x6072), motor rated torque [mN m] (UNSIGNED32), deceleration
+[counts/s^2] (UNSIGNED32: 0x6084, 0x6085).
 
 Conversions to drive units round to the nearest integer and are strict: a result outside the
 range of the target data type raises :class:`~protocols.errors.UnitRangeError` unless the
@@ -127,6 +128,16 @@ class DriveScaling:
         """Velocity [counts/s] -> motor velocity [rad/s]."""
         _check_raw(counts_per_second, DataType.INTEGER32, "velocity")
         return counts_per_second * TWO_PI / self.counts_per_rev
+
+    def angular_acceleration_to_counts(self, acceleration: float, *, saturate: bool = False) -> int:
+        """Motor deceleration magnitude [rad/s^2] -> [counts/s^2] (UNSIGNED32: 0x6084, 0x6085)."""
+        cps2 = acceleration * self.counts_per_rev / TWO_PI
+        return _to_int(cps2, DataType.UNSIGNED32, "acceleration", saturate=saturate)
+
+    def counts_to_angular_acceleration(self, counts_per_second_squared: int) -> float:
+        """[counts/s^2] (UNSIGNED32: 0x6084, 0x6085) -> motor acceleration [rad/s^2]."""
+        _check_raw(counts_per_second_squared, DataType.UNSIGNED32, "acceleration")
+        return counts_per_second_squared * TWO_PI / self.counts_per_rev
 
     def linear_velocity_to_counts(self, velocity: float, *, saturate: bool = False) -> int:
         """Linear velocity at the nut [m/s] -> velocity [counts/s] (needs ``lead``)."""

@@ -87,8 +87,8 @@ def test_pdos_only_in_operational(harness: Harness) -> None:
     assert harness.node.power_state is PowerState.READY_TO_SWITCH_ON
     assert [cob for cob, _ in harness.sync()] == [0x185, 0x285]
     harness.send(0x000, [0x02, NODE_ID])
-    assert harness.sync() == []  # stopped: SYNC not consumed
-    assert len(harness.axis.periods) == 2
+    assert harness.sync() == []  # stopped: no TPDO, but the drive's cycle keeps the SYNC's pace
+    assert len(harness.axis.periods) == 3
 
 
 def test_reset_communication_reloads_communication_objects_only(harness: Harness) -> None:

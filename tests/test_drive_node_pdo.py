@@ -143,8 +143,8 @@ def test_torque_has_no_effect_in_fault(harness: Harness) -> None:
     operational_cst(harness)
     harness.send(RPDO1, rpdo1(0x0F, 1000))
     harness.sync()
-    harness.tick(0.01)  # SYNC loss -> fault
-    assert harness.axis.command == 0.0  # removed at once
+    harness.tick(0.2)  # SYNC loss (100 periods by default) -> fault
+    assert harness.axis.command == 0.0  # removed at once: no SYNC to brake with
     for _ in range(3):
         harness.send(RPDO1, rpdo1(0x0F, 1000))
         harness.sync()
@@ -308,24 +308,34 @@ def test_remote_request_answered_only_when_allowed(harness: Harness) -> None:
 
 
 def test_software_position_limit_faults_and_allows_recovery(harness: Harness) -> None:
+    """Accelerating at 200 rad/s^2 towards 0x607D:2 = 100 counts, the drive faults when its
+    braking distance at the quick-stop deceleration (300 rad/s^2) reaches the limit, brakes
+    the axis to rest at the limit and only then reports FAULT; reset and enabled there, it
+    runs back in."""
     assert harness.write(0x607D, 2, 100, 4) == [ok(0x607D, 2)]
     operational_cst(harness)
     harness.send(RPDO1, rpdo1(0x0F, 1000))  # 2 N m: 200 rad/s^2
-    for _ in range(50):
+    for _ in range(60):
         out = harness.sync()
         if harness.node.power_state is not PowerState.OPERATION_ENABLED:
             break
     position = harness.node.value(0x6064)
-    assert isinstance(position, int) and position > 100
+    assert isinstance(position, int) and 50 < position < 100  # before the limit
     emcy = (EMCY, "12 86 21 03 " + position.to_bytes(4, "little").hex(" "))
     assert out[0] == emcy  # 0x8612, generic + profile, above max, position
     assert out[1][1].startswith("1f 02")  # TPDO1: FAULT REACTION ACTIVE
-    assert harness.axis.command == 0.0
     assert harness.node.value(0x603F) == 0x8612
     assert harness.node.value(0x1001) == 0x21
-    assert harness.sync()[0][1].startswith("18 02")  # FAULT
-    # recover: reset, stop the axis by hand (friction would), enable and push back in
-    harness.axis.velocity = 0.0
+    highest = 0
+    for _ in range(60):
+        out = harness.sync()
+        highest = max(highest, harness.node.value(0x6064))  # type: ignore[type-var]
+        assert harness.axis.command <= 0.0  # braking, never pushing on
+        if harness.node.power_state is PowerState.FAULT:
+            break
+    assert harness.node.power_state is PowerState.FAULT  # once at rest
+    assert 95 <= highest <= 102  # stopped at the limit (4096 counts/rev: 1.5 mrad per count)
+    assert abs(harness.axis.velocity) < 0.3  # the standstill deadband 0x606F
     reset = harness.send(RPDO1, rpdo1(0x80, 0))
     assert reset == [(EMCY, "00 00 00 00 00 00 00 00")]
     for controlword in (0x06, 0x07, 0x0F):

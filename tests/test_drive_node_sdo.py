@@ -40,7 +40,7 @@ def abort(index: int, subindex: int, code: int) -> list[tuple[int, str]]:
         ((0x40, 0x02, 0x65, 0x00), "43 02 65 00 00 02 00 00"),  # supported modes: CST (bit 9)
         ((0x40, 0x14, 0x10, 0x00), "43 14 10 00 85 00 00 00"),  # COB-ID EMCY 0x80 + 5
         ((0x40, 0x06, 0x10, 0x00), "43 06 10 00 e8 03 00 00"),  # cycle period 1000 us
-        ((0x40, 0x00, 0x20, 0x00), "4b 00 20 00 03 00 00 00"),  # SYNC-loss limit 3 (UNSIGNED16)
+        ((0x40, 0x00, 0x20, 0x00), "4b 00 20 00 64 00 00 00"),  # SYNC-loss limit 100 (UNSIGNED16)
         ((0x40, 0x61, 0x60, 0x00), "4f 61 60 00 00 00 00 00"),  # mode display 0
         ((0x40, 0x72, 0x60, 0x00), "4b 72 60 00 b8 0b 00 00"),  # max torque 3000 per mille
         ((0x40, 0x76, 0x60, 0x00), "43 76 60 00 d0 07 00 00"),  # rated torque 2000 mN m

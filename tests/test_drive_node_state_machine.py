@@ -200,21 +200,29 @@ def test_node_statusword_in_cst(harness: Harness) -> None:
 
 
 def test_node_quick_stop_ends_at_standstill_with_option_2(harness: Harness) -> None:
+    """The drive brakes the turning axis itself along 0x6085 (half of what the peak torque
+    gives: 300 rad/s^2 here), then stands still 0x6070 (10 ms) inside 0x606F and goes to
+    SWITCH ON DISABLED (12)."""
     harness.enable_cst()
+    harness.axis.velocity = 3.0  # [rad/s]
     assert write_cw(harness, 0x02) == QSA
-    harness.axis.velocity = 1.0  # still turning: the quick stop is not complete
-    harness.sync()
-    assert harness.node.statusword == QSA
-    harness.axis.velocity = 0.0
-    harness.sync()
+    cycles = 0
+    while harness.node.statusword == QSA:
+        harness.sync()
+        cycles += 1
+        assert cycles < 100
     assert harness.node.statusword == SOD  # 12, automatic
+    assert abs(harness.axis.velocity) < 0.3  # inside the deadband 0x606F
+    # 3 rad/s at 300 rad/s^2: 10 cycles of ramp, then the 10 ms window (a cycle or two of lag)
+    assert 20 <= cycles <= 24
 
 
 def test_node_quick_stop_stays_with_option_6_and_reenables(harness: Harness) -> None:
     assert harness.write(0x605A, 0, 6, 2) == [(0x585, "60 5a 60 00 00 00 00 00")]
     harness.enable_cst()
     assert write_cw(harness, 0x02) == QSA
-    harness.sync()
+    for _ in range(10):  # standing inside 0x606F for 0x6070 = 10 ms
+        harness.sync()
     assert harness.node.statusword == QSA_STOPPED
     assert write_cw(harness, 0x0F) == OE_CST  # 16
 
@@ -227,9 +235,9 @@ def test_node_quick_stop_option_0_disables_at_once(harness: Harness) -> None:
 
 def test_node_fault_reaction_fault_and_reset(harness: Harness) -> None:
     harness.enable_cst()
-    harness.sync()  # arms the SYNC watchdog (3 periods of 1 ms by default)
-    emcy = harness.tick(0.01)
-    assert emcy == [(0x85, "00 81 11 01 0a 00 00 00")]  # 0x8100, SYNC loss, 10 periods
+    harness.sync()  # arms the SYNC watchdog (100 periods of 1 ms by default)
+    emcy = harness.tick(0.2)
+    assert emcy == [(0x85, "00 81 11 01 c8 00 00 00")]  # 0x8100, SYNC loss, 200 periods
     assert harness.node.statusword == FRA  # 13
     harness.tick()
     assert harness.node.statusword == FAULT  # 14

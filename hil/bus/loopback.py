@@ -48,6 +48,10 @@ SPIN_WINDOW: Final = 0.002
 RECEIVE_BUFFER: Final = 1 << 20
 """[bytes] socket receive buffer: a burst of frames waits there instead of being dropped."""
 MAX_DATAGRAM: Final = 4096
+SO_TIMESTAMPNS: Final = 35
+"""Linux socket option: stamp each received datagram with its arrival (struct timespec)."""
+_TIMESPEC: Final = struct.Struct("@ll")
+_ANCILLARY_SIZE: Final = socket.CMSG_SPACE(_TIMESPEC.size)
 """[bytes] largest datagram read (a packed CAN FD frame is well below)."""
 
 _yield = os.sched_yield
@@ -92,7 +96,20 @@ def _receiver(group: str, port: int) -> socket.socket:
     except OSError:
         sock.close()
         raise
+    with contextlib.suppress(OSError):  # Linux: the kernel stamps each datagram's arrival
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     return sock
+
+
+def _arrival(ancillary: list[tuple[int, int, bytes]]) -> float:
+    """A datagram's arrival time [s, epoch]: the kernel's stamp (SO_TIMESTAMPNS) when it gave
+    one, else now. A frame that waited in the socket keeps the time it arrived, so a receiver
+    behind on its queue still sees when each frame came (a drive's SYNC watchdog does)."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
+            seconds, nanoseconds = _TIMESPEC.unpack_from(data)
+            return float(seconds) + float(nanoseconds) * 1e-9
+    return time.time()
 
 
 def _sender() -> socket.socket:
@@ -216,7 +233,7 @@ class LoopbackUdpBus(can.BusABC):
         sock = self._rx
         while True:
             try:
-                data, sender = sock.recvfrom(MAX_DATAGRAM)
+                data, ancillary, _, sender = sock.recvmsg(MAX_DATAGRAM, _ANCILLARY_SIZE)
             except BlockingIOError:
                 now = time.monotonic()
                 remaining = None if deadline is None else deadline - now
@@ -237,7 +254,7 @@ class LoopbackUdpBus(can.BusABC):
             if sender == self._own:
                 continue  # our own datagram, looped back: a CAN controller does not see it
             self._last_arrival = time.monotonic()
-            return data, time.time()
+            return data, _arrival(ancillary)
 
     def fileno(self) -> int:
         """The receiving socket (for ``can.Notifier``)."""

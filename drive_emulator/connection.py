@@ -1,0 +1,105 @@
+"""Supervision of the drive's connection to its master: heartbeat consumer and RPDO deadlines.
+
+Pure logic over the object store and times handed in [s, the node's clock]; the node feeds it
+the frames' arrival times and asks, at every SYNC and tick, what was lost. What the drive then
+does (EMCY, the abort connection option 0x6007) is the node's job.
+
+* Heartbeat consumer 0x1016 (CiA 301): each sub-entry names a producer (bits 16-23, node id) and
+  its heartbeat time (bits 0-15, [ms]; 0 or node id 0 = not monitored). Monitoring starts with
+  the first heartbeat received from that producer; a heartbeat time without one is a loss,
+  reported once, until the producer is heard again.
+* RPDO deadline monitoring (CiA 301, event timer 0x1400+n-1:5 of an RPDO [ms], 0 = off): starts
+  with the first reception of that RPDO; an event-timer period without one is a loss, reported
+  once, until the RPDO is received again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from drive_emulator.od_node import ObjectStore
+from drive_emulator.pdo_node import PdoConfig
+from protocols import units
+from protocols.codec import Function, cob_id
+from protocols.od import Index
+
+
+@dataclass(frozen=True)
+class Loss:
+    """One lost connection: a heartbeat producer (``node_id``) or an RPDO (``rpdo``), and the
+    time [ms] it was allowed."""
+
+    time_ms: int
+    node_id: int = 0
+    rpdo: int = 0
+
+
+class ConnectionMonitor:
+    """The heartbeat consumer and the RPDO deadlines of the drive whose objects are ``store``."""
+
+    def __init__(self, store: ObjectStore) -> None:
+        self._store = store
+        self._producers: dict[int, tuple[int, float]] = {}  # COB-ID -> (node id, time [s])
+        self._heard: dict[int, float] = {}  # COB-ID -> last arrival [s], armed producers
+        self._rpdo_times: dict[int, float] = {}  # RPDO number -> event timer [s]
+        self._rpdo_seen: dict[int, float] = {}  # RPDO number -> last arrival [s], armed
+        self.reload_heartbeat()
+
+    # -- heartbeat consumer ---------------------------------------------------------------
+    def reload_heartbeat(self) -> None:
+        """Re-read 0x1016 (after a write or a reset); monitoring starts anew."""
+        self._producers = {}
+        for sub in self._store.od.subindices(Index.CONSUMER_HEARTBEAT_TIME):
+            if sub == 0:
+                continue
+            value = self._store.get_int(Index.CONSUMER_HEARTBEAT_TIME, sub)
+            node_id, time_ms = (value >> 16) & 0xFF, value & 0xFFFF
+            if 1 <= node_id <= 127 and time_ms > 0:
+                key = cob_id(Function.HEARTBEAT, node_id)
+                self._producers[key] = (node_id, units.milliseconds_to_seconds(time_ms))
+        self._heard = {}
+
+    def watches(self, can_id: int) -> bool:
+        """True if ``can_id`` is the heartbeat of a monitored producer."""
+        return can_id in self._producers
+
+    def heartbeat(self, can_id: int, received: float) -> None:
+        """A heartbeat (or boot-up) of a monitored producer arrived at ``received``."""
+        if can_id in self._producers:
+            self._heard[can_id] = received
+
+    # -- RPDO deadlines -------------------------------------------------------------------
+    def reload_rpdos(self, rpdos: tuple[PdoConfig, ...]) -> None:
+        """The RPDOs as configured now; monitoring starts anew."""
+        self._rpdo_times = {
+            c.number: units.milliseconds_to_seconds(c.event_timer)
+            for c in rpdos
+            if c.valid and c.event_timer > 0
+        }
+        self._rpdo_seen = {}
+
+    def restart(self) -> None:
+        """Forget every arrival (NMT state change): monitoring starts with the next frames."""
+        self._heard = {}
+        self._rpdo_seen = {}
+
+    def rpdo(self, number: int, received: float) -> None:
+        """RPDO ``number`` (of the right length) arrived at ``received``."""
+        if number in self._rpdo_times:
+            self._rpdo_seen[number] = received
+
+    # -- supervision ----------------------------------------------------------------------
+    def lost(self, now: float) -> list[Loss]:
+        """The connections lost by ``now``, each reported once (disarmed until heard again)."""
+        losses: list[Loss] = []
+        for key, last in list(self._heard.items()):
+            node_id, allowed = self._producers[key]
+            if now - last > allowed:
+                del self._heard[key]
+                losses.append(Loss(round(allowed * 1000), node_id=node_id))
+        for number, last in list(self._rpdo_seen.items()):
+            allowed = self._rpdo_times[number]
+            if now - last > allowed:
+                del self._rpdo_seen[number]
+                losses.append(Loss(round(allowed * 1000), rpdo=number))
+        return losses
