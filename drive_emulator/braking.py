@@ -6,18 +6,23 @@ fault reaction (0x605E) or a stop at a software position limit it closes a veloc
 own for the time of the stop. Its reference starts at the measured velocity and goes to zero at
 the ramp's deceleration (0x6084 or 0x6085, or at once for the "current limit" options); the
 torque is the inertia times the ramp's deceleration (feedforward) plus a proportional term on
-the velocity error, bounded by the max torque 0x6072. The loop is tuned to the inertia the
-drive moves (:attr:`~drive_emulator.axis.EmulatedAxis.inertia`, what a drive's autotuning
-finds), with a crossover well below the cycle rate so that one cycle of delay leaves it stable.
+the velocity error, bounded by the max torque 0x6072; while the ramp runs it only ever brakes
+(no torque along the motion: friction that stops the axis faster than the ramp is let do so,
+and a compliant load that swings the motor back is not pushed further). The loop is tuned to
+the inertia the drive moves (:attr:`~drive_emulator.axis.EmulatedAxis.inertia`, what a drive's
+autotuning finds), with a crossover well below the cycle rate so that one cycle of delay leaves
+it stable.
 
-Standstill is judged with a deadband: the measured velocity within +-0x606F for 0x6070 in a
-row, never ``velocity == 0`` (a tacho's noise and offset never give exactly zero). All values
+Standstill is judged with a deadband, on the encoder: within the time 0x6070 the axis moved no
+more than 0x606F times that time (and at least one count), never ``velocity == 0`` (a tacho's
+noise and offset never give exactly zero). All values
 here are SI: rad/s, rad/s^2, N m, s.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 MAX_CROSSOVER = 200.0
 """Crossover of the stop's velocity loop at most [rad/s] (32 Hz)."""
@@ -38,6 +43,8 @@ class StopRamp:
         self.deceleration = deceleration
         self.reference = velocity if math.isfinite(deceleration) else 0.0
         """Velocity reference [rad/s] of the cycle last commanded."""
+        self.cycles = 0
+        """Cycles commanded so far."""
 
     @property
     def ramp_done(self) -> bool:
@@ -47,6 +54,7 @@ class StopRamp:
     def torque(self, velocity: float, period: float, limit: float) -> float:
         """Torque [N m] for the coming cycle of ``period`` [s], the axis at ``velocity``
         [rad/s]; bounded by +-``limit`` [N m]."""
+        self.cycles += 1
         reference = self.reference
         step = self.deceleration * period
         feedforward = 0.0
@@ -59,6 +67,8 @@ class StopRamp:
         self.reference = reference
         crossover = min(MAX_CROSSOVER, CROSSOVER_TIMES_PERIOD / period)
         torque = feedforward + self.inertia * crossover * (reference - velocity)
+        if reference != 0.0 and torque * velocity > 0.0:
+            torque = 0.0  # while the ramp runs the drive only brakes, never pushes the axis on
         return max(-limit, min(limit, torque))
 
 
@@ -70,21 +80,27 @@ def braking_distance(velocity: float, deceleration: float, period: float) -> flo
     return speed * speed / (2.0 * deceleration) + 2.0 * speed * period
 
 
-class Standstill:
-    """Counts how long the measured velocity has stayed inside the deadband."""
+class MotionWindow:
+    """The encoder positions [counts] of the last cycles: how far the axis moved within a
+    window. A tacho's noise and its offset estimate (which a hard stop disturbs for seconds)
+    make its velocity a poor judge of standstill; the encoder is exact to a count."""
 
     def __init__(self) -> None:
-        self._inside = 0.0  # [s] in a row within the deadband
+        self._positions: deque[int] = deque(maxlen=1)
 
-    def reset(self) -> None:
-        """Start counting again (a new stop)."""
-        self._inside = 0.0
+    def add(self, position: int, cycles: int) -> None:
+        """The position at the end of a cycle, the window being ``cycles`` cycles long."""
+        if self._positions.maxlen != cycles + 1:
+            self._positions = deque(self._positions, maxlen=cycles + 1)
+        self._positions.append(position)
 
-    def update(self, velocity: float, threshold: float, window: float, period: float) -> bool:
-        """One cycle of ``period`` [s] ending at ``velocity`` [rad/s]: True once |velocity| <=
-        ``threshold`` [rad/s] for at least ``window`` [s] (and this cycle)."""
-        if abs(velocity) <= threshold:
-            self._inside += period
-        else:
-            self._inside = 0.0
-        return self._inside > 0.0 and self._inside >= window - 1e-9
+    def moved(self) -> int:
+        """Counts moved over the window (or as much of it as was seen)."""
+        positions = self._positions
+        return positions[-1] - positions[0] if positions else 0
+
+
+def allowed_counts(threshold: int, window: float) -> float:
+    """Counts the axis may move within ``window`` [s] and still stand: the velocity threshold
+    0x606F [counts/s] times the window, at least one count (the encoder's quantization)."""
+    return max(1.0, threshold * window)

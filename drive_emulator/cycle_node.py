@@ -16,9 +16,10 @@ ACTIVE (5-8); the fault reaction in FAULT (:attr:`DriveCycle.fault_reaction_done
 
 Software position limits 0x607D, in OPERATION ENABLED: the drive faults (0x8612) when the
 distance it needs to stop at the fault reaction's deceleration reaches a limit, moving
-outwards faster than the deadband 0x606F (so its fault reaction ends the motion at the limit),
-and beyond a limit moving outwards. Standing beyond a limit, or moving back in, is allowed. All
-unit conversions go through :class:`protocols.units.DriveScaling`.
+outwards (faster than the deadband 0x606F, judged on the encoder over 0x6070), so that its
+fault reaction ends the motion at the limit; and beyond a limit moving outwards. Standing
+beyond a limit, or moving back in, is allowed. All unit conversions go through
+:class:`protocols.units.DriveScaling`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from __future__ import annotations
 import math
 
 from drive_emulator.axis import AxisFeedback, EmulatedAxis
-from drive_emulator.braking import Standstill, StopRamp, braking_distance
+from drive_emulator.braking import MotionWindow, StopRamp, allowed_counts, braking_distance
 from drive_emulator.emcy_node import Fault, detail_int32, detail_uint16, manufacturer_bytes
 from drive_emulator.od_node import ObjectStore
 from drive_emulator.state_machine import PowerStateMachine
@@ -41,9 +42,9 @@ from protocols.od import Index
 STANDSTILL_VELOCITY = 0.3
 """Default standstill deadband [rad/s] (0x606F): far above a tacho's noise (0.035 rad/s rms on
 the HapticMaster preset), well below any motion a trial commands."""
-QUICK_STOP_SHARE = 0.5
+QUICK_STOP_SHARE = 0.25
 """Default quick-stop deceleration 0x6085: this share of what the peak torque gives the axis."""
-SLOW_DOWN_SHARE = 0.1
+SLOW_DOWN_SHARE = 0.05
 """Default slow-down deceleration 0x6084: this share of what the peak torque gives the axis."""
 
 _Q = QuickStopOption
@@ -80,7 +81,7 @@ class DriveCycle:
         self._velocity = 0.0  # [rad/s] measured in the last cycle
         self._stop: StopRamp | None = None  # the drive's own stop, while one runs
         self._stop_state: PowerState | None = None  # the state it belongs to
-        self._standstill = Standstill()
+        self._motion = MotionWindow()
         self._reaction_brakes = False  # the fault reaction under way brakes the axis
         self._reaction_stopped = False  # ... and has brought it to rest
 
@@ -212,7 +213,6 @@ class DriveCycle:
         if self._stop is None or self._stop_state is not state:
             self._stop = StopRamp(self._axis.inertia, self._velocity, deceleration)
             self._stop_state = state
-            self._standstill.reset()
         return self._stop
 
     def _ramp(self, index: int) -> float:
@@ -243,13 +243,19 @@ class DriveCycle:
             return self._ramp(Index.QUICK_STOP_DECELERATION)
         return math.inf
 
-    def _standing(self, velocity: float) -> bool:
-        """One more cycle of the standstill judgement (deadband 0x606F for 0x6070)."""
-        threshold = self.scaling.counts_to_angular_velocity(
-            self._store.get_int(Index.VELOCITY_THRESHOLD)
-        )
+    def _window_cycles(self) -> int:
+        """Cycles of the standstill window 0x6070 (at least one)."""
         window = units.milliseconds_to_seconds(self._store.get_int(Index.VELOCITY_THRESHOLD_TIME))
-        return self._standstill.update(velocity, threshold, window, self.period)
+        return max(1, math.ceil(window / self.period - 1e-9))
+
+    def _track(self, position: int) -> None:
+        """Keep the encoder positions of the window 0x6070."""
+        self._motion.add(position, self._window_cycles())
+
+    def _allowed(self) -> float:
+        """Counts the axis may move within 0x6070 and still stand (deadband 0x606F)."""
+        window = units.milliseconds_to_seconds(self._store.get_int(Index.VELOCITY_THRESHOLD_TIME))
+        return allowed_counts(self._store.get_int(Index.VELOCITY_THRESHOLD), window)
 
     # -- feedback and monitors ----------------------------------------------------------------
     def _feedback(self, feedback: AxisFeedback) -> Fault | None:
@@ -264,10 +270,15 @@ class DriveCycle:
         torque = self.scaling.torque_to_permille(feedback.torque, saturate=True)
         self._store.put(Index.TORQUE_ACTUAL_VALUE, 0, torque)
         self._velocity = feedback.velocity
+        self._track(position)
         state = self._power.state
         stop = self._stop
         if stop is not None and state is self._stop_state:
-            standing = self._standing(feedback.velocity) and stop.ramp_done
+            standing = (
+                stop.ramp_done
+                and stop.cycles >= self._window_cycles()  # a whole window within the stop
+                and abs(self._motion.moved()) <= self._allowed()
+            )
             if standing and state is PowerState.QUICK_STOP_ACTIVE:
                 option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
                 self._power.quick_stop_complete(option)
@@ -280,14 +291,12 @@ class DriveCycle:
         return None
 
     def _position_limits(self, position: int, velocity: float) -> Fault | None:
-        """0x8612 when the braking distance outwards reaches a limit, or beyond it moving out
-        (faster than the deadband 0x606F either way)."""
-        deadband = self.scaling.counts_to_angular_velocity(
-            self._store.get_int(Index.VELOCITY_THRESHOLD)
-        )
-        outwards = max(0.0, abs(velocity) - deadband)
-        if outwards == 0.0:
-            return None
+        """0x8612 moving outwards (the encoder moved more than the deadband 0x606F within
+        0x6070, the measured velocity pointing the same way) when the braking distance at the
+        fault reaction's deceleration reaches a limit, or beyond it."""
+        moved = self._motion.moved()
+        if abs(moved) <= self._allowed() or moved * velocity <= 0.0:
+            return None  # standing (whatever a tacho says), or the velocity disagrees
         deceleration = self._fault_deceleration()
         if deceleration is None:  # coasting: no braking distance to keep
             ahead = 0.0
@@ -295,16 +304,14 @@ class DriveCycle:
             if math.isinf(deceleration):  # at the torque limit
                 limit = self.scaling.permille_to_max_torque(self._store.get_int(Index.MAX_TORQUE))
                 deceleration = max(limit, 1e-12) / self._axis.inertia
-            ahead = braking_distance(outwards, deceleration, self.period)
+            ahead = braking_distance(velocity, deceleration, self.period)
         ahead_counts = ahead * self.scaling.counts_per_rev / units.TWO_PI
-        if velocity > 0.0:
-            high = self._store.get_int(Index.SOFTWARE_POSITION_LIMIT, 2)
-            if position + ahead_counts < high and position <= high:
+        if moved > 0:
+            if position + ahead_counts < self._store.get_int(Index.SOFTWARE_POSITION_LIMIT, 2):
                 return None
             which = ManufacturerCode.POSITION_ABOVE_MAX
         else:
-            low = self._store.get_int(Index.SOFTWARE_POSITION_LIMIT, 1)
-            if position - ahead_counts > low and position >= low:
+            if position - ahead_counts > self._store.get_int(Index.SOFTWARE_POSITION_LIMIT, 1):
                 return None
             which = ManufacturerCode.POSITION_BELOW_MIN
         detail = manufacturer_bytes(which, detail_int32(position))

@@ -133,7 +133,10 @@ def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: 
     assert 1000 < cycles <= lockstep.cycles <= cycles + 1 < lockstep.planned_cycles
     on_bus = read_recording(tmp_path / "lockstep.mcap")
     faulted = on_bus.truth["cycle"] == cycles  # the cycle the drive faulted in, on either engine
-    assert np.array_equal(on_bus.truth["commanded_torque"][faulted], [0.0])
+    # it faulted on its braking distance, before the limit, and its reaction runs to FAULT
+    assert on_bus.truth["motor_position"][faulted][0] > -0.01
+    states = [e.message for e in direct.recording.log if "CiA 402 state" in e.message]
+    assert "-> FAULT_REACTION_ACTIVE" in states[-2] and "-> FAULT (" in states[-1]
     for name in ("position", "error", "u_sent"):
         np.testing.assert_array_equal(on_bus.cycles[name][:cycles], direct.recording.cycles[name])
 

@@ -309,7 +309,7 @@ def test_remote_request_answered_only_when_allowed(harness: Harness) -> None:
 
 def test_software_position_limit_faults_and_allows_recovery(harness: Harness) -> None:
     """Accelerating at 200 rad/s^2 towards 0x607D:2 = 100 counts, the drive faults when its
-    braking distance at the quick-stop deceleration (300 rad/s^2) reaches the limit, brakes
+    braking distance at the quick-stop deceleration (150 rad/s^2) reaches the limit, brakes
     the axis to rest at the limit and only then reports FAULT; reset and enabled there, it
     runs back in."""
     assert harness.write(0x607D, 2, 100, 4) == [ok(0x607D, 2)]
@@ -320,7 +320,8 @@ def test_software_position_limit_faults_and_allows_recovery(harness: Harness) ->
         if harness.node.power_state is not PowerState.OPERATION_ENABLED:
             break
     position = harness.node.value(0x6064)
-    assert isinstance(position, int) and 50 < position < 100  # before the limit
+    # x + v^2 / 2a = 100 counts with v^2 = 2 * 200 rad/s^2 * x: at 43 counts, less the margin
+    assert isinstance(position, int) and 35 <= position <= 43  # before the limit
     emcy = (EMCY, "12 86 21 03 " + position.to_bytes(4, "little").hex(" "))
     assert out[0] == emcy  # 0x8612, generic + profile, above max, position
     assert out[1][1].startswith("1f 02")  # TPDO1: FAULT REACTION ACTIVE
@@ -330,11 +331,12 @@ def test_software_position_limit_faults_and_allows_recovery(harness: Harness) ->
     for _ in range(60):
         out = harness.sync()
         highest = max(highest, harness.node.value(0x6064))  # type: ignore[type-var]
-        assert harness.axis.command <= 0.0  # braking, never pushing on
+        if harness.axis.velocity > 0.3:
+            assert harness.axis.command < 0.0  # braking while it moves out
         if harness.node.power_state is PowerState.FAULT:
             break
     assert harness.node.power_state is PowerState.FAULT  # once at rest
-    assert 95 <= highest <= 102  # stopped at the limit (4096 counts/rev: 1.5 mrad per count)
+    assert 85 <= highest <= 101  # stopped at the limit (4096 counts/rev: 1.5 mrad per count)
     assert abs(harness.axis.velocity) < 0.3  # the standstill deadband 0x606F
     reset = harness.send(RPDO1, rpdo1(0x80, 0))
     assert reset == [(EMCY, "00 00 00 00 00 00 00 00")]

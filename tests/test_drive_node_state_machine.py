@@ -205,6 +205,7 @@ def test_node_quick_stop_ends_at_standstill_with_option_2(harness: Harness) -> N
     SWITCH ON DISABLED (12)."""
     harness.enable_cst()
     harness.axis.velocity = 3.0  # [rad/s]
+    harness.sync()  # measured
     assert write_cw(harness, 0x02) == QSA
     cycles = 0
     while harness.node.statusword == QSA:

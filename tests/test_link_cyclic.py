@@ -174,7 +174,7 @@ def test_sync_watchdog_removes_torque_when_the_master_stops() -> None:
         assert node.value(0x6074) == 0
 
 
-def test_quick_stop_ends_torque_at_once() -> None:
+def test_quick_stop_takes_the_torque_from_the_master_and_brakes() -> None:
     with drive_thread() as (channel, nodes), _virtual(channel) as bus:
         port = FramePort(bus)
         link = CiA402Link(port, 1)
@@ -185,11 +185,12 @@ def test_quick_stop_ends_torque_at_once() -> None:
         link.quick_stop()
         master.run(lambda k, fb: [0.1 * N_PER_N_M], 5)
         node = nodes[0]
-        assert node.value(0x6074) == 0  # torque demand: none from the first cycle on
-        # friction brings the axis to rest; at standstill (the tacho offset estimated away)
-        # the quick stop completes: option code 0x605A = 2 ends in SWITCH ON DISABLED
+        # from the first cycle on the drive's own stop decides, not the master's 0.1 N m
+        assert node.value(0x6074) != node.value(0x6071)
+        # at standstill (inside the deadband 0x606F for 0x6070) the quick stop completes:
+        # option code 0x605A = 2 ends in SWITCH ON DISABLED
         assert node.value(0x605A) == 2
-        master.run(lambda k, fb: [0.1 * N_PER_N_M], 500)
+        master.run(lambda k, fb: [0.1 * N_PER_N_M], 100)
         assert node.power_state is PowerState.SWITCH_ON_DISABLED
 
 

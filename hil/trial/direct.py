@@ -68,6 +68,8 @@ class _Records:
     cycles: list[tuple[int, Record]] = field(default_factory=list)
     truth: list[tuple[int, Record]] = field(default_factory=list)
     log: list[LogEntry] = field(default_factory=list)
+    states: dict[int, tuple[int, PowerState | None]] = field(default_factory=dict)
+    """Node -> its last statusword and the power state logged for it."""
 
 
 def _drives(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
@@ -144,6 +146,7 @@ def run_direct(
         if freezing and gc.get_freeze_count():
             gc.unfreeze()
         problems = stop_drives(links)  # every drive its zero torque and disable, each its own try
+    _log_final_states(records, drives)
     aborted = "; ".join(p for p in (aborted, *problems) if p)
     result = TrialResult(
         output=plan.output,
@@ -189,7 +192,7 @@ def _loop(
     cycle_list, truth_list = records.cycles, records.truth
     clock, wall_ns = time.perf_counter, time.time_ns
     pairs = list(zip(drives, links, strict=True))
-    states: dict[int, tuple[int, PowerState | None]] = {}  # node -> last statusword, state
+    states = records.states
     start = clock()
     for k in range(cycles):
         if stop is not None and stop.is_set():
@@ -224,6 +227,16 @@ def _loop(
         if progress is not None and (k % every == 0 or k == cycles - 1):
             progress(k + 1, cycles)
     return cycles, ""
+
+
+def _log_final_states(records: _Records, drives: list[DirectDrive]) -> None:
+    """The state each drive ended in once stopped (a fault reaction runs to FAULT then)."""
+    now = time.time_ns()
+    for drive in drives:
+        _, state = records.states.get(drive.node_id, (-1, None))
+        entry = state_change_entry(now, drive.node_id, state, drive.statusword)
+        if entry is not None:
+            records.log.append(entry)
 
 
 def _log_fault(log: list[LogEntry], now: int, drive: DirectDrive) -> None:
