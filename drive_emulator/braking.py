@@ -24,6 +24,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+SPEED_CYCLES = 4
+"""Cycles over which the encoder's own speed is taken (the cross-check of the velocity)."""
 MAX_CROSSOVER = 200.0
 """Crossover of the stop's velocity loop at most [rad/s] (32 Hz)."""
 CROSSOVER_TIMES_PERIOD = 0.2
@@ -87,17 +89,31 @@ class MotionWindow:
 
     def __init__(self) -> None:
         self._positions: deque[int] = deque(maxlen=1)
+        self._window = 1
 
     def add(self, position: int, cycles: int) -> None:
         """The position at the end of a cycle, the window being ``cycles`` cycles long."""
-        if self._positions.maxlen != cycles + 1:
-            self._positions = deque(self._positions, maxlen=cycles + 1)
+        size = max(cycles, SPEED_CYCLES) + 1
+        if self._positions.maxlen != size:
+            self._positions = deque(self._positions, maxlen=size)
         self._positions.append(position)
+        self._window = cycles
 
     def moved(self) -> int:
         """Counts moved over the window (or as much of it as was seen)."""
         positions = self._positions
-        return positions[-1] - positions[0] if positions else 0
+        if not positions:
+            return 0
+        first = max(0, len(positions) - 1 - self._window)
+        return positions[-1] - positions[first]
+
+    def speed(self) -> tuple[int, int]:
+        """(counts moved, cycles) over the last :data:`SPEED_CYCLES` cycles (fewer at first)."""
+        positions = self._positions
+        cycles = min(SPEED_CYCLES, len(positions) - 1)
+        if cycles <= 0:
+            return 0, 0
+        return positions[-1] - positions[-1 - cycles], cycles
 
 
 def allowed_counts(threshold: int, window: float) -> float:

@@ -252,6 +252,18 @@ class DriveCycle:
         """Keep the encoder positions of the window 0x6070."""
         self._motion.add(position, self._window_cycles())
 
+    def _speed(self, measured: float) -> float:
+        """The velocity [rad/s] the drive's own stops and limits go by: the measured one,
+        cross-checked against the encoder's count over the last cycles; where the encoder
+        shows more speed than the measurement by more than a count (a tacho clipped at its
+        ADC range, say), the encoder's."""
+        moved, cycles = self._motion.speed()
+        if cycles == 0:
+            return measured
+        count = units.TWO_PI / (self.scaling.counts_per_rev * cycles * self.period)  # [rad/s]
+        encoder = moved * count
+        return encoder if abs(encoder) > abs(measured) + count else measured
+
     def _allowed(self) -> float:
         """Counts the axis may move within 0x6070 and still stand (deadband 0x606F)."""
         window = units.milliseconds_to_seconds(self._store.get_int(Index.VELOCITY_THRESHOLD_TIME))
@@ -269,8 +281,8 @@ class DriveCycle:
         self._store.put(Index.VELOCITY_ACTUAL_VALUE, 0, velocity)
         torque = self.scaling.torque_to_permille(feedback.torque, saturate=True)
         self._store.put(Index.TORQUE_ACTUAL_VALUE, 0, torque)
-        self._velocity = feedback.velocity
         self._track(position)
+        self._velocity = self._speed(feedback.velocity)
         state = self._power.state
         stop = self._stop
         if stop is not None and state is self._stop_state:
@@ -290,11 +302,12 @@ class DriveCycle:
             return self._position_limits(position, feedback.velocity)
         return None
 
-    def _position_limits(self, position: int, velocity: float) -> Fault | None:
+    def _position_limits(self, position: int, measured: float) -> Fault | None:
         """0x8612 moving outwards (the encoder moved more than the deadband 0x606F within
         0x6070, the measured velocity pointing the same way) when the braking distance at the
         fault reaction's deceleration reaches a limit, or beyond it."""
         moved = self._motion.moved()
+        velocity = self._velocity
         if abs(moved) <= self._allowed() or moved * velocity <= 0.0:
             return None  # standing (whatever a tacho says), or the velocity disagrees
         deceleration = self._fault_deceleration()

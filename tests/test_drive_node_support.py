@@ -234,3 +234,59 @@ def test_rigid_inertia_saturates_at_peak_torque() -> None:
     axis.command_torque(100.0)
     assert axis.command == PEAK_TORQUE
     assert axis.torques == [100.0]
+
+
+class PlantHarness:
+    """A DriveNode on a preset's real axis (plant, friction, tacho, encoder) with a manual clock,
+    NMT operational, mode 10, 0x1006 the preset's period, OPERATION ENABLED by RPDO1; each
+    :meth:`cycle` is one RPDO1 (optional) and one SYNC, the clock advanced by the period."""
+
+    def __init__(self, preset: str = "hapticmaster-z", seed: int = 3, **node_options: object):
+        from drive_emulator.plant import LeadScrewAxis
+        from drive_emulator.presets import load_preset
+
+        params = next(iter(load_preset(preset).axes.values()))
+        self.axis = LeadScrewAxis(params, seed=seed)
+        self.period = 1.0 / params.cycle_rate
+        self.clock = ManualClock()
+        self.node = DriveNode(NODE_ID, self.axis, clock=self.clock, **node_options)  # type: ignore[arg-type]
+        self.node.boot()
+        self.write(0x1006, 0, round(self.period * 1e6), 4)
+        self.write(0x6060, 0, 10, 1)
+        self.node.handle(frame(0x000, [0x01, NODE_ID]))
+        for controlword in (0x06, 0x07, 0x0F):
+            self.cycle(controlword, 0)
+
+    def write(self, index: int, subindex: int, value: int, size: int) -> list[tuple[int, str]]:
+        """Expedited SDO download; returns the answer trace."""
+        command = 0x23 | ((4 - size) << 2)
+        raw = (value & ((1 << (8 * size)) - 1)).to_bytes(size, "little")
+        return trace(self.node.handle(sdo(command, index & 0xFF, index >> 8, subindex, *raw)))
+
+    def cycle(self, controlword: int | None = 0x0F, torque: int = 0) -> list[tuple[int, str]]:
+        """RPDO1 (unless ``controlword`` is None: the master is silent), then SYNC, then the
+        period passes (with a tick); returns every frame the drive sent."""
+        out = []
+        if controlword is not None:
+            data = controlword.to_bytes(2, "little") + torque.to_bytes(2, "little", signed=True)
+            out += self.node.handle(frame(0x200 + NODE_ID, data))
+        out += self.node.handle(frame(0x080))
+        self.clock.advance(self.period)
+        out += self.node.tick()
+        return trace(out)
+
+    def position(self) -> float:
+        """Motor position, linear equivalent at the nut [m] (what the encoder measures)."""
+        return self.axis.truth().motor_position
+
+    def velocity(self) -> float:
+        """Load velocity [m/s]."""
+        return self.axis.truth().load_velocity
+
+    def to_nut(self, radians: float) -> float:
+        """A motor angle [rad] (or rate) as a length at the nut [m] (or its rate)."""
+        return radians * self.axis.lead / (2.0 * math.pi)
+
+    def counts(self, position: float) -> int:
+        """A position at the nut [m] as the drive's counts."""
+        return self.node.scaling.angle_to_counts(position * 2.0 * math.pi / self.axis.lead)

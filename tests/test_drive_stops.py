@@ -1,0 +1,194 @@
+"""The emulated drive stops its axis as a careful CiA 402 drive does: quick stop 0x605A and
+fault reaction 0x605E brake along the ramps 0x6084/0x6085 to a standstill judged with a
+deadband and end in the state the profile prescribes; software position limits 0x607D stop
+the axis at the limit and let it be driven back; 0x6072 is bounded by the amplifier.
+
+On the HapticMaster preset's real axis (friction, compliance, a noisy tacho with an offset),
+stepped by SYNC frames with a manual clock. Reference numbers: the quick-stop deceleration is a
+quarter, the slow-down a twentieth of what the peak torque gives the axis inertia."""
+
+from __future__ import annotations
+
+import pytest
+from test_drive_node_support import NODE_ID, Harness, PlantHarness
+
+from protocols.cia402 import PowerState
+
+EMCY = 0x80 + NODE_ID
+SOD, QSA, QSA_STOPPED, FRA, FAULT = 0x0250, 0x0217, 0x0617, 0x021F, 0x0218
+PUSH = 3000  # per mille: 0.41 N m, about 17 m/s^2 at the nut on the HapticMaster
+WINDOW = 0.010  # [s] the standstill window 0x6070 by default
+
+
+def nut_deceleration(h: PlantHarness, index: int) -> float:
+    """A deceleration object as [m/s^2] at the nut."""
+    raw = h.node.value(index)
+    assert isinstance(raw, int)
+    return h.to_nut(h.node.scaling.counts_to_angular_acceleration(raw))
+
+
+def run_to(h: PlantHarness, speed: float, torque: int = PUSH) -> None:
+    """Push until the load moves at ``speed`` [m/s]."""
+    for _ in range(1000):
+        if h.velocity() >= speed:
+            return
+        h.cycle(0x0F, torque)
+    raise AssertionError(f"never reached {speed} m/s")
+
+
+@pytest.mark.parametrize(
+    ("option", "ramp", "end"),
+    [(1, 0x6084, SOD), (2, 0x6085, SOD), (5, 0x6084, QSA_STOPPED), (6, 0x6085, QSA_STOPPED)],
+)
+def test_quick_stop_brakes_along_its_ramp_and_ends_as_cia_402_says(
+    option: int, ramp: int, end: int
+) -> None:
+    """From 0.3 m/s, the master still asking for 3000 per mille: the drive brakes along the
+    ramp (friction helps: never longer, never further than the ramp alone), its torque bounded
+    by 0x6072, and ends in SWITCH ON DISABLED (1, 2) or holding in QUICK STOP ACTIVE (5, 6).
+    Today's drive coasted in 0x0217 and never completed."""
+    h = PlantHarness()
+    assert h.write(0x605A, 0, option, 2)[0][1].startswith("60")
+    run_to(h, 0.3)
+    v0, x0 = h.velocity(), h.position()
+    a = nut_deceleration(h, ramp)
+    limit = h.node.value(0x6072)
+    assert isinstance(limit, int)
+    cycles = 0
+    while h.node.statusword != end:
+        h.cycle(0x02, PUSH)  # quick stop, the stale target still in the RPDO
+        demand = h.node.value(0x6074)
+        assert isinstance(demand, int) and abs(demand) <= limit
+        cycles += 1
+        assert cycles * h.period < v0 / a + WINDOW + 0.02, f"still 0x{h.node.statusword:04X}"
+    distance = h.position() - x0
+    assert 0.0 < distance < v0**2 / (2 * a) + 0.3e-3
+    assert abs(h.axis.truth().motor_velocity) < 5e-3  # m/s (the load may swing on its coupling)
+    rest = h.position()
+    for _ in range(100):  # 40 ms more
+        h.cycle(0x02, PUSH)
+    assert h.node.statusword == end
+    assert abs(h.position() - rest) < 0.2e-3
+    if end == SOD:
+        assert h.axis.truth().commanded_torque == 0.0
+
+
+def test_the_slow_down_ramp_is_slower_than_the_quick_stop_ramp() -> None:
+    """Option 1 (0x6084) takes longer than option 2 (0x6085) from the same speed."""
+    times = []
+    for option in (1, 2):
+        h = PlantHarness()
+        h.write(0x605A, 0, option, 2)
+        run_to(h, 0.3)
+        cycles = 0
+        while h.node.statusword != SOD:
+            h.cycle(0x02, 0)
+            cycles += 1
+        times.append(cycles)
+    assert times[0] > 2 * times[1]
+
+
+def test_quick_stop_option_0_removes_torque_at_once() -> None:
+    h = PlantHarness()
+    h.write(0x605A, 0, 0, 2)
+    run_to(h, 0.1)
+    h.cycle(0x02, PUSH)
+    assert h.node.statusword == SOD
+    assert h.axis.truth().commanded_torque == 0.0
+
+
+@pytest.mark.parametrize("reaction", [1, 2, 3])
+def test_a_fault_reaction_brakes_and_reports_fault_once_at_rest(reaction: int) -> None:
+    """A lost RPDO deadline (0x6007 = 1: fault) at 0.3 m/s with 0x605E = 1/2/3 (slow-down ramp,
+    quick-stop ramp, torque limit): FAULT REACTION ACTIVE while the drive brakes, FAULT once the
+    axis stands; today's drive removed the torque and reported FAULT at once."""
+    h = PlantHarness()
+    h.write(0x605E, 0, reaction, 2)
+    h.write(0x1400, 5, 5, 2)  # RPDO1 deadline 5 ms
+    run_to(h, 0.3)
+    v0 = h.velocity()
+    statuses = []
+    for _ in range(1000):
+        h.cycle(None)  # the master is gone, SYNC goes on
+        statuses.append(h.node.statusword)
+        if h.node.statusword == FAULT:
+            break
+    assert statuses[-1] == FAULT
+    braking = statuses.count(FRA)
+    peak = h.to_nut(h.axis.max_torque / h.axis.inertia)
+    a = {1: nut_deceleration(h, 0x6084), 2: nut_deceleration(h, 0x6085), 3: peak}[reaction]
+    assert braking * h.period >= WINDOW  # at least the standstill window
+    assert braking * h.period < v0 / a + WINDOW + 0.04
+    rest = h.position()
+    for _ in range(100):  # torque off in FAULT: the axis stays where it was braked to rest
+        h.cycle(None)
+    assert abs(h.position() - rest) < 0.3e-3  # (the compliant load springs back a little)
+    assert h.node.value(0x603F) == 0x8250
+
+
+def test_fault_reaction_0_coasts_and_faults_at_once() -> None:
+    h = PlantHarness()
+    h.write(0x605E, 0, 0, 2)
+    h.write(0x1400, 5, 5, 2)
+    run_to(h, 0.3)
+    seen = []
+    for _ in range(20):
+        h.cycle(None)
+        seen.append(h.node.statusword)
+    assert FAULT in seen
+    assert h.axis.truth().commanded_torque == 0.0
+
+
+def test_the_position_limit_stops_the_axis_at_the_limit_from_0_3_m_per_s() -> None:
+    """Pushing on towards 0x607D:2, 15 mm ahead, at 0.3 m/s: the drive faults on its braking
+    distance and its reaction stops the axis at the limit. Today's drive removed the torque
+    beyond the limit and the axis coasted 27.9 mm past it."""
+    h = PlantHarness()
+    limit = h.position() + 0.015
+    h.write(0x607D, 2, h.counts(limit), 4)
+    highest, fastest = h.position(), 0.0
+    for _ in range(2000):
+        h.cycle(0x0F, PUSH)  # the master insists
+        highest, fastest = max(highest, h.position()), max(fastest, h.velocity())
+        if h.node.statusword == FAULT:
+            break
+    assert h.node.statusword == FAULT
+    assert h.node.value(0x603F) == 0x8612
+    assert fastest > 0.3
+    assert limit - 2e-3 < highest <= limit + 0.05e-3  # at the limit, never past it
+
+
+def test_at_standstill_beyond_a_limit_the_drive_enables_and_runs_back_in() -> None:
+    """The axis stands 1 mm beyond 0x607D:2 (the limit moved under it): with the noisy tacho
+    the drive stays enabled for 0.2 s at zero torque, takes an inward command, and faults again
+    only when pushed further out. Today's drive faulted at once (``velocity > 0.0``)."""
+    h = PlantHarness()
+    for _ in range(50):
+        h.cycle(0x0F, 0)
+    outside = h.position() - 1e-3
+    h.write(0x607D, 2, h.counts(outside), 4)
+    for _ in range(500):
+        h.cycle(0x0F, 0)
+        assert h.node.power_state is PowerState.OPERATION_ENABLED
+    start = h.position()
+    for _ in range(250):  # 0.1 s inwards
+        h.cycle(0x0F, -PUSH)
+        assert h.node.power_state is PowerState.OPERATION_ENABLED
+    assert h.position() < start - 5e-3
+    for _ in range(500):  # and out again, through the limit: stopped there
+        h.cycle(0x0F, PUSH)
+        if h.node.power_state is not PowerState.OPERATION_ENABLED:
+            break
+    assert h.node.value(0x603F) == 0x8612
+    assert h.position() < outside + 0.05e-3
+
+
+def test_max_torque_is_bounded_by_the_amplifier_peak() -> None:
+    """0x6072 takes the peak (6 N m = 3000 per mille here) and less; above it the SDO aborts
+    with 0x06090031 (value too high). Today's drive accepted 65535."""
+    h = Harness()
+    assert h.write(0x6072, 0, 65535, 2) == [(0x585, "80 72 60 00 31 00 09 06")]
+    assert h.write(0x6072, 0, 3001, 2) == [(0x585, "80 72 60 00 31 00 09 06")]
+    assert h.write(0x6072, 0, 3000, 2) == [(0x585, "60 72 60 00 00 00 00 00")]
+    assert h.write(0x6072, 0, 1000, 2) == [(0x585, "60 72 60 00 00 00 00 00")]
+    assert h.node.value(0x6072) == 1000
