@@ -73,28 +73,25 @@ def test_quick_stop_brakes_along_its_ramp_and_ends_as_cia_402_says(
         assert h.axis.truth().commanded_torque == 0.0
 
 
-def test_the_slow_down_ramp_is_slower_than_the_quick_stop_ramp() -> None:
-    """Option 1 (0x6084) takes longer than option 2 (0x6085) from the same speed."""
-    times = []
-    for option in (1, 2):
+def test_each_quick_stop_option_takes_its_own_time() -> None:
+    """From 0.3 m/s: option 0 removes the torque at once (SWITCH ON DISABLED in the same
+    cycle), option 2 (0x6085) brakes in a few tens of milliseconds, option 1 (0x6084, five
+    times gentler) takes longer, though friction (about 2 m/s^2 here) shortens it."""
+    cycles = {}
+    for option in (0, 1, 2):
         h = PlantHarness()
         h.write(0x605A, 0, option, 2)
         run_to(h, 0.3)
-        cycles = 0
+        count = 1
+        h.cycle(0x02, PUSH)
         while h.node.statusword != SOD:
-            h.cycle(0x02, 0)
-            cycles += 1
-        times.append(cycles)
-    assert times[0] > 2 * times[1]
-
-
-def test_quick_stop_option_0_removes_torque_at_once() -> None:
-    h = PlantHarness()
-    h.write(0x605A, 0, 0, 2)
-    run_to(h, 0.1)
-    h.cycle(0x02, PUSH)
-    assert h.node.statusword == SOD
-    assert h.axis.truth().commanded_torque == 0.0
+            h.cycle(0x02, PUSH)
+            count += 1
+        cycles[option] = count
+        if option == 0:
+            assert h.axis.truth().commanded_torque == 0.0
+    assert cycles[0] == 1
+    assert cycles[1] > 2 * cycles[2] > 2 * 25  # 25 cycles: the 10 ms standstill window
 
 
 @pytest.mark.parametrize("reaction", [1, 2, 3])
@@ -146,11 +143,12 @@ def test_the_position_limit_stops_the_axis_at_the_limit_from_0_3_m_per_s() -> No
     h = PlantHarness()
     limit = h.position() + 0.015
     h.write(0x607D, 2, h.counts(limit), 4)
-    highest, fastest = h.position(), 0.0
+    highest, fastest, faulted = h.position(), 0.0, 0
     for _ in range(2000):
         h.cycle(0x0F, PUSH)  # the master insists
         highest, fastest = max(highest, h.position()), max(fastest, h.velocity())
-        if h.node.statusword == FAULT:
+        faulted += h.node.statusword == FAULT
+        if faulted > 250:  # 0.1 s in FAULT: time for any coasting
             break
     assert h.node.statusword == FAULT
     assert h.node.value(0x603F) == 0x8612

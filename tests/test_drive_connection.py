@@ -1,0 +1,170 @@
+"""The emulated drive when its master goes away: the abort connection option 0x6007 on NMT
+state changes and lost heartbeats, the heartbeat consumer 0x1016 (EMCY 0x8130), RPDO deadline
+monitoring by the RPDO event timer 0x1400:5 (EMCY 0x8250), and the SYNC watchdog 0x2000
+counting wall time from the last SYNC's arrival, not from when a queued SYNC is processed.
+
+DriveNode calls with a manual clock: a rigid rotor (2 N m rated, 6 N m peak, 0.01 kg m^2) for
+the state logic, the HapticMaster preset's real axis for the issue's dead-master case."""
+
+from __future__ import annotations
+
+import pytest
+from test_drive_node_support import NODE_ID, Harness, PlantHarness, frame, trace
+
+from protocols.cia402 import PowerState
+
+EMCY, RPDO1, HEARTBEAT_OF_MASTER = 0x80 + NODE_ID, 0x200 + NODE_ID, 0x701
+S = PowerState
+
+
+def rpdo1(controlword: int, torque: int) -> bytes:
+    return controlword.to_bytes(2, "little") + torque.to_bytes(2, "little", signed=True)
+
+
+def spinning(option: int) -> Harness:
+    """NMT operational, CST enabled by RPDO1, 0x6007 = ``option``, 2 N m for 50 ms: 10 rad/s."""
+    h = Harness()
+    assert h.write(0x6007, 0, option, 2) == [(0x585, "60 07 60 00 00 00 00 00")]
+    h.start()
+    h.write(0x6060, 0, 10, 1)
+    for controlword in (0x06, 0x07, 0x0F):
+        h.send(RPDO1, rpdo1(controlword, 1000))
+    for _ in range(50):
+        h.send(RPDO1, rpdo1(0x0F, 1000))
+        h.sync()
+        h.tick(0.001)
+    assert h.axis.velocity == pytest.approx(10.0, rel=0.05)
+    return h
+
+
+def synced(h: Harness, cycles: int) -> list[PowerState]:
+    """``cycles`` SYNCs (the SYNC producer lives on), a millisecond apart; the states."""
+    states = []
+    for _ in range(cycles):
+        h.sync()
+        h.tick(0.001)
+        states.append(h.node.power_state)
+    return states
+
+
+@pytest.mark.parametrize("command", [0x02, 0x80, 0x82])  # stop, pre-operational, reset comm.
+def test_leaving_operational_with_option_1_faults_and_brakes_to_rest(command: int) -> None:
+    """0x6007 = 1: NMT stop / pre-operational / reset communication in OPERATION ENABLED
+    faults the drive (0x8100, manufacturer byte 0x0A); its reaction brakes the rotor to rest,
+    then FAULT. Today's drive kept applying the last 2 N m."""
+    h = spinning(1)
+    h.send(0x000, [command, NODE_ID])
+    assert h.node.power_state is S.FAULT_REACTION_ACTIVE
+    assert h.node.value(0x603F) == 0x8100
+    states = synced(h, 200)
+    assert S.FAULT in states
+    assert abs(h.axis.velocity) < 0.3
+    braking = h.axis.torques[-200:]
+    assert braking[0] == pytest.approx(-1.5, abs=0.3)  # J a: 0.01 kg m^2 at 150 rad/s^2
+    assert max(braking) < 0.1  # never driving on (a little the other way: the loop's lag)
+
+
+def test_leaving_operational_with_option_2_disables_voltage() -> None:
+    h = spinning(2)
+    h.send(0x000, [0x80, NODE_ID])
+    assert h.node.power_state is S.SWITCH_ON_DISABLED
+    assert h.axis.command == 0.0  # torque off at once
+    synced(h, 10)
+    assert h.axis.torques[-10:] == [0.0] * 10
+
+
+def test_leaving_operational_with_option_3_quick_stops() -> None:
+    """0x6007 = 3: a quick stop with 0x605A = 2, ramp 0x6085 (150 rad/s^2): 10 rad/s take 67 ms;
+    standing once the rotor moved less than the deadband within the 10 ms window 0x6070 (which
+    the ramp's slow end may fill), then SWITCH ON DISABLED."""
+    h = spinning(3)
+    h.send(0x000, [0x02, NODE_ID])
+    assert h.node.power_state is S.QUICK_STOP_ACTIVE
+    states = synced(h, 120)
+    assert 67 <= states.index(S.SWITCH_ON_DISABLED) <= 67 + 10 + 2
+    assert abs(h.axis.velocity) < 0.3
+
+
+def test_the_heartbeat_consumer_reports_a_lost_master_and_acts_on_0x6007() -> None:
+    """0x1016:1 = node 1, 50 ms. Monitoring starts with the first heartbeat; once one is 50 ms
+    overdue: EMCY 0x8130 (manufacturer byte 0x08, node 1, 50 ms) and, with 0x6007 = 1, the
+    fault reaction. Today's drive had no 0x1016 (SDO abort 0x06020000)."""
+    h = spinning(1)
+    assert h.write(0x1016, 1, (1 << 16) | 50, 4) == [(0x585, "60 16 10 01 00 00 00 00")]
+    assert synced(h, 100)[-1] is S.OPERATION_ENABLED  # no heartbeat yet: not monitored
+    lost = []
+    for k in range(200):
+        if k < 60 and k % 10 == 0:
+            h.send(HEARTBEAT_OF_MASTER, [0x05])  # the master, operational, every 10 ms
+        lost += [data for cob, data in h.sync() + h.tick(0.001) if cob == EMCY]
+        if lost:
+            break
+    assert lost == ["30 81 11 08 01 32 00 00"]
+    assert k == pytest.approx(50 + 50, abs=2)  # the last heartbeat at 50 ms, 50 ms allowed
+    assert h.node.power_state is S.FAULT_REACTION_ACTIVE
+    assert h.node.value(0x603F) == 0x8130
+    assert S.FAULT in synced(h, 400)  # 40 rad/s by then, braked at 150 rad/s^2
+
+
+def test_a_lost_heartbeat_with_option_0_is_only_reported() -> None:
+    h = spinning(0)
+    h.write(0x1016, 1, (1 << 16) | 20, 4)
+    h.send(HEARTBEAT_OF_MASTER, [0x05])
+    emcy = [data for _ in range(40) for cob, data in h.sync() + h.tick(0.001) if cob == EMCY]
+    assert emcy == ["30 81 11 08 01 14 00 00"]
+    assert h.node.power_state is S.OPERATION_ENABLED
+
+
+def test_a_dead_master_with_sync_still_arriving_does_not_drive_the_axis_on() -> None:
+    """The issue's case on the HapticMaster: SYNC alone is no loss before the first RPDO1 (CiA
+    301); then 700 per mille in every RPDO1, then the master's
+    cyclic command stops while SYNC goes on for 0.5 s. RPDO1's deadline 0x1400:5 = 10 ms
+    drops the target torque, sends EMCY 0x8250 (manufacturer byte 0x09, RPDO 1, 10 ms) and,
+    with 0x6007 = 1, faults: the axis is braked to rest within a few millimetres. Today's drive
+    kept the 700 per mille and the axis ran 56.6 mm."""
+    h = PlantHarness()
+    assert h.write(0x1400, 5, 10, 2)[0][1].startswith("60 00 14 05")
+    for _ in range(100):  # CiA 301: the deadline is watched from the first reception on
+        assert all(cob != EMCY for cob, _ in h.cycle(None))
+    for _ in range(250):  # 0.1 s of commands
+        h.cycle(0x0F, 700)
+    start, emcy = h.position(), []
+    for k in range(1250):  # 0.5 s of SYNC alone
+        emcy += [(k, data) for cob, data in h.cycle(None) if cob == EMCY]
+    assert [data for _, data in emcy] == ["50 82 11 09 01 0a 00 00"]
+    assert emcy[0][0] * h.period == pytest.approx(0.010, abs=2 * h.period)
+    assert h.node.power_state is S.FAULT
+    assert h.node.value(0x603F) == 0x8250
+    assert h.node.value(0x6071) == 0
+    assert 0.0 < h.position() - start < 5e-3
+
+
+def test_the_sync_watchdog_counts_from_the_arrival_of_queued_syncs() -> None:
+    """The master sent SYNC every millisecond and stopped; the drive was busy and handles the
+    last 20 of them 150 ms after the first of those arrived. The watchdog (100 periods) counts
+    from their arrival: the fault is due at once, not 100 ms after the queue is drained (today's
+    drive: the 32-114 ms late fault of the issue)."""
+    h = Harness()
+    h.enable_cst()
+    h.start()
+    synced(h, 50)
+    h.clock.advance(0.150)
+    for i in range(20):  # arrived at 0, 1, ..., 19 ms into those 150 ms
+        h.node.handle(frame(0x080), age=0.150 - 0.001 * i)
+    assert h.node.power_state is S.OPERATION_ENABLED  # each arrived 1 ms after the last
+    assert [cob for cob, _ in trace(h.node.tick())] == [EMCY]  # 131 ms since the last arrival
+    assert h.node.value(0x603F) == 0x8100
+
+
+def test_the_default_sync_watchdog_rides_out_a_20_ms_stall_of_the_master() -> None:
+    """A master on a loaded 2-core host misses its SYNC by tens of milliseconds now and then
+    (bench/sync_gaps.py measures it); the default limit 0x2000 = 100 periods (100 ms at the
+    default 1 ms) rides it out. Today's default of 3 periods faulted after 3.5 ms."""
+    h = Harness()
+    h.enable_cst()
+    h.start()
+    synced(h, 10)
+    h.clock.advance(0.020)
+    assert h.node.tick() == []
+    synced(h, 10)
+    assert h.node.power_state is S.OPERATION_ENABLED
