@@ -9,6 +9,8 @@ quarter, the slow-down a twentieth of what the peak torque gives the axis inerti
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from test_drive_node_support import NODE_ID, Harness, PlantHarness
 
@@ -190,3 +192,38 @@ def test_max_torque_is_bounded_by_the_amplifier_peak() -> None:
     assert h.write(0x6072, 0, 3000, 2) == [(0x585, "60 72 60 00 00 00 00 00")]
     assert h.write(0x6072, 0, 1000, 2) == [(0x585, "60 72 60 00 00 00 00 00")]
     assert h.node.value(0x6072) == 1000
+
+
+def test_the_eds_describes_every_stopping_and_supervision_object() -> None:
+    """What a master reads from the EDS (canopen's parser): the objects of these behaviours,
+    their types, access, defaults and ranges as CiA 301/402 define them. The drive overwrites
+    0x6084, 0x6085 and 0x606F from its motor when it starts."""
+    from protocols.od import load_canopen
+
+    parsed = load_canopen(NODE_ID)
+    expected = {  # (index, sub): (data type, access, default, low, high)
+        (0x6007, 0): (0x0003, "rw", 1, 0, 3),  # abort connection option code
+        (0x605A, 0): (0x0003, "rw", 2, 0, 8),  # quick stop option code
+        (0x605E, 0): (0x0003, "rw", 2, 0, 4),  # fault reaction option code
+        (0x606F, 0): (0x0006, "rw", 100, None, None),  # velocity threshold [counts/s]
+        (0x6070, 0): (0x0006, "rw", 10, None, None),  # velocity threshold time [ms]
+        (0x6084, 0): (0x0007, "rw", 1_000_000, 1, None),  # profile deceleration
+        (0x6085, 0): (0x0007, "rw", 1_000_000, 1, None),  # quick stop deceleration
+        (0x1016, 1): (0x0007, "rw", 0, None, None),  # consumer heartbeat time 1
+        (0x1400, 5): (0x0006, "rw", 0, None, None),  # RPDO1 event timer (deadline) [ms]
+        (0x1403, 5): (0x0006, "rw", 0, None, None),
+        (0x2000, 0): (0x0006, "rw", 100, 0, 65535),  # SYNC-loss limit [periods]
+    }
+    for (index, sub), (data_type, access, default, low, high) in expected.items():
+        var = (
+            parsed[index]
+            if sub == 0 and index not in (0x1016, 0x1400, 0x1403)
+            else parsed[index][sub]
+        )
+        assert (var.data_type, var.access_type, var.default) == (data_type, access, default), var
+        assert (var.min, var.max) == (low, high), var
+    assert parsed[0x1016][0].default == 1 and parsed[0x1400][0].default == 5
+    h = Harness()  # and the drive sets its motor's values
+    assert h.node.value(0x6085) == round(0.25 * 600.0 * 4096 / (2 * math.pi))
+    assert h.node.value(0x6084) == round(0.05 * 600.0 * 4096 / (2 * math.pi))
+    assert h.node.value(0x606F) == round(0.3 * 4096 / (2 * math.pi))
