@@ -14,6 +14,8 @@ of the cycle's numbers depends on them.
 
 from __future__ import annotations
 
+import math
+
 from drive_emulator.axis import EmulatedAxis
 from drive_emulator.cycle_node import STANDSTILL_VELOCITY, DriveCycle
 from drive_emulator.emcy_node import Fault
@@ -25,8 +27,8 @@ from protocols.datatypes import Value
 from protocols.od import Index, load
 from protocols.truth import AxisTruth
 
-REACTION_CYCLES_AT_MOST = 100_000
-"""Cycles a fault reaction may take at the end of a run before the torque is removed."""
+REACTION_TIME_AT_MOST = 10.0
+"""Plant time [s] a fault reaction may take at the end of a run before the torque is removed."""
 
 
 class DirectDrive:
@@ -90,8 +92,9 @@ class DirectDrive:
 
     def disable(self) -> None:
         """Controlword 0x0006 (shutdown): torque off. A fault reaction under way first runs to
-        its end (FAULT), at most :data:`REACTION_CYCLES_AT_MOST` more cycles of zero target."""
-        for _ in range(REACTION_CYCLES_AT_MOST):
+        its end (FAULT), for at most :data:`REACTION_TIME_AT_MOST` of cycles of zero target."""
+        period = max(self._cycle.period, 1e-6)
+        for _ in range(math.ceil(REACTION_TIME_AT_MOST / period)):
             if self._power.state is not PowerState.FAULT_REACTION_ACTIVE:
                 break
             self.sync(0)

@@ -26,7 +26,7 @@ logger = logging.getLogger(__name__)
 
 MAX_BACKLOG = 256
 """Frames handled before a tick at most (see :func:`serve`)."""
-MAX_AGE = 10.0
+MAX_AGE = 2.0
 """Longest wait [s] a frame's timestamp is believed (see :func:`frame_age`)."""
 
 
@@ -86,12 +86,13 @@ def _handle(
 
 def frame_age(msg: can.Message, now: float | None = None) -> float:
     """How long [s] ``msg`` has waited since it arrived: now (``time.time()``) minus its
-    timestamp (the interface's arrival time, epoch seconds), 0 for a frame without one and at
-    most :data:`MAX_AGE` (a clock step cannot make a frame older than that)."""
+    timestamp (the interface's arrival time, epoch seconds); 0 for a frame without one, and
+    for an age outside [0, :data:`MAX_AGE`] (an interface whose stamps count from elsewhere,
+    or a clock step: not believed)."""
     if msg.timestamp <= 0.0:
         return 0.0
     age = (time.time() if now is None else now) - msg.timestamp
-    return min(max(age, 0.0), MAX_AGE)
+    return age if 0.0 <= age <= MAX_AGE else 0.0
 
 
 def serve(

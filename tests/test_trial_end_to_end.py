@@ -251,14 +251,15 @@ def test_a_trial_whose_emulated_drive_dies_aborts_with_a_message_and_keeps_the_f
 def test_the_drive_faults_beyond_the_trials_position_limits_and_the_trial_aborts(
     tmp_path: Path,
 ) -> None:
-    """The reversal goes down to -0.2 m; limits of [-0.01, 0.05] m stop it at -1 cm."""
+    """The reversal goes down to -0.2 m; limits of [-0.01, 0.05] m stop it at -1 cm: the drive
+    faults when its braking distance reaches the limit, before it (and brakes to rest there)."""
     spec = load_trial("hapticmaster-pd-none").with_overrides(
         position_limits=(-0.01, 0.05), duration=3.0
     )
     result = run_trial(spec, output=tmp_path / "limits.mcap")
     assert "EMCY 0x8612" in result.aborted  # reference limit
     positions = read_recording(tmp_path / "limits.mcap").cycles["position"]
-    assert -0.012 < float(np.min(positions)) < -0.0099
+    assert -0.0100 < float(np.min(positions)) < -0.009
 
 
 def test_the_disturbance_observer_estimates_the_true_friction(tmp_path: Path) -> None:

@@ -249,8 +249,8 @@ def _statusword(rec: Recording, node: int) -> PowerState:
 def _assert_disabled(rec: Recording, node: int, state: PowerState) -> None:
     """On the way out ``node`` got zero torque (RPDO1), the controlword shutdown 0x6040 :=
     0x0006 by SDO (confirmed) and NMT pre-operational, and its last statusword says ``state``
-    (ready to switch on: the power stage off; a faulted drive stays in FAULT) when one came
-    after the cycles."""
+    (ready to switch on: the power stage off; a faulted drive stays faulted, in FAULT or still
+    braking in its fault reaction when the master left) when one came after the cycles."""
     assert b"\x00\x00" in _after_the_cycles(rec, 0x200 + node), node
     shutdown = bytes.fromhex("2b 40 60 00 06 00 00 00")
     requests = _after_the_cycles(rec, 0x600 + node)
@@ -258,7 +258,10 @@ def _assert_disabled(rec: Recording, node: int, state: PowerState) -> None:
     assert bytes.fromhex("60 40 60 00 00 00 00 00") in _after_the_cycles(rec, 0x580 + node)
     nmt = [codec.decode_nmt(d) for d in _after_the_cycles(rec, 0x000)]
     assert (codec.NmtCommand.ENTER_PRE_OPERATIONAL, node) in nmt
-    if state is PowerState.FAULT or _after_the_cycles(rec, 0x280 + node):
+    if state is PowerState.FAULT:
+        faulted = (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE)
+        assert _statusword(rec, node) in faulted, node
+    elif _after_the_cycles(rec, 0x280 + node):
         assert _statusword(rec, node) is state, node
     # else the drive went pre-operational before its event TPDO of the new state was sent
     # (CiA 301: no PDO in pre-operational; a race on a loaded host): the shutdown it
@@ -331,8 +334,8 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
         )
     assert direct.result.aborted.startswith("node 2: drive faulted")
     states = [(d.node_id, d.power_state) for d in controlled]  # the direct engine's way out
-    # node 2 in its fault reaction (torque removed): FAULT would come at a next SYNC
-    assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT_REACTION_ACTIVE)]
+    # node 2's fault reaction ran to its end when it was disabled: FAULT, the axis at rest
+    assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT)]
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2
     last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))

@@ -206,8 +206,8 @@ class CiA402Link(DriveLink):
         self, cycle_period: float, position_limits: tuple[float, float] | None = None
     ) -> None:
         """Write the cycle period, SYNC watchdog, operation mode, the software position limits
-        (``position_limits`` [m] at the nut, low and high: the drive faults and removes torque
-        beyond them) and the PDO plan by SDO."""
+        (``position_limits`` [m] at the nut, low and high: the drive faults when its braking
+        distance reaches them, and its fault reaction stops the axis) and the PDO plan by SDO."""
         scaling = self._require_connected()
         if position_limits is not None:
             low, high = position_limits
