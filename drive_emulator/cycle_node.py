@@ -84,6 +84,7 @@ class DriveCycle:
         self._motion = MotionWindow()
         self._reaction_brakes = False  # the fault reaction under way brakes the axis
         self._reaction_stopped = False  # ... and has brought it to rest
+        self._ahead: float | None = None  # the reaction's first torque, commanded at the fault
 
     @property
     def period(self) -> float:
@@ -149,6 +150,9 @@ class DriveCycle:
         if stop is None:
             self._store.put(Index.TORQUE_DEMAND, 0, 0)
             return 0.0
+        if self._ahead is not None:  # commanded when the reaction began, for this cycle
+            torque, self._ahead = self._ahead, None
+            return torque
         bound = self.scaling.permille_to_max_torque(self._store.get_int(Index.MAX_TORQUE))
         torque = stop.torque(self._velocity, self.period, bound)
         demand = self.scaling.torque_to_permille(torque, saturate=True)
@@ -156,13 +160,19 @@ class DriveCycle:
         return torque
 
     def begin_fault_reaction(self, fault: Fault) -> None:
-        """Transition 13 was taken for ``fault``: brake as 0x605E says, or (option 0, or a fault
-        that leaves nothing to brake with) remove the torque at once."""
+        """Transition 13 was taken for ``fault``: brake as 0x605E says, the first braking torque
+        commanded at once (it is the next cycle's), or (option 0, or a fault that leaves nothing
+        to brake with) remove the torque at once."""
         self._stop = None
         self._reaction_stopped = False
         self._reaction_brakes = fault.brake and self._fault_deceleration() is not None
         if not self._reaction_brakes:
             self.remove_torque()
+            return
+        self._ahead = None
+        torque = self.torque_command()  # the first braking torque, commanded now
+        self._axis.command_torque(torque)
+        self._ahead = torque
 
     @property
     def fault_reaction_done(self) -> bool:
@@ -176,6 +186,7 @@ class DriveCycle:
         self.internal_limit = False
         self._stop = None
         self._reaction_brakes = False
+        self._ahead = None
 
     def sync_lost(self, elapsed: float) -> Fault | None:
         """The SYNC-loss monitor, ``elapsed`` [s] of wall time after the last SYNC arrived.

@@ -339,7 +339,9 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2
     last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
-    assert rec.truth["commanded_torque"][y_truth][last].tolist() == [0.0]  # the fault reaction
+    # the fault reaction brakes at once: its torque against Y's motion, from 0x6085
+    reaction = rec.truth["commanded_torque"][y_truth][last][0]
+    assert reaction * rec.truth["motor_velocity"][y_truth][last][0] < 0.0
     assert float(np.max(rec.truth["load_position"][y_truth])) > limits[1] - 1e-6
 
 
