@@ -25,6 +25,7 @@ beyond a limit, or moving back in, is allowed. All unit conversions go through
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from drive_emulator.axis import AxisFeedback, EmulatedAxis
 from drive_emulator.braking import MotionWindow, StopRamp, allowed_counts, braking_distance
@@ -51,6 +52,31 @@ _Q = QuickStopOption
 _F = FaultReactionOption
 _SLOW_DOWN = (_Q.SLOW_DOWN_RAMP, _Q.SLOW_DOWN_RAMP_STAY)
 _QUICK_STOP = (_Q.QUICK_STOP_RAMP, _Q.QUICK_STOP_RAMP_STAY)
+
+
+_SETTING_KEYS = tuple(
+    (int(index), 0)
+    for index in (
+        Index.COMMUNICATION_CYCLE_PERIOD,
+        Index.VELOCITY_THRESHOLD,
+        Index.VELOCITY_THRESHOLD_TIME,
+        Index.FAULT_REACTION_OPTION_CODE,
+        Index.PROFILE_DECELERATION,
+        Index.QUICK_STOP_DECELERATION,
+        Index.MAX_TORQUE,
+    )
+)
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """The monitors' figures: standstill window [cycles] and deadband [counts within it], the
+    fault reaction's deceleration [rad/s^2] (None: coasting), the cycle period [s]."""
+
+    window_cycles: int
+    allowed: float
+    fault_deceleration: float | None
+    period: float
 
 
 class DriveCycle:
@@ -85,6 +111,9 @@ class DriveCycle:
         self._reaction_brakes = False  # the fault reaction under way brakes the axis
         self._reaction_stopped = False  # ... and has brought it to rest
         self._ahead: float | None = None  # the reaction's first torque, commanded at the fault
+        self._radians_per_count = units.TWO_PI / axis.counts_per_rev
+        self._settings_raw: tuple[object, ...] = ()
+        self._settings_cache = _Settings(1, 1.0, None, 1.0)
 
     @property
     def period(self) -> float:
@@ -254,16 +283,32 @@ class DriveCycle:
             return self._ramp(Index.QUICK_STOP_DECELERATION)
         return math.inf
 
-    def _window_cycles(self) -> int:
-        """Cycles of the standstill window 0x6070 (at least one)."""
-        window = units.milliseconds_to_seconds(self._store.get_int(Index.VELOCITY_THRESHOLD_TIME))
-        return max(1, math.ceil(window / self.period - 1e-9))
+    def _settings(self) -> _Settings:
+        """What the monitors need from the objects, worked out again only when one changed."""
+        raw = tuple(self._store.get_many(_SETTING_KEYS))
+        if raw != self._settings_raw:
+            period = self.period
+            window = units.milliseconds_to_seconds(
+                self._store.get_int(Index.VELOCITY_THRESHOLD_TIME)
+            )
+            deceleration = self._fault_deceleration()
+            if deceleration is not None and math.isinf(deceleration):  # at the torque limit
+                limit = self.scaling.permille_to_max_torque(self._store.get_int(Index.MAX_TORQUE))
+                deceleration = max(limit, 1e-12) / self._axis.inertia
+            self._settings_cache = _Settings(
+                window_cycles=max(1, math.ceil(window / period - 1e-9)),
+                allowed=allowed_counts(self._store.get_int(Index.VELOCITY_THRESHOLD), window),
+                fault_deceleration=deceleration,
+                period=period,
+            )
+            self._settings_raw = raw
+        return self._settings_cache
 
-    def _track(self, position: int) -> None:
+    def _track(self, position: int, settings: _Settings) -> None:
         """Keep the encoder positions of the window 0x6070."""
-        self._motion.add(position, self._window_cycles())
+        self._motion.add(position, settings.window_cycles)
 
-    def _speed(self, measured: float) -> float:
+    def _speed(self, measured: float, settings: _Settings) -> float:
         """The velocity [rad/s] the drive's own stops and limits go by: the measured one,
         cross-checked against the encoder's count over the last cycles; where the encoder
         shows more speed than the measurement by more than a count (a tacho clipped at its
@@ -271,14 +316,9 @@ class DriveCycle:
         moved, cycles = self._motion.speed()
         if cycles == 0:
             return measured
-        count = units.TWO_PI / (self.scaling.counts_per_rev * cycles * self.period)  # [rad/s]
+        count = self._radians_per_count / (cycles * settings.period)  # [rad/s]
         encoder = moved * count
         return encoder if abs(encoder) > abs(measured) + count else measured
-
-    def _allowed(self) -> float:
-        """Counts the axis may move within 0x6070 and still stand (deadband 0x606F)."""
-        window = units.milliseconds_to_seconds(self._store.get_int(Index.VELOCITY_THRESHOLD_TIME))
-        return allowed_counts(self._store.get_int(Index.VELOCITY_THRESHOLD), window)
 
     # -- feedback and monitors ----------------------------------------------------------------
     def _feedback(self, feedback: AxisFeedback) -> Fault | None:
@@ -292,15 +332,16 @@ class DriveCycle:
         self._store.put(Index.VELOCITY_ACTUAL_VALUE, 0, velocity)
         torque = self.scaling.torque_to_permille(feedback.torque, saturate=True)
         self._store.put(Index.TORQUE_ACTUAL_VALUE, 0, torque)
-        self._track(position)
-        self._velocity = self._speed(feedback.velocity)
+        settings = self._settings()
+        self._track(position, settings)
+        self._velocity = self._speed(feedback.velocity, settings)
         state = self._power.state
         stop = self._stop
         if stop is not None and state is self._stop_state:
             standing = (
                 stop.ramp_done
-                and stop.cycles >= self._window_cycles()  # a whole window within the stop
-                and abs(self._motion.moved()) <= self._allowed()
+                and stop.cycles >= settings.window_cycles  # a whole window within the stop
+                and abs(self._motion.moved()) <= settings.allowed
             )
             if standing and state is PowerState.QUICK_STOP_ACTIVE:
                 option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
@@ -310,26 +351,24 @@ class DriveCycle:
                 self.remove_torque()
             return None
         if self._power.torque_enabled:
-            return self._position_limits(position, feedback.velocity)
+            return self._position_limits(position, settings)
         return None
 
-    def _position_limits(self, position: int, measured: float) -> Fault | None:
+    def _position_limits(self, position: int, settings: _Settings) -> Fault | None:
         """0x8612 moving outwards (the encoder moved more than the deadband 0x606F within
         0x6070, the measured velocity pointing the same way) when the braking distance at the
         fault reaction's deceleration reaches a limit, or beyond it."""
         moved = self._motion.moved()
         velocity = self._velocity
-        if abs(moved) <= self._allowed() or moved * velocity <= 0.0:
+        if abs(moved) <= settings.allowed or moved * velocity <= 0.0:
             return None  # standing (whatever a tacho says), or the velocity disagrees
-        deceleration = self._fault_deceleration()
-        if deceleration is None:  # coasting: no braking distance to keep
-            ahead = 0.0
-        else:
-            if math.isinf(deceleration):  # at the torque limit
-                limit = self.scaling.permille_to_max_torque(self._store.get_int(Index.MAX_TORQUE))
-                deceleration = max(limit, 1e-12) / self._axis.inertia
-            ahead = braking_distance(velocity, deceleration, self.period)
-        ahead_counts = ahead * self.scaling.counts_per_rev / units.TWO_PI
+        deceleration = settings.fault_deceleration
+        ahead = (  # none when coasting (no braking distance to keep)
+            0.0
+            if deceleration is None
+            else braking_distance(velocity, deceleration, settings.period)
+        )
+        ahead_counts = ahead / self._radians_per_count
         if moved > 0:
             if position + ahead_counts < self._store.get_int(Index.SOFTWARE_POSITION_LIMIT, 2):
                 return None
