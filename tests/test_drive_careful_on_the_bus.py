@@ -190,10 +190,12 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
 
 
 def test_udp_loopback_stamps_a_frame_with_its_arrival_not_its_reading() -> None:
-    """A frame read 0.2 s after it arrived keeps its arrival time (SO_TIMESTAMPNS): what lets
-    a receiver behind on its queue tell when each frame came."""
+    """On a bus opened with ``arrival_stamps`` (the drive process's), a frame read 0.2 s after it
+    arrived keeps its arrival time (SO_TIMESTAMPNS): what lets a receiver behind on its queue
+    tell when each frame came."""
     config = BusConfig.for_trial()
-    with config.open() as sender, config.open() as receiver:
+    stamped = config.with_extra(arrival_stamps=True)  # as the drive process opens its bus
+    with config.open() as sender, stamped.open() as receiver:
         # Linux turns its receive stamping on a moment after the first socket asks for it
         # (a deferred switch): a trial's buses are open long before their first SYNC
         sender.send(can.Message(arbitration_id=0x080, data=b"", is_extended_id=False))

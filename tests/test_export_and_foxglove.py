@@ -234,12 +234,13 @@ def test_analyze_reads_a_can_log_and_says_what_frames_cannot_tell(
         np.median(np.diff(sync)) * 1e-9, abs=1e-6
     )
     # the drive's reported positions, as the recording decoded them; the cycles saw them up to
-    # the fault, the log also the TPDOs after it (beyond the limit)
+    # the fault, the log also the TPDOs after it (the drive braking to the limit)
     reported = faulted.pdo["position"]
     assert report["feedback"]["position_min"] == np.nanmin(reported)
     assert report["feedback"]["position_max"] == np.nanmax(reported)
     assert report["feedback"]["position_min"] <= faulted.cycles["position"].min()
-    assert report["feedback"]["position_min"] < LIMITS[0]
+    # it faulted on its braking distance, just before the limit, and stopped there
+    assert LIMITS[0] < report["feedback"]["position_min"] < LIMITS[0] + 1e-3
     assert report["bus"]["bits_worst"] > 0 and report["bus"]["load_worst"] > 0
     assert any("EMCY 0x8612" in e for e in report["events"])
     assert any("tracking" in w or "errors" in w for w in report["not_from_frames"])

@@ -82,7 +82,7 @@ def _flag(name: str, value: object) -> bool:
     raise _refused(f"{name} must be true or false, got {value!r}")
 
 
-def _receiver(group: str, port: int) -> socket.socket:
+def _receiver(group: str, port: int, *, arrival_stamps: bool) -> socket.socket:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -96,15 +96,15 @@ def _receiver(group: str, port: int) -> socket.socket:
     except OSError:
         sock.close()
         raise
-    with contextlib.suppress(OSError):  # Linux: the kernel stamps each datagram's arrival
-        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+    if arrival_stamps:
+        with contextlib.suppress(OSError):  # Linux: the kernel stamps each datagram's arrival
+            sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     return sock
 
 
 def _arrival(ancillary: list[tuple[int, int, bytes]]) -> float:
-    """A datagram's arrival time [s, epoch]: the kernel's stamp (SO_TIMESTAMPNS) when it gave
-    one, else now. A frame that waited in the socket keeps the time it arrived, so a receiver
-    behind on its queue still sees when each frame came (a drive's SYNC watchdog does)."""
+    """A datagram's time [s, epoch]: the kernel's arrival stamp (SO_TIMESTAMPNS) when it gave
+    one (``arrival_stamps``), else now, when it is read."""
     for level, kind, data in ancillary:
         if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
             seconds, nanoseconds = _TIMESPEC.unpack_from(data)
@@ -135,6 +135,10 @@ class LoopbackUdpBus(can.BusABC):
         instead of sleeping in ``select`` (waking a sleeping process takes the kernel a part of
         a lockstep cycle); 0: always sleep (processes sharing cores).
     :param fd: carry CAN FD frames (else they are refused on send and dropped on receipt).
+    :param arrival_stamps: stamp each received frame with its arrival, the kernel's time
+        (SO_TIMESTAMPNS, Linux), instead of the time it was read: a receiver behind on its
+        queue (an emulated drive's SYNC watchdog) then still sees when each frame came; such
+        stamps need not rise in the order frames are read (off by default).
     :param receive_own_messages: must be false: a node does not hear its own frames.
     :param can_filters: see :meth:`can.BusABC.set_filters` (applied in Python).
     """
@@ -146,6 +150,7 @@ class LoopbackUdpBus(can.BusABC):
         *,
         spin_window: float | str = SPIN_WINDOW,
         fd: bool | str = True,
+        arrival_stamps: bool | str = False,
         receive_own_messages: bool | str = False,
         can_filters: can.typechecking.CanFilters | None = None,
         **kwargs: Any,
@@ -170,12 +175,13 @@ class LoopbackUdpBus(can.BusABC):
             )
         self.group, self.port = str(group), number
         self.spin_window = _float("spin_window", spin_window)
+        self.arrival_stamps = _flag("arrival_stamps", arrival_stamps)
         if _flag("receive_own_messages", receive_own_messages):
             raise _refused("receive_own_messages is not supported (a node does not hear itself)")
         carries_fd = _flag("fd", fd)
         self.undecodable = 0
         try:
-            self._rx = _receiver(self.group, self.port)
+            self._rx = _receiver(self.group, self.port, arrival_stamps=self.arrival_stamps)
         except OSError as err:
             raise can.CanInitializationError(
                 f"udp_loopback: cannot join {channel}:{port} ({err})"

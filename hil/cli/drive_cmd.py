@@ -100,7 +100,7 @@ def drive_command(
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with bus_config.open() as can_bus:
+        with _with_arrival_stamps(bus_config).open() as can_bus:
             nodes = host.make_nodes(axes)
             click.echo(f"emulated {preset.name} on {bus_config.describe()}")
             for line in host.describe(preset.name, axes):
@@ -131,3 +131,12 @@ def drive_command(
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     click.echo("stopped")
+
+
+def _with_arrival_stamps(config: BusConfig) -> BusConfig:
+    """The drive's own bus: on udp_loopback its frames carry their arrival times, which the
+    drive's watchdogs count from (python-can's udp_multicast and socketcan stamp arrivals
+    themselves)."""
+    if config.interface == "udp_loopback":
+        return config.with_extra(arrival_stamps=True)
+    return config
