@@ -111,7 +111,7 @@ class PdoConfig:
     valid: bool
     rtr_allowed: bool
     transmission_type: int
-    event_timer: int  # [ms], TPDO only (0 = off)
+    event_timer: int  # [ms], TPDO: event timer; RPDO: deadline monitoring (0 = off)
     mapping: PdoMapping
     length: int = field(init=False, compare=False)
     synchronous: bool = field(init=False, compare=False)
