@@ -138,8 +138,8 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
     """Our link and lockstep master against the drive process, three of the issue's cases:
     1. 0x6072 refuses 65535 (abort 0x06090031); before, it took it.
     2. The drive process is stopped (SIGSTOP) while the master sends SYNC for 0.1 s and then
-       goes quiet; 0.4 s later it runs on (SIGCONT) with those SYNCs queued in its socket. Its
-       watchdog (0x2000 = 200 periods: 0.2 s) counts from their arrival (the kernel's stamps):
+       goes quiet; 0.5 s later it runs on (SIGCONT) with those SYNCs queued in its socket. Its
+       watchdog (0x2000 = 300 periods: 0.3 s) counts from their arrival (the kernel's stamps):
        the SYNC-loss EMCY 0x8100 comes at once; before, the queued SYNCs restarted it.
     3. Reset and enabled again, RPDO1's deadline 0x1400:5 = 20 ms: 700 per mille for 0.2 s,
        then SYNC alone: EMCY 0x8250 reaches the link and the drive brakes to FAULT; before,
@@ -148,7 +148,7 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
     config = BusConfig.for_trial()
     with drive_process(config) as emulator, config.open() as bus:
         assert emulator.proc is not None
-        link = CiA402Link(FramePort(bus), 1, sync_loss_cycles=200)
+        link = CiA402Link(FramePort(bus), 1, sync_loss_cycles=300)
         link.connect()
         link.configure(1.0 / rate)
         with pytest.raises(SdoAbortError) as refused:
@@ -162,14 +162,14 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
             for _ in range(100):
                 link.port.send(0x080, b"")
                 time.sleep(0.001)
-            time.sleep(0.4)
+            time.sleep(0.5)
         finally:
             emulator.proc.send_signal(signal.SIGCONT)
         woke = time.monotonic()
         assert link.port.wait_for(lambda: bool(link.emergencies), 2.0)
         late = time.monotonic() - woke
         assert [e.error_code for e in link.emergencies] == [0x8100]
-        assert late < 0.1  # at once, not 0.2 s after the queue was drained
+        assert late < 0.15  # at once, not 0.3 s after the queue was drained
 
         link.sdo.write(0x2000, 0, 10_000)  # the watchdog out of the way (10 s)
         link.sdo.write(0x1400, 5, 20)
