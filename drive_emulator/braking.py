@@ -15,8 +15,7 @@ it stable.
 
 Standstill is judged with a deadband, on the encoder: within the time 0x6070 the axis moved no
 more than 0x606F times that time (and at least one count), never ``velocity == 0`` (a tacho's
-noise and offset never give exactly zero). All values
-here are SI: rad/s, rad/s^2, N m, s.
+noise and offset never give exactly zero). All values here are SI: rad/s, rad/s^2, N m, s.
 """
 
 from __future__ import annotations

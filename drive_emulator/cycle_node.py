@@ -10,8 +10,8 @@ EMCY) is the node's job.
 Stops (:mod:`drive_emulator.braking`): in QUICK STOP ACTIVE (0x605A) and in FAULT REACTION
 ACTIVE (0x605E, unless the reaction is "disable drive function" or the fault leaves nothing to
 brake with) the drive brakes the axis itself along a ramp to zero (0x6084 slow-down, 0x6085
-quick stop, or at the torque limit 0x6072), and the stop ends at standstill (|velocity| <=
-0x606F for 0x6070): the quick stop in SWITCH ON DISABLED (options 1-4) or holding in QUICK STOP
+quick stop, or at the torque limit 0x6072), and the stop ends at standstill (the encoder moved
+no more than 0x606F times 0x6070 within 0x6070): the quick stop in SWITCH ON DISABLED (options 1-4) or holding in QUICK STOP
 ACTIVE (5-8); the fault reaction in FAULT (:attr:`DriveCycle.fault_reaction_done`).
 
 Software position limits 0x607D, in OPERATION ENABLED: the drive faults (0x8612) when the
@@ -42,7 +42,7 @@ from protocols.od import Index
 
 STANDSTILL_VELOCITY = 0.3
 """Default standstill deadband [rad/s] (0x606F): far above a tacho's noise (0.035 rad/s rms on
-the HapticMaster preset), well below any motion a trial commands."""
+the HapticMaster preset), well below any motion a trial commands (0.5 mm/s at its nut)."""
 QUICK_STOP_SHARE = 0.25
 """Default quick-stop deceleration 0x6085: this share of what the peak torque gives the axis."""
 SLOW_DOWN_SHARE = 0.05
