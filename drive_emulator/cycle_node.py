@@ -11,8 +11,9 @@ Stops (:mod:`drive_emulator.braking`): in QUICK STOP ACTIVE (0x605A) and in FAUL
 ACTIVE (0x605E, unless the reaction is "disable drive function" or the fault leaves nothing to
 brake with) the drive brakes the axis itself along a ramp to zero (0x6084 slow-down, 0x6085
 quick stop, or at the torque limit 0x6072), and the stop ends at standstill (the encoder moved
-no more than 0x606F times 0x6070 within 0x6070): the quick stop in SWITCH ON DISABLED (options 1-4) or holding in QUICK STOP
-ACTIVE (5-8); the fault reaction in FAULT (:attr:`DriveCycle.fault_reaction_done`).
+no more than 0x606F times 0x6070 within 0x6070): the quick stop in SWITCH ON DISABLED (options
+1-4) or holding in QUICK STOP ACTIVE (5-8); the fault reaction in FAULT
+(:attr:`DriveCycle.fault_reaction_done`).
 
 Software position limits 0x607D, in OPERATION ENABLED: the drive faults (0x8612) when the
 distance it needs to stop at the fault reaction's deceleration reaches a limit, moving
