@@ -27,6 +27,8 @@ logger = logging.getLogger(__name__)
 
 MAX_BACKLOG = 256
 """Frames handled before a tick at most (see :func:`serve`)."""
+MAX_AGE = 2.0
+"""Longest wait [s] a frame's timestamp is believed (see :func:`frame_age`)."""
 
 
 class StopSignal(Protocol):
@@ -69,16 +71,29 @@ def _handle(
     msg: can.Message,
     after_sync: Callable[[], None] | None,
 ) -> None:
-    """Every node handles ``msg`` and its answers go out; after a SYNC, then the truth hook,
-    then each node prepares its coming cycle (off the SYNC-to-feedback path)."""
+    """Every node handles ``msg`` (with the time it has waited since it arrived) and its answers
+    go out; after a SYNC, then the truth hook, then each node prepares its coming cycle (off the
+    SYNC-to-feedback path)."""
+    age = frame_age(msg)
     for node in nodes:
-        _send(bus, node.handle(msg))
+        _send(bus, node.handle(msg, age))
     synced = [node for node in nodes if node.is_sync(msg)]  # each node's own SYNC (0x1005)
     if synced:
         if after_sync is not None:
             after_sync()
         for node in synced:
             node.prepare_cycle()
+
+
+def frame_age(msg: can.Message, now: float | None = None) -> float:
+    """How long [s] ``msg`` has waited since it arrived: now (``time.time()``) minus its
+    timestamp (the interface's arrival time, epoch seconds); 0 for a frame without one, and
+    for an age outside [0, :data:`MAX_AGE`] (an interface whose stamps count from elsewhere,
+    or a clock step: not believed)."""
+    if msg.timestamp <= 0.0:
+        return 0.0
+    age = (time.time() if now is None else now) - msg.timestamp
+    return age if 0.0 <= age <= MAX_AGE else 0.0
 
 
 def serve(

@@ -328,7 +328,8 @@ class CiA402Link(DriveLink):
         SYNC-loss object, the RPDO deadline 0x1400:5), the operation mode, the torque limit
         and the manufacturer objects of a description, the software position limits
         (``position_limits`` [m] at the nut, low and high, narrowed to a description's: the
-        drive faults and removes torque beyond them) and the PDO plan, by SDO."""
+        drive faults when its braking distance reaches them, and its fault reaction stops the
+        axis) and the PDO plan, by SDO."""
         scaling = self._require_connected()
         limits = self._position_limits(position_limits)
         if limits is not None:
