@@ -128,6 +128,7 @@ def test_a_trial_that_fails_ends_its_progress_line_before_the_error(
 
     import hil.trial.direct
     from hil.cli.run_cmd import _execute
+    from hil.cli.signals import OperatorStop
     from kernel.errors import BenchError
 
     def failing(prepared: object, *, progress: object, **_: object) -> None:
@@ -141,6 +142,6 @@ def test_a_trial_that_fails_ends_its_progress_line_before_the_error(
     monkeypatch.setattr(hil.trial.direct, "run_direct", failing)
     prepared = SimpleNamespace(plan=SimpleNamespace(cycles=1000))
     with pytest.raises(BenchError):
-        _execute(prepared, SimpleNamespace(name="t"), direct=True)  # type: ignore[arg-type]
+        _execute(prepared, SimpleNamespace(name="t"), OperatorStop(), direct=True)  # type: ignore[arg-type]
     text = terminal.getvalue()
     assert "\r\x1b[Kt: 500/1000 cycles (50 %)" in text and text.endswith("\n"), repr(text)

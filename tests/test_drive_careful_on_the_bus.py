@@ -134,6 +134,31 @@ def test_canopen_master_rpdo_deadline_and_nmt_stop(system: System) -> None:
     assert abs(axis.velocity) < 0.3
 
 
+def test_canopen_master_position_limit_brakes_before_it_and_lets_the_axis_back(
+    system: System,
+) -> None:
+    """A software limit 0x607D:2 two radians ahead of the accelerating rotor, set by
+    canopen: the drive faults on its braking distance (EMCY 0x8612) and its reaction stops the
+    rotor at or before the limit (before, torque went off beyond it and the axis coasted on);
+    reset and enabled again at rest by the limit with an inward torque, it runs back in."""
+    _, drive, node, axis = system
+    counts_per_rad = node.value(0x608F, 1) / (2.0 * math.pi)
+    limit = int(node.value(0x6064)) + round(2.0 * counts_per_rad)
+    drive.sdo[0x607D][2].raw = limit
+    emcy = drive.emcy.wait(0x8612, timeout=3.0)
+    assert emcy is not None and emcy.code == 0x8612
+    _wait(lambda: node.power_state is PowerState.FAULT, "no FAULT after the reaction")
+    stopped_at = int(node.value(0x6064))
+    assert stopped_at <= limit  # never past it
+    assert abs(axis.velocity) < 0.3 and min(axis.torques) < -1.0  # braked to rest
+    drive.rpdo[1]["Target torque"].raw = -500
+    drive.state = "SWITCH ON DISABLED"  # fault reset
+    drive.state = "OPERATION ENABLED"
+    _wait(lambda: axis.velocity < -2.0, "the rotor did not run back in")
+    assert node.power_state is PowerState.OPERATION_ENABLED
+    assert int(node.value(0x6064)) < stopped_at
+
+
 def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
     """Our link and lockstep master against the drive process, three of the issue's cases:
     1. 0x6072 refuses 65535 (abort 0x06090031); before, it took it.
