@@ -176,6 +176,7 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
         link = CiA402Link(FramePort(bus), 1, sync_loss_cycles=300)
         link.connect()
         link.configure(1.0 / rate)
+        link.sdo.write(0x1400, 5, 0)  # the RPDO deadline the link set, off: case 2 is 0x2000's
         with pytest.raises(SdoAbortError) as refused:
             link.sdo.write(0x6072, 0, 65535)
         assert refused.value.code == AbortCode.VALUE_TOO_HIGH
