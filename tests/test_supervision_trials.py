@@ -10,11 +10,16 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from hil.bus.wrappers import ForwardingBus
 from hil.cli.main import cli
+from hil.link.cia402 import CiA402Link
+from hil.link.cyclic import CyclicMaster, TripError, stop_drives
+from hil.link.port import FramePort
 from hil.recording import read_recording
 from hil.recording.log_topic import LogLevel
 from hil.reference.factory import build_reference
@@ -23,6 +28,8 @@ from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import BusSpec, TrialSpec, load_trial, trial_names, trial_path
 from kernel.errors import ConfigError
+from protocols.cia402 import PowerState
+from tests.bench_support import drive_thread
 
 QUICK_STOP = bytes.fromhex("2b40600002000000")  # SDO download 0x6040 = 0x0002 (node 1)
 SHUTDOWN = bytes.fromhex("2b40600006000000")  # SDO download 0x6040 = 0x0006
@@ -155,3 +162,48 @@ def test_the_ball_screw_and_xy_trials_keep_their_references_inside_position_limi
         span = float(x.max() - x.min())
         following = max(1e-3, 0.1 * span)
         assert low + 2 * following < x.min() and x.max() < high - 2 * following
+
+
+class _LosesOneAnswer(ForwardingBus):
+    """Loses the first TPDO1 of node 1 received once :attr:`armed` (a late answer: the
+    real-time cycle's wait ends before it)."""
+
+    def __init__(self, inner: can.BusABC) -> None:
+        super().__init__(inner)
+        self.armed, self.lost = False, 0
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        msg, filtered = super()._recv_internal(timeout)
+        if self.armed and not self.lost and msg is not None and msg.arbitration_id == 0x181:
+            self.lost += 1
+            return None, filtered
+        return msg, filtered
+
+
+def test_one_unanswered_cycle_of_the_quick_stop_does_not_end_it() -> None:
+    """After a trip, the quick stop's cycles go on until the drive has left QUICK STOP ACTIVE:
+    one answer lost (its cycle's wait, 5 ms here as a real-time cycle's fraction of a period,
+    ends before it) is no dead drive, whose silence is ``MIN_SILENCE``. The axis is at rest:
+    the drive's quick stop (0x605A = 2) ends in SWITCH ON DISABLED within a few cycles."""
+    with drive_thread() as (channel, nodes), _LosesOneAnswer(
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    ) as bus:
+        port = FramePort(bus)
+        link = CiA402Link(port, 1, sync_loss_cycles=2500)
+        master = CyclicMaster(port, [link], period=1.0 / 2500, feedback_timeout=0.005)
+        link.connect()
+        link.configure(1.0 / 2500)
+        link.enable()
+
+        def controller(k: int, feedback: object) -> list[float]:
+            if k == 20:
+                bus.armed = True
+                raise TripError("supervision: test")
+            return [0.0]
+
+        stats = master.run(controller, 1000)
+        state = nodes[0].power_state
+        stop_drives([link])
+    assert stats.aborted == "supervision: test" and stats.cycles == 20
+    assert bus.lost == 1
+    assert state is PowerState.SWITCH_ON_DISABLED, state

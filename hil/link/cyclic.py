@@ -315,8 +315,10 @@ class CyclicMaster:
         """After a trip: every drive its quick stop; then cycles (SYNC, zero torque with the
         quick-stop controlword, paced as the run was) until every drive has left QUICK STOP
         ACTIVE (its stop done), ``QUICK_STOP_TIME`` of cycles passed or
-        ``QUICK_STOP_WALL_TIME`` of wall time. Best effort: a drive that does not answer is
-        left to the caller's disable."""
+        ``QUICK_STOP_WALL_TIME`` of wall time, or no drive answered for ``MIN_SILENCE``
+        (none is braking on these cycles: a late answer or two, which a host loaded enough to
+        trip delays past a real-time cycle's wait, is no silence). Best effort: a drive that
+        does not answer is left to the caller's disable."""
         links, port = self.links, self.port
         for link in links:
             with contextlib.suppress(LinkError):
@@ -324,7 +326,7 @@ class CyclicMaster:
         sync_data = codec.encode_sync()
         realtime = self.mode is Mode.REALTIME
         wait = 0.7 * self.period if realtime else self.feedback_timeout
-        deadline = start = port.clock()
+        deadline = start = answered = port.clock()
         for _ in range(math.ceil(QUICK_STOP_TIME / self.period)):
             if port.clock() - start > QUICK_STOP_WALL_TIME:
                 return  # a drive that no longer answers: lockstep would wait a timeout a cycle
@@ -335,7 +337,9 @@ class CyclicMaster:
                 link.begin_cycle()
             port.send(self.sync_cob_id, sync_data)
             port.wait_for(self._all_fed, wait)
-            if not any(link.has_feedback() for link in links):
+            if any(link.has_feedback() for link in links):
+                answered = port.clock()
+            elif port.clock() - answered >= MIN_SILENCE:
                 return  # no drive answers: none is braking on our cycles
             if not any(_stopping(link.feedback().statusword) for link in links):
                 return
