@@ -19,6 +19,7 @@ from hil.bus.wrappers import ForwardingBus
 from hil.cli.main import cli
 from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CyclicMaster, TripError, stop_drives
+from hil.link.pdo_plan import COMPACT
 from hil.link.port import FramePort
 from hil.recording import read_recording
 from hil.recording.log_topic import LogLevel
@@ -185,9 +186,12 @@ def test_one_unanswered_cycle_of_the_quick_stop_does_not_end_it() -> None:
     one answer lost (its cycle's wait, 5 ms here as a real-time cycle's fraction of a period,
     ends before it) is no dead drive, whose silence is ``MIN_SILENCE``. The axis is at rest:
     the drive's quick stop (0x605A = 2) ends in SWITCH ON DISABLED within a few cycles."""
-    with drive_thread() as (channel, nodes), _LosesOneAnswer(
-        can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    ) as bus:
+    with (
+        drive_thread() as (channel, nodes),
+        _LosesOneAnswer(
+            can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        ) as bus,
+    ):
         port = FramePort(bus)
         link = CiA402Link(port, 1, sync_loss_cycles=2500)
         master = CyclicMaster(port, [link], period=1.0 / 2500, feedback_timeout=0.005)
@@ -207,3 +211,30 @@ def test_one_unanswered_cycle_of_the_quick_stop_does_not_end_it() -> None:
     assert stats.aborted == "supervision: test" and stats.cycles == 20
     assert bus.lost == 1
     assert state is PowerState.SWITCH_ON_DISABLED, state
+
+
+def test_a_drive_that_faults_ends_the_cycles_with_a_quick_stop_of_the_other_axis() -> None:
+    """Two axes on one bus (the XY stage): axis 1 driven past its software limit (0.1 mm)
+    faults, EMCY 0x8612; axis 2, holding still, gets its quick stop (0x605A = 2: at rest it
+    ends in SWITCH ON DISABLED) instead of being left enabled, its torque on, until the
+    caller's disable."""
+    rate = 2000.0
+    with (
+        drive_thread("xy-stage") as (channel, nodes),
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as bus,
+    ):
+        port = FramePort(bus)
+        links = [CiA402Link(port, n, plan=COMPACT, sync_loss_cycles=4000) for n in (1, 2)]
+        master = CyclicMaster(port, links, period=1.0 / rate)
+        for link, limits in zip(links, ((-1e-4, 1e-4), None), strict=True):
+            link.connect()
+            link.configure(1.0 / rate, limits)
+            link.enable()
+        stats = master.run(lambda k, fb: [3000.0, 0.0], 2000)
+        states = [node.power_state for node in nodes]
+        stop_drives(links)
+    assert "node 1: drive faulted" in stats.aborted and "EMCY 0x8612" in stats.aborted
+    assert 0 < stats.cycles < 2000
+    # axis 1 in its fault (its reaction may still brake), axis 2 stopped, not left enabled
+    assert states[0] in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE), states
+    assert states[1] in (PowerState.QUICK_STOP_ACTIVE, PowerState.SWITCH_ON_DISABLED), states

@@ -19,7 +19,8 @@ Supervision (:mod:`hil.control.supervisor`, through the controller): a controlle
 deadlines, real time), ends the cycles: every drive gets its quick stop, SYNC goes on (zero
 torque, the quick-stop controlword) until each drive has left QUICK STOP ACTIVE or
 ``QUICK_STOP_TIME`` passed, and the reason is the run's ``aborted``; disabling is the caller's
-(:func:`stop_drives`), as after any run.
+(:func:`stop_drives`), as after any run. A drive that faults or falls silent ends the cycles
+too: it reacts on its own (or cannot be told), the other drives on the bus get the quick stop.
 """
 
 from __future__ import annotations
@@ -214,8 +215,11 @@ class CyclicMaster:
         elif freezing:
             gc.freeze()
         try:
-            if self._loop(controller, cycles, stats, stop, observer, before_sync, supervision):
-                self._quick_stop()
+            stopping = self._loop(
+                controller, cycles, stats, stop, observer, before_sync, supervision
+            )
+            if stopping:
+                self._quick_stop(stopping)
         finally:
             if realtime and collecting:
                 gc.enable()
@@ -233,8 +237,10 @@ class CyclicMaster:
         observer: Observer | None,
         before_sync: Callable[[int], None] | None,
         supervision: Supervision | None,
-    ) -> bool:
-        """The cycles; True if a limit tripped (its reason in ``stats.aborted``)."""
+    ) -> tuple[DriveLink, ...]:
+        """The cycles; the drives that get a quick stop (a limit tripped: every one; a drive
+        faulted or fell silent: the others), none if the cycles ended otherwise (the reason in
+        ``stats.aborted``)."""
         clock = self.port.clock
         port, links, period = self.port, self.links, self.period
         realtime = self.mode is Mode.REALTIME
@@ -246,7 +252,7 @@ class CyclicMaster:
         start = clock()
         next_deadline = start
         pending: CycleRecord | None = None  # observed once the next SYNC is out
-        tripped = False
+        tripped: tuple[DriveLink, ...] = ()
         for k in range(cycles):
             if stop is not None and stop.is_set():
                 break
@@ -274,15 +280,18 @@ class CyclicMaster:
             stale = sum([not fb.fresh for fb in feedback])
             stats.lost_feedback += stale
             late_possible = late_possible or stale > 0
-            problem = self._problem(feedback, silent)
+            problem, culprit = self._problem(feedback, silent)
             if problem:
+                # the faulted drive reacts on its own (0x605E), a silent one cannot be told:
+                # the other axes of the machine stop, not coast with their torque removed
                 stats.aborted = problem
+                tripped = tuple(link for i, link in enumerate(links) if i != culprit)
                 break
             # -- supervision: the controller's limits (feedback, force) --------------------
             try:
                 forces = controller(k, feedback)
             except TripError as trip:
-                stats.aborted, tripped = str(trip), True
+                stats.aborted, tripped = str(trip), links
                 break
             # ------------------------------------------------------------------------------
             sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
@@ -303,7 +312,7 @@ class CyclicMaster:
             if supervision is not None and realtime:
                 reason = supervision.cycle_ended(k, behind)
                 if reason:
-                    stats.aborted, tripped = reason, True
+                    stats.aborted, tripped = reason, links
                     break
             # ------------------------------------------------------------------------------
         stats.wall_time = clock() - start
@@ -311,15 +320,15 @@ class CyclicMaster:
             observer(pending)
         return tripped
 
-    def _quick_stop(self) -> None:
-        """After a trip: every drive its quick stop; then cycles (SYNC, zero torque with the
-        quick-stop controlword, paced as the run was) until every drive has left QUICK STOP
+    def _quick_stop(self, links: tuple[DriveLink, ...]) -> None:
+        """After a trip: each of ``links`` its quick stop; then cycles (SYNC, zero torque with
+        the quick-stop controlword, paced as the run was) until each has left QUICK STOP
         ACTIVE (its stop done), ``QUICK_STOP_TIME`` of cycles passed or
         ``QUICK_STOP_WALL_TIME`` of wall time, or no drive answered for ``MIN_SILENCE``
         (none is braking on these cycles: a late answer or two, which a host loaded enough to
         trip delays past a real-time cycle's wait, is no silence). Best effort: a drive that
         does not answer is left to the caller's disable."""
-        links, port = self.links, self.port
+        port = self.port
         for link in links:
             with contextlib.suppress(LinkError):
                 link.quick_stop()
@@ -336,7 +345,7 @@ class CyclicMaster:
             for link in links:
                 link.begin_cycle()
             port.send(self.sync_cob_id, sync_data)
-            port.wait_for(self._all_fed, wait)
+            port.wait_for(lambda: all(link.has_feedback() for link in links), wait)
             if any(link.has_feedback() for link in links):
                 answered = port.clock()
             elif port.clock() - answered >= MIN_SILENCE:
@@ -346,17 +355,17 @@ class CyclicMaster:
             for link in links:
                 link.send_force(0.0)
 
-    def _problem(self, feedback: tuple[Feedback, ...], silent: list[int]) -> str:
+    def _problem(self, feedback: tuple[Feedback, ...], silent: list[int]) -> tuple[str, int]:
         """Why the cycles must stop: a drive faulted, or answered no SYNC for
-        ``max_silent_cycles`` cycles in a row (empty: carry on)."""
+        ``max_silent_cycles`` cycles in a row; and that drive's place (empty, -1: carry on)."""
         for i, (link, fb) in enumerate(zip(self.links, feedback, strict=True)):
             fault = link.fault()
             if fault is not None:
-                return fault
+                return fault, i
             silent[i] = 0 if fb.fresh else silent[i] + 1
             if silent[i] >= self.max_silent_cycles:
-                return f"node {link.node_id}: no feedback for {silent[i]} cycles in a row"
-        return ""
+                return f"node {link.node_id}: no feedback for {silent[i]} cycles in a row", i
+        return "", -1
 
     def _wait_until(self, deadline: float) -> None:
         """Wait for ``deadline`` [perf_counter s], receiving frames meanwhile."""
