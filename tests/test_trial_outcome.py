@@ -289,3 +289,27 @@ def test_identification_fits_only_a_completed_trial(tmp_path: Path) -> None:
     spec = load_trial(TRIAL).with_overrides(duration=0.2)
     with pytest.raises(IdentificationError, match=r"a completed run, got STOPPED .* after 0 of"):
         run_trial_recorded(spec, tmp_path / "id.mcap", engine="direct", stop=_StopAt(1))
+
+
+class _BreaksAt(_StopAt):
+    """A stop whose n-th look fails (an error of no bench kind in the runner's steps)."""
+
+    def is_set(self) -> bool:
+        if super().is_set():
+            raise RuntimeError("the stop broke")
+        return False
+
+
+def test_an_unexpected_error_in_the_start_up_is_recorded_as_an_abort_not_a_killed_run(
+    tmp_path: Path,
+) -> None:
+    """The third look comes after the drive's connection: the error reaches the caller, and
+    the recording's run record says the trial aborted with it (without one, the file reads
+    as the recording of a controller that was killed)."""
+    out = tmp_path / "broken.mcap"
+    with pytest.raises(RuntimeError, match="the stop broke"):
+        run_trial(load_trial(TRIAL).with_overrides(duration=0.2), output=out, stop=_BreaksAt(3))
+    run = _run_metadata(out)
+    assert (run["outcome"], run["cycles"]) == ("aborted", "0")
+    assert run["outcome_reason"] == "RuntimeError: the stop broke"
+    assert recorded_outcome(read_recording(out).metadata).kind is OutcomeKind.ABORTED

@@ -41,7 +41,6 @@ from hil.trial.prepare import PreparedTrial, prepare_trial, recording_metadata
 from hil.trial.realtime_host import realtime_host
 from hil.trial.spec import TrialSpec
 from hil.trial.story import end_entries, host_entry, logged_warnings, preflight_entry, start_entry
-from kernel.errors import BenchError
 from protocols.units import DriveScaling
 
 __all__ = ["TrialResult", "execute_trial", "run_trial"]
@@ -165,7 +164,8 @@ def execute_trial(
         with logged_warnings(recorder.log):
             try:
                 result = _run(trial, recorder, stop, progress)
-            except BenchError as err:  # the recording says so too, then the caller is told
+            except Exception as err:  # the recording says so too, then the caller is told
+                # (any error: without a run record the file would read as a killed run's)
                 _finish(recorder, _failed(trial, f"{type(err).__name__}: {err}"))
                 raise
         _finish(recorder, result)
