@@ -238,3 +238,50 @@ def test_a_drive_that_faults_ends_the_cycles_with_a_quick_stop_of_the_other_axis
     # axis 1 in its fault (its reaction may still brake), axis 2 stopped, not left enabled
     assert states[0] in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE), states
     assert states[1] in (PowerState.QUICK_STOP_ACTIVE, PowerState.SWITCH_ON_DISABLED), states
+
+
+class _SentLog(ForwardingBus):
+    """Keeps the CAN-ID of every frame sent, in order."""
+
+    def __init__(self, inner: can.BusABC) -> None:
+        super().__init__(inner)
+        self.sent: list[int] = []
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sent.append(msg.arbitration_id)
+        super().send(msg, timeout)
+
+
+def test_a_trip_puts_zero_torque_in_force_on_every_drive_before_any_quick_stop_sdo() -> None:
+    """The quick stops go out by SDO, one drive after the other (each waits for its answer,
+    0.5 s for a dead drive): before the first, every drive has its zero-torque RPDO and a
+    SYNC that puts it in force (the XY trials' compact mapping carries no controlword)."""
+    rate = 2000.0
+    with (
+        drive_thread("xy-stage") as (channel, nodes),
+        _SentLog(can.Bus(interface="virtual", channel=channel, receive_own_messages=False)) as bus,
+    ):
+        port = FramePort(bus)
+        links = [CiA402Link(port, n, plan=COMPACT, sync_loss_cycles=4000) for n in (1, 2)]
+        master = CyclicMaster(port, links, period=1.0 / rate)
+        for link in links:
+            link.connect()
+            link.configure(1.0 / rate)
+            link.enable()
+        start = len(bus.sent)
+
+        def controller(k: int, feedback: object) -> list[float]:
+            if k == 50:
+                raise TripError("supervision: test")
+            return [0.0, 500.0]  # axis 2 pushed: its last command is not zero
+
+        stats = master.run(controller, 100)
+        demand = nodes[1].value(0x6074)
+        stop_drives(links)
+    assert stats.aborted == "supervision: test" and stats.cycles == 50
+    after = bus.sent[start:][bus.sent[start:].index(0x080) :]  # from the first SYNC
+    syncs = [i for i, c in enumerate(after) if c == 0x080]
+    tripped = after[syncs[50] :]  # the trip cycle's SYNC, then what the trip sent
+    first_sdo = tripped.index(0x601)
+    assert 0x202 in tripped[1:first_sdo] and 0x080 in tripped[tripped.index(0x202) : first_sdo]
+    assert demand == 0

@@ -321,18 +321,25 @@ class CyclicMaster:
         return tripped
 
     def _quick_stop(self, links: tuple[DriveLink, ...]) -> None:
-        """After a trip: each of ``links`` its quick stop; then cycles (SYNC, zero torque with
-        the quick-stop controlword, paced as the run was) until each has left QUICK STOP
-        ACTIVE (its stop done), ``QUICK_STOP_TIME`` of cycles passed or
-        ``QUICK_STOP_WALL_TIME`` of wall time, or no drive answered for ``MIN_SILENCE``
-        (none is braking on these cycles: a late answer or two, which a host loaded enough to
-        trip delays past a real-time cycle's wait, is no silence). Best effort: a drive that
-        does not answer is left to the caller's disable."""
+        """After a trip: each of ``links`` zero torque (in force by one SYNC), then its quick
+        stop; then cycles (SYNC, zero torque with the quick-stop controlword, paced as the run
+        was) until each has left QUICK STOP ACTIVE (its stop done), ``QUICK_STOP_TIME`` of
+        cycles passed or ``QUICK_STOP_WALL_TIME`` of wall time, or no drive answered for
+        ``MIN_SILENCE`` (none is braking on these cycles: a late answer or two, which a host
+        loaded enough to trip delays past a real-time cycle's wait, is no silence). Best
+        effort: a drive that does not answer is left to the caller's disable."""
         port = self.port
+        sync_data = codec.encode_sync()
+        # zero torque in force on every drive first (a synchronous RPDO takes effect at the
+        # next SYNC): the quick stops' SDOs wait on each drive in turn, 0.5 s on a dead one,
+        # and a drive not yet told would keep its last torque meanwhile
+        for link in links:
+            link.send_force(0.0)
+            link.begin_cycle()
+        port.send(self.sync_cob_id, sync_data)
         for link in links:
             with contextlib.suppress(LinkError):
                 link.quick_stop()
-        sync_data = codec.encode_sync()
         realtime = self.mode is Mode.REALTIME
         wait = 0.7 * self.period if realtime else self.feedback_timeout
         deadline = start = answered = port.clock()
