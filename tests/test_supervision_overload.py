@@ -11,7 +11,8 @@ size; a stopped process gets no CPU at all, whatever else runs. Each stop is lon
 periods of the 250 Hz loop (the missed-deadline limit: 7 to 9 deadlines missed in a row) and
 well shorter than the drive's SYNC watchdog (20 periods, 80 ms: a stop that oversleeps on a
 loaded host still leaves it tens of ms), so the controller side must trip before the drive
-would; on a host too loaded to hold 250 Hz at all, it trips anyway, on its own deadlines. The
+would; on a host too loaded to hold 250 Hz at all, it trips anyway, on its own deadlines (the
+pre-flight is skipped: on a loaded host it refuses 250 Hz before the trial starts). The
 000 ball screw's PID runs at 250 Hz here (stable, 0.26 mm peak error; its 2000 Hz preset
 rate would leave the drive's watchdog 10 ms, below a stop that decides the controller's trip).
 """
@@ -74,7 +75,7 @@ def test_a_starved_realtime_controller_trips_on_its_side_with_the_axis_within_it
     }
     args = [
         sys.executable, "-m", "hil", "run", TRIAL, "--mode", "realtime", "--rate", str(RATE),
-        "--duration", "5", "--out", str(out),
+        "--duration", "5", "--out", str(out), "--skip-realtime-preflight",
     ]  # fmt: skip
     proc = subprocess.Popen(
         args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO
@@ -87,7 +88,7 @@ def test_a_starved_realtime_controller_trips_on_its_side_with_the_axis_within_it
             os.kill(proc.pid, signal.SIGCONT)
             proc.kill()
             proc.wait()
-    assert stops > 0
+    assert stops > 0, stderr
     assert proc.returncode == 1, stderr
     assert "supervision: " in stderr.strip().splitlines()[-1], stderr  # the last line: why
     recording = read_recording(out)
