@@ -12,8 +12,10 @@ recording (when asked for) holds the controller cycles, the drive's truth and th
 (``engine = "direct"``) and the log of its events (start, power-state changes of the drive's
 statusword, the EMCY of a fault as the drive would send it, end), and its frames and PDO topics
 are empty. The controller side's supervision is the same too (:mod:`hil.control.supervisor`,
-through the controller): a trip gives every drive its quick stop, then its disable, and ends
-the run with the reason (no deadlines here: nothing runs on the wall clock).
+through the controller): a trip ends the run at the same cycle with the same reason (no
+deadlines here: nothing runs on the wall clock); the in-process drive has no quick stop of its
+own (:meth:`~hil.link.direct.DirectLink.quick_stop` disables it, torque off at once) and no
+cycles follow, where the bus engines cycle the drive through its quick stop.
 """
 
 from __future__ import annotations
