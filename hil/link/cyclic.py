@@ -337,12 +337,13 @@ class CyclicMaster:
             link.send_force(0.0)
             link.begin_cycle()
         port.send(self.sync_cob_id, sync_data)
+        deadline = port.clock() + self.period  # real time: the next SYNC a period on, at least
         for link in links:
             with contextlib.suppress(LinkError):
                 link.quick_stop()
         realtime = self.mode is Mode.REALTIME
         wait = 0.7 * self.period if realtime else self.feedback_timeout
-        deadline = start = answered = port.clock()
+        start = answered = port.clock()
         for _ in range(math.ceil(QUICK_STOP_TIME / self.period)):
             if port.clock() - start > QUICK_STOP_WALL_TIME:
                 return  # a drive that no longer answers: lockstep would wait a timeout a cycle
