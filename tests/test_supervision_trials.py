@@ -8,6 +8,7 @@ keeps what the law asked; ``[limits]`` is read strictly."""
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import can
@@ -15,10 +16,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from hil.bus import BusConfig
 from hil.bus.wrappers import ForwardingBus
 from hil.cli.main import cli
 from hil.link.cia402 import CiA402Link
-from hil.link.cyclic import CyclicMaster, TripError, stop_drives
+from hil.link.cyclic import CyclicMaster, Mode, TripError, stop_drives
 from hil.link.pdo_plan import COMPACT
 from hil.link.port import FramePort
 from hil.recording import read_recording
@@ -30,7 +32,7 @@ from hil.trial.runner import run_trial
 from hil.trial.spec import BusSpec, TrialSpec, load_trial, trial_names, trial_path
 from kernel.errors import ConfigError
 from protocols.cia402 import PowerState
-from tests.bench_support import drive_thread
+from tests.bench_support import drive_process, drive_thread
 
 QUICK_STOP = bytes.fromhex("2b40600002000000")  # SDO download 0x6040 = 0x0002 (node 1)
 SHUTDOWN = bytes.fromhex("2b40600006000000")  # SDO download 0x6040 = 0x0006
@@ -241,14 +243,16 @@ def test_a_drive_that_faults_ends_the_cycles_with_a_quick_stop_of_the_other_axis
 
 
 class _SentLog(ForwardingBus):
-    """Keeps the CAN-ID of every frame sent, in order."""
+    """Keeps the CAN-ID of every frame sent, in order, and when it went out."""
 
     def __init__(self, inner: can.BusABC) -> None:
         super().__init__(inner)
         self.sent: list[int] = []
+        self.times: list[float] = []  # [s, perf_counter]
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self.sent.append(msg.arbitration_id)
+        self.times.append(time.perf_counter())
         super().send(msg, timeout)
 
 
@@ -285,3 +289,31 @@ def test_a_trip_puts_zero_torque_in_force_on_every_drive_before_any_quick_stop_s
     first_sdo = tripped.index(0x601)
     assert 0x202 in tripped[1:first_sdo] and 0x080 in tripped[tripped.index(0x202) : first_sdo]
     assert demand == 0
+
+
+def test_the_quick_stops_first_sync_in_real_time_comes_a_period_after_the_trips() -> None:
+    """Real time at 250 Hz (the drive in its own process, as the bench runs it): the quick
+    stop's first cycle comes a period after the trip's zero-torque SYNC, however fast the
+    quick stop's SDO came back (it went out at once after it, a fraction of a period on)."""
+    rate = 250.0
+    config = BusConfig.for_trial()
+    with drive_process(config), _SentLog(config.open()) as bus:
+        port = FramePort(bus)
+        link = CiA402Link(port, 1, sync_loss_cycles=2000)
+        master = CyclicMaster(port, [link], period=1.0 / rate, mode=Mode.REALTIME)
+        link.connect()
+        link.configure(1.0 / rate)
+        link.enable()
+        start = len(bus.sent)
+
+        def controller(k: int, feedback: object) -> list[float]:
+            if k == 5:
+                raise TripError("supervision: test")
+            return [0.0]
+
+        stats = master.run(controller, 100)
+        stop_drives([link])
+    assert stats.aborted == "supervision: test"
+    syncs = [t for c, t in zip(bus.sent[start:], bus.times[start:], strict=True) if c == 0x080]
+    zero, first = syncs[6:8]  # the trip cycle's was syncs[5]; then the zero-torque SYNC
+    assert first - zero >= 1.0 / rate  # then on the grid from there (its jitter is the host's)
