@@ -317,3 +317,31 @@ def test_the_quick_stops_first_sync_in_real_time_comes_a_period_after_the_trips(
     syncs = [t for c, t in zip(bus.sent[start:], bus.times[start:], strict=True) if c == 0x080]
     zero, first = syncs[6:8]  # the trip cycle's was syncs[5]; then the zero-torque SYNC
     assert first - zero >= 1.0 / rate  # then on the grid from there (its jitter is the host's)
+
+
+def test_the_default_velocity_limit_stays_within_what_the_tacho_can_report(
+    tmp_path: Path,
+) -> None:
+    """The HapticMaster's speed is its tacho's (002): 6 V per 1000 rpm into a +-10 V ADC
+    (less its 0.05 V offset), through the 10.2 mm lead, clips at 0.282 m/s (the drive's
+    offset estimate, disturbed by the clipping, reads up to 0.30 m/s then). A reversal at
+    0.35 m/s: the rule (1.25 x 0.35 m/s + 10 h F / m) gives 0.59 m/s, which no reading
+    reaches (the run completed, the limit never tripped); the default is 90 % of the tacho's
+    range instead, and the run trips on it before the reading clips."""
+    text = (
+        trial_path("hapticmaster-pd-none")
+        .read_text(encoding="utf-8")
+        .replace(
+            'kind = "reversal"', 'kind = "reversal"\npeak_velocity = 0.35\nacceleration = 2.0', 1
+        )
+    )
+    path = tmp_path / "fast.toml"
+    path.write_text(text, encoding="utf-8")
+    spec = load_trial(str(path)).with_overrides(duration=0.5)
+    trial = prepare_trial(spec, output=tmp_path / "fast.mcap")
+    reported = (10.0 - 0.05) / (6.0 / 1000.0 * 60.0 / (2.0 * math.pi)) * 0.0102 / (2.0 * math.pi)
+    assert reported == pytest.approx(0.2819, abs=1e-4)
+    assert trial.spec.limits["velocity"] == pytest.approx(0.9 * reported, rel=1e-9)
+    run = run_direct(trial)
+    assert "(limits.velocity)" in run.result.aborted, run.result.aborted
+    assert float(np.max(np.abs(run.recording.cycles["velocity"]))) <= reported * 1.001

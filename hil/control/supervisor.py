@@ -25,7 +25,9 @@ following_error   10 % of the reference's span, at least 1 mm, and at most half 
                   from the reference to the position limits (a trip leaves the other half
                   for the stop)
 velocity          1.25 x the reference's peak speed + the speed the peak force gives the
-                  mass in 10 cycles (10 h F / m: a hold or a slow reference still moves)
+                  mass in 10 cycles (10 h F / m: a hold or a slow reference still moves),
+                  at most 90 % of the fastest speed the velocity feedback can report (a
+                  tacho's ADC range: a limit beyond it could never trip)
 stale_cycles      5 cycles in a row (older feedback costs the loop most of its phase
                   margin: 5 cycles at 2500 Hz are 32 degrees at a 45 Hz crossover)
 stale_fraction    20 % of the window's cycles
@@ -105,6 +107,8 @@ VELOCITY_FACTOR = 1.25
 """The default speed limit over the reference's peak speed."""
 VELOCITY_CYCLES = 10
 """Cycles of the peak force whose speed the default speed limit adds."""
+MEASURABLE_SHARE = 0.9
+"""The default speed limit's largest share of the fastest speed the feedback can report."""
 
 
 def default_limits(
@@ -115,11 +119,13 @@ def default_limits(
     span: tuple[float, float],
     peak_velocity: float,
     position_limits: tuple[float, float] | None = None,
+    measurable_velocity: float = math.inf,
 ) -> Limits:
     """The default limits (see the module's table) of an axis with ``peak_force`` [N] at the
     nut and a moving ``mass`` [kg], cycled every ``h`` [s], on a reference whose positions
     span ``span`` [m] (low, high) at up to ``peak_velocity`` [m/s]; ``position_limits`` [m]
-    the drive's software limits, if any."""
+    the drive's software limits, if any; ``measurable_velocity`` [m/s] the fastest speed its
+    velocity feedback reports (a saturating tacho's; inf: no bound)."""
     low, high = span
     following = max(FOLLOWING_ERROR_FLOOR, FOLLOWING_ERROR_SHARE * (high - low))
     if position_limits is not None:
@@ -129,7 +135,10 @@ def default_limits(
     window = max(0.1, 10 * h)
     return Limits(
         following_error=following,
-        velocity=VELOCITY_FACTOR * peak_velocity + VELOCITY_CYCLES * h * peak_force / mass,
+        velocity=min(
+            VELOCITY_FACTOR * peak_velocity + VELOCITY_CYCLES * h * peak_force / mass,
+            MEASURABLE_SHARE * measurable_velocity,
+        ),
         stale_cycles=5,
         stale_fraction=0.2,
         missed_deadlines=5,

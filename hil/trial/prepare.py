@@ -235,6 +235,20 @@ def _preset_force_and_mass(spec: TrialSpec) -> tuple[float, float]:
     return axis.motor.max_torque / radius, inertia / radius**2 + axis.transmission.load_mass
 
 
+def _preset_measurable_velocity(spec: TrialSpec) -> float:
+    """The fastest speed [m/s at the nut] the emulated drive's velocity feedback reports, from
+    its untouched preset: a tacho's ADC range (less its offset) through the lead; inf for a
+    velocity from the encoder."""
+    from drive_emulator.presets import load_preset
+
+    axis = load_preset(spec.plant).axis(spec.axis or first_axis(spec))
+    tacho = axis.tacho
+    if axis.velocity_source != "tacho" or tacho is None:
+        return math.inf
+    rad_per_s = (tacho.adc_range - abs(tacho.offset)) / tacho.gain
+    return rad_per_s * axis.transmission.lead / (2.0 * math.pi)
+
+
 REFERENCE_SAMPLES = 20_000
 """The most samples the reference's span and peak speed are taken from (one per cycle for a
 trial shorter than that)."""
@@ -263,8 +277,10 @@ def _resolved_limits(
     """
     given = dict(spec.limits)
     span, peak_velocity = _reference_bounds(reference, h)
+    measurable = math.inf
     if spec.bus is None:
         peak_force, mass = _preset_force_and_mass(spec)
+        measurable = _preset_measurable_velocity(spec)
     else:
         if description is not None and spec.drive is not None:
             described = {"velocity": description.velocity_limit,
@@ -280,7 +296,7 @@ def _resolved_limits(
         peak_force, mass = given["force_slew"] * h, 1.0  # velocity and slew given: unused
     defaults = default_limits(
         h=h, peak_force=peak_force, mass=mass, span=span, peak_velocity=peak_velocity,
-        position_limits=spec.position_limits,
+        position_limits=spec.position_limits, measurable_velocity=measurable,
     )  # fmt: skip
     try:
         limits = replace(defaults, **given)
