@@ -8,13 +8,21 @@ keeps what the law asked; ``[limits]`` is read strictly."""
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from hil.bus import BusConfig
+from hil.bus.wrappers import ForwardingBus
 from hil.cli.main import cli
+from hil.link.cia402 import CiA402Link
+from hil.link.cyclic import CyclicMaster, Mode, TripError, stop_drives
+from hil.link.pdo_plan import COMPACT
+from hil.link.port import FramePort
 from hil.recording import read_recording
 from hil.recording.log_topic import LogLevel
 from hil.reference.factory import build_reference
@@ -23,6 +31,8 @@ from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import BusSpec, TrialSpec, load_trial, trial_names, trial_path
 from kernel.errors import ConfigError
+from protocols.cia402 import PowerState
+from tests.bench_support import drive_process, drive_thread
 
 QUICK_STOP = bytes.fromhex("2b40600002000000")  # SDO download 0x6040 = 0x0002 (node 1)
 SHUTDOWN = bytes.fromhex("2b40600006000000")  # SDO download 0x6040 = 0x0006
@@ -155,3 +165,183 @@ def test_the_ball_screw_and_xy_trials_keep_their_references_inside_position_limi
         span = float(x.max() - x.min())
         following = max(1e-3, 0.1 * span)
         assert low + 2 * following < x.min() and x.max() < high - 2 * following
+
+
+class _LosesOneAnswer(ForwardingBus):
+    """Loses the first TPDO1 of node 1 received once :attr:`armed` (a late answer: the
+    real-time cycle's wait ends before it)."""
+
+    def __init__(self, inner: can.BusABC) -> None:
+        super().__init__(inner)
+        self.armed, self.lost = False, 0
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        msg, filtered = super()._recv_internal(timeout)
+        if self.armed and not self.lost and msg is not None and msg.arbitration_id == 0x181:
+            self.lost += 1
+            return None, filtered
+        return msg, filtered
+
+
+def test_one_unanswered_cycle_of_the_quick_stop_does_not_end_it() -> None:
+    """After a trip, the quick stop's cycles go on until the drive has left QUICK STOP ACTIVE:
+    one answer lost (its cycle's wait, 5 ms here as a real-time cycle's fraction of a period,
+    ends before it) is no dead drive, whose silence is ``MIN_SILENCE``. The axis is at rest:
+    the drive's quick stop (0x605A = 2) ends in SWITCH ON DISABLED within a few cycles."""
+    with (
+        drive_thread() as (channel, nodes),
+        _LosesOneAnswer(
+            can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        ) as bus,
+    ):
+        port = FramePort(bus)
+        link = CiA402Link(port, 1, sync_loss_cycles=2500)
+        master = CyclicMaster(port, [link], period=1.0 / 2500, feedback_timeout=0.005)
+        link.connect()
+        link.configure(1.0 / 2500)
+        link.enable()
+
+        def controller(k: int, feedback: object) -> list[float]:
+            if k == 20:
+                bus.armed = True
+                raise TripError("supervision: test")
+            return [0.0]
+
+        stats = master.run(controller, 1000)
+        state = nodes[0].power_state
+        stop_drives([link])
+    assert stats.aborted == "supervision: test" and stats.cycles == 20
+    assert bus.lost == 1
+    assert state is PowerState.SWITCH_ON_DISABLED, state
+
+
+def test_a_drive_that_faults_ends_the_cycles_with_a_quick_stop_of_the_other_axis() -> None:
+    """Two axes on one bus (the XY stage): axis 1 driven past its software limit (0.1 mm)
+    faults, EMCY 0x8612; axis 2, holding still, gets its quick stop (0x605A = 2: at rest it
+    ends in SWITCH ON DISABLED) instead of being left enabled, its torque on, until the
+    caller's disable."""
+    rate = 2000.0
+    with (
+        drive_thread("xy-stage") as (channel, nodes),
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False) as bus,
+    ):
+        port = FramePort(bus)
+        links = [CiA402Link(port, n, plan=COMPACT, sync_loss_cycles=4000) for n in (1, 2)]
+        master = CyclicMaster(port, links, period=1.0 / rate)
+        for link, limits in zip(links, ((-1e-4, 1e-4), None), strict=True):
+            link.connect()
+            link.configure(1.0 / rate, limits)
+            link.enable()
+        stats = master.run(lambda k, fb: [3000.0, 0.0], 2000)
+        states = [node.power_state for node in nodes]
+        stop_drives(links)
+    assert "node 1: drive faulted" in stats.aborted and "EMCY 0x8612" in stats.aborted
+    assert 0 < stats.cycles < 2000
+    # axis 1 in its fault (its reaction may still brake), axis 2 stopped, not left enabled
+    assert states[0] in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE), states
+    assert states[1] in (PowerState.QUICK_STOP_ACTIVE, PowerState.SWITCH_ON_DISABLED), states
+
+
+class _SentLog(ForwardingBus):
+    """Keeps the CAN-ID of every frame sent, in order, and when it went out."""
+
+    def __init__(self, inner: can.BusABC) -> None:
+        super().__init__(inner)
+        self.sent: list[int] = []
+        self.times: list[float] = []  # [s, perf_counter]
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sent.append(msg.arbitration_id)
+        self.times.append(time.perf_counter())
+        super().send(msg, timeout)
+
+
+def test_a_trip_puts_zero_torque_in_force_on_every_drive_before_any_quick_stop_sdo() -> None:
+    """The quick stops go out by SDO, one drive after the other (each waits for its answer,
+    0.5 s for a dead drive): before the first, every drive has its zero-torque RPDO and a
+    SYNC that puts it in force (the XY trials' compact mapping carries no controlword)."""
+    rate = 2000.0
+    with (
+        drive_thread("xy-stage") as (channel, nodes),
+        _SentLog(can.Bus(interface="virtual", channel=channel, receive_own_messages=False)) as bus,
+    ):
+        port = FramePort(bus)
+        links = [CiA402Link(port, n, plan=COMPACT, sync_loss_cycles=4000) for n in (1, 2)]
+        master = CyclicMaster(port, links, period=1.0 / rate)
+        for link in links:
+            link.connect()
+            link.configure(1.0 / rate)
+            link.enable()
+        start = len(bus.sent)
+
+        def controller(k: int, feedback: object) -> list[float]:
+            if k == 50:
+                raise TripError("supervision: test")
+            return [0.0, 500.0]  # axis 2 pushed: its last command is not zero
+
+        stats = master.run(controller, 100)
+        demand = nodes[1].value(0x6074)
+        stop_drives(links)
+    assert stats.aborted == "supervision: test" and stats.cycles == 50
+    after = bus.sent[start:][bus.sent[start:].index(0x080) :]  # from the first SYNC
+    syncs = [i for i, c in enumerate(after) if c == 0x080]
+    tripped = after[syncs[50] :]  # the trip cycle's SYNC, then what the trip sent
+    first_sdo = tripped.index(0x601)
+    assert 0x202 in tripped[1:first_sdo] and 0x080 in tripped[tripped.index(0x202) : first_sdo]
+    assert demand == 0
+
+
+def test_the_quick_stops_first_sync_in_real_time_comes_a_period_after_the_trips() -> None:
+    """Real time at 250 Hz (the drive in its own process, as the bench runs it): the quick
+    stop's first cycle comes a period after the trip's zero-torque SYNC, however fast the
+    quick stop's SDO came back (it went out at once after it, a fraction of a period on)."""
+    rate = 250.0
+    config = BusConfig.for_trial()
+    with drive_process(config), _SentLog(config.open()) as bus:
+        port = FramePort(bus)
+        link = CiA402Link(port, 1, sync_loss_cycles=2000)
+        master = CyclicMaster(port, [link], period=1.0 / rate, mode=Mode.REALTIME)
+        link.connect()
+        link.configure(1.0 / rate)
+        link.enable()
+        start = len(bus.sent)
+
+        def controller(k: int, feedback: object) -> list[float]:
+            if k == 5:
+                raise TripError("supervision: test")
+            return [0.0]
+
+        stats = master.run(controller, 100)
+        stop_drives([link])
+    assert stats.aborted == "supervision: test"
+    syncs = [t for c, t in zip(bus.sent[start:], bus.times[start:], strict=True) if c == 0x080]
+    zero, first = syncs[6:8]  # the trip cycle's was syncs[5]; then the zero-torque SYNC
+    assert first - zero >= 1.0 / rate  # then on the grid from there (its jitter is the host's)
+
+
+def test_the_default_velocity_limit_stays_within_what_the_tacho_can_report(
+    tmp_path: Path,
+) -> None:
+    """The HapticMaster's speed is its tacho's (002): 6 V per 1000 rpm into a +-10 V ADC
+    (less its 0.05 V offset), through the 10.2 mm lead, clips at 0.282 m/s (the drive's
+    offset estimate, disturbed by the clipping, reads up to 0.30 m/s then). A reversal at
+    0.35 m/s: the rule (1.25 x 0.35 m/s + 10 h F / m) gives 0.59 m/s, which no reading
+    reaches (the run completed, the limit never tripped); the default is 90 % of the tacho's
+    range instead, and the run trips on it before the reading clips."""
+    text = (
+        trial_path("hapticmaster-pd-none")
+        .read_text(encoding="utf-8")
+        .replace(
+            'kind = "reversal"', 'kind = "reversal"\npeak_velocity = 0.35\nacceleration = 2.0', 1
+        )
+    )
+    path = tmp_path / "fast.toml"
+    path.write_text(text, encoding="utf-8")
+    spec = load_trial(str(path)).with_overrides(duration=0.5)
+    trial = prepare_trial(spec, output=tmp_path / "fast.mcap")
+    reported = (10.0 - 0.05) / (6.0 / 1000.0 * 60.0 / (2.0 * math.pi)) * 0.0102 / (2.0 * math.pi)
+    assert reported == pytest.approx(0.2819, abs=1e-4)
+    assert trial.spec.limits["velocity"] == pytest.approx(0.9 * reported, rel=1e-9)
+    run = run_direct(trial)
+    assert "(limits.velocity)" in run.result.aborted, run.result.aborted
+    assert float(np.max(np.abs(run.recording.cycles["velocity"]))) <= reported * 1.001
