@@ -90,6 +90,13 @@ class DirectDrive:
             self._store.put(Index.CONTROLWORD, 0, int(command))
             self._power.controlword(int(command), option)
 
+    def quick_stop(self) -> None:
+        """Controlword 0x0002 (quick stop, from OPERATION ENABLED): the drive brakes along its
+        0x605A option's ramp on the cycles that follow (:meth:`sync`), as on the bus."""
+        option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
+        self._store.put(Index.CONTROLWORD, 0, int(ControlCommand.QUICK_STOP))
+        self._power.controlword(int(ControlCommand.QUICK_STOP), option)
+
     def disable(self) -> None:
         """Controlword 0x0006 (shutdown): torque off. A fault reaction under way first runs to
         its end (FAULT), for at most :data:`REACTION_TIME_AT_MOST` of cycles of zero target."""

@@ -55,7 +55,8 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
 ) -> None:
     """002's PD without compensation lags by up to 159 µm: a 50 µm limit trips it."""
     spec = _spec(tmp_path, "hapticmaster-pd-none", "following_error = 5e-5\n", duration=0.2)
-    direct = run_direct(prepare_trial(spec, output=tmp_path / "d.mcap")).result
+    in_process = run_direct(prepare_trial(spec, output=tmp_path / "d.mcap"), truth=True)
+    direct = in_process.result
     bus = run_trial(spec, output=tmp_path / "b.mcap")
     assert bus.aborted == direct.aborted
     assert bus.aborted.startswith("supervision: node 1: following error ")
@@ -80,6 +81,10 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
     assert quick[0] > last_cycle
     states = [e.message for e in recording.log if e.name == "node 1"]
     assert any("-> QUICK_STOP_ACTIVE" in s for s in states), states
+    # the direct engine stops its drive the same way: quick stop, cycles while it brakes
+    states = [e.message for e in in_process.recording.log if e.name == "node 1"]
+    assert any("-> QUICK_STOP_ACTIVE" in s for s in states), states
+    assert len(in_process.recording.truth) > direct.cycles + 5  # the drive cycled on
 
 
 def test_hil_run_exits_non_zero_with_the_trips_reason_on_one_line(tmp_path: Path) -> None:

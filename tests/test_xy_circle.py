@@ -344,10 +344,11 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
     assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT)]
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2
-    last = rec.truth["cycle"][y_truth] == int(np.max(rec.truth["cycle"][y_truth]))
-    # the fault reaction brakes at once: its torque against Y's motion, from 0x6085
-    reaction = rec.truth["commanded_torque"][y_truth][last][0]
-    assert reaction * rec.truth["motor_velocity"][y_truth][last][0] < 0.0
+    after = rec.truth["cycle"][y_truth] >= faulted.cycles - 1  # from the cycle that faulted
+    # the fault reaction brakes: its torque against Y's motion, from 0x6085 (how many of its
+    # cycles the bus shows before the master leaves depends on the host's timing)
+    torque = rec.truth["commanded_torque"][y_truth][after]
+    assert np.any(torque * rec.truth["motor_velocity"][y_truth][after] < 0.0)
     assert float(np.max(rec.truth["load_position"][y_truth])) > limits[1] - 1e-6
 
 

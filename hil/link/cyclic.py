@@ -54,6 +54,7 @@ __all__ = [
     "Supervision",
     "TripError",
     "stop_drives",
+    "stopping",
     "wait_until",
 ]
 
@@ -394,13 +395,17 @@ def wait_until(
             poll(remaining - spin)
 
 
+def stopping(state: PowerState) -> bool:
+    """True while a drive still applies torque: the master's, or its quick stop's."""
+    return state in (PowerState.OPERATION_ENABLED, PowerState.QUICK_STOP_ACTIVE)
+
+
 def _stopping(statusword: int) -> bool:
-    """True while a drive is still enabled or in its quick stop."""
+    """True while the drive of ``statusword`` is still enabled or in its quick stop."""
     try:
-        state = PowerState.from_statusword(statusword)
+        return stopping(PowerState.from_statusword(statusword))
     except DecodeError:
         return False
-    return state in (PowerState.OPERATION_ENABLED, PowerState.QUICK_STOP_ACTIVE)
 
 
 def stop_drives(links: Sequence[DriveLink]) -> list[str]:

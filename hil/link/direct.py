@@ -44,6 +44,8 @@ class InProcessDrive(Protocol):
 
     def enable(self) -> None: ...
 
+    def quick_stop(self) -> None: ...
+
     def disable(self) -> None: ...
 
     def sync(self, target: int) -> None: ...
@@ -147,8 +149,9 @@ class DirectLink(DriveLink):
         self._target = self._require_connected().force_to_permille(force, saturate=True)
 
     def quick_stop(self) -> None:
+        """Zero torque and the drive's quick stop: it brakes on the cycles that follow."""
         self._target = 0
-        self.drive.disable()
+        self.drive.quick_stop()
 
     def disable(self) -> None:
         self._target = 0

@@ -13,9 +13,9 @@ recording (when asked for) holds the controller cycles, the drive's truth and th
 statusword, the EMCY of a fault as the drive would send it, end), and its frames and PDO topics
 are empty. The controller side's supervision is the same too (:mod:`hil.control.supervisor`,
 through the controller): a trip ends the run at the same cycle with the same reason (no
-deadlines here: nothing runs on the wall clock); the in-process drive has no quick stop of its
-own (:meth:`~hil.link.direct.DirectLink.quick_stop` disables it, torque off at once) and no
-cycles follow, where the bus engines cycle the drive through its quick stop.
+deadlines here: nothing runs on the wall clock), and the drives are stopped as the bus
+engines' master stops them: zero torque, the quick stop, cycles of zero torque while they brake
+(at most ``QUICK_STOP_TIME``), then disable.
 """
 
 from __future__ import annotations
@@ -31,7 +31,14 @@ from pathlib import Path
 from drive_emulator.direct_drive import DirectDrive
 from drive_emulator.host import build_axes
 from drive_emulator.presets import load_preset
-from hil.link.cyclic import CycleRecord, StopSignal, TripError, stop_drives
+from hil.link.cyclic import (
+    QUICK_STOP_TIME,
+    CycleRecord,
+    StopSignal,
+    TripError,
+    stop_drives,
+    stopping,
+)
 from hil.link.direct import DirectLink
 from hil.link.mode import Mode
 from hil.recording import Recorder, Recording
@@ -212,7 +219,6 @@ def _loop(
     cycle_list, truth_list = records.cycles, records.truth
     clock, wall_ns = time.perf_counter, time.time_ns
     pairs = list(zip(drives, links, strict=True))
-    states = records.states
     start = clock()
     for k in range(cycles):
         if stop is not None and stop.is_set():
@@ -229,13 +235,7 @@ def _loop(
                 truth_list.append((now, drive_truth(other.truth(), other.node_id)))
         feedback = tuple([link.feedback() for link in links])
         for (drive, link), seen in zip(pairs, feedback, strict=True):
-            last, state = states.get(link.node_id, (-1, None))
-            if seen.statusword != last:  # the power state may have changed
-                entry = state_change_entry(now, link.node_id, state, seen.statusword)
-                if entry is not None:
-                    records.log.append(entry)
-                    state = power_state(seen.statusword)
-                states[link.node_id] = (seen.statusword, state)
+            _log_state(records, now, link.node_id, seen.statusword)
             fault = link.fault()
             if fault is not None:
                 _log_fault(records.log, now, drive)
@@ -243,8 +243,7 @@ def _loop(
         try:  # the supervision: a trip stops every drive quickly, the reason ends the run
             forces = control(k, feedback)
         except TripError as trip:
-            for link in links:
-                link.quick_stop()
+            _quick_stop(pairs, others, records, truth, trial.plan.rate)
             return k, str(trip)
         sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
         for cycle in records_of(CycleRecord(k, sync_time, feedback, sent, math.nan)):
@@ -252,6 +251,46 @@ def _loop(
         if progress is not None and (k % every == 0 or k == cycles - 1):
             progress(k + 1, cycles)
     return cycles, ""
+
+
+def _quick_stop(
+    pairs: list[tuple[DirectDrive, DirectLink]],
+    others: list[DirectDrive],
+    records: _Records,
+    truth: bool,
+    rate: float,
+) -> None:
+    """After a trip, as the bus engine's master: every drive its zero torque and quick stop,
+    then cycles of zero torque (the drives' truth recorded) until none is enabled or in its
+    quick stop, for at most ``QUICK_STOP_TIME`` of cycles; disabling follows as after any
+    run."""
+    for _, link in pairs:
+        link.quick_stop()
+    for _ in range(math.ceil(QUICK_STOP_TIME * rate)):
+        if not any(stopping(drive.power_state) for drive, _ in pairs):
+            return
+        now = time.time_ns()
+        for _, link in pairs:
+            link.sync()
+            _log_state(records, now, link.node_id, link.feedback().statusword)
+        if truth:
+            for drive, link in pairs:
+                records.truth.append((now, drive_truth(drive.truth(), link.node_id)))
+            for other in others:
+                other.sync(0)
+                records.truth.append((now, drive_truth(other.truth(), other.node_id)))
+
+
+def _log_state(records: _Records, now: int, node_id: int, statusword: int) -> None:
+    """A power-state change of drive ``node_id`` seen in its ``statusword``, on the log."""
+    last, state = records.states.get(node_id, (-1, None))
+    if statusword == last:
+        return
+    entry = state_change_entry(now, node_id, state, statusword)
+    if entry is not None:
+        records.log.append(entry)
+        state = power_state(statusword)
+    records.states[node_id] = (statusword, state)
 
 
 def _log_final_states(records: _Records, drives: list[DirectDrive]) -> None:
