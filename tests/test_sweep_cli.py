@@ -5,6 +5,7 @@ Ctrl-C that keeps what finished, and the lockstep engine on the cluster too."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -139,7 +140,7 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
 ) -> None:
     sweep_file = tmp_path / "long.toml"
     sweep_file.write_text(
-        'name = "long"\nbase = "hapticmaster-pd-gms"\nseed = {range = [1, 20]}\n'
+        'name = "long"\nbase = "hapticmaster-pd-gms"\nseed = {range = [1, 8]}\n'
         "[grid]\nduration = [1.5]\n",
         encoding="utf-8",
     )
@@ -150,19 +151,20 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
         start_new_session=True,
     )  # fmt: skip
     assert proc.stdout is not None
-    deadline = time.monotonic() + 60.0
-    while "dashboard" not in proc.stdout.readline():
-        assert time.monotonic() < deadline and proc.poll() is None
-    while not out.exists():  # the first rewrite of the results: points are done, one runs
-        assert time.monotonic() < deadline + 60.0 and proc.poll() is None
-        time.sleep(0.05)
+    deadline = time.monotonic() + 120.0
+    while True:  # a progress line with points done and points still to run
+        line = proc.stdout.readline()
+        assert time.monotonic() < deadline and proc.poll() is None, line
+        done_so_far = re.match(r"long: (\d+)/8 points", line)
+        if done_so_far and 1 <= int(done_so_far.group(1)) < 7:
+            break
     os.killpg(proc.pid, signal.SIGINT)  # to the whole group, the workers included
     output, _ = proc.communicate(timeout=60.0)
     assert proc.returncode == 130, output
     assert "stopped: run the same command again" in output
     rows = read_results(out, load_sweep(str(sweep_file)))
     done = [r for r in rows if r["status"] == "ok"]
-    assert 1 <= len(done) < 20, output
+    assert 1 <= len(done) < 8, output
     stopped = [r for r in rows if r["status"] == "error"]
     assert all(
         r["error"].startswith("STOPPED by the operator (sweep stopped) after ") for r in stopped
@@ -171,4 +173,4 @@ def test_ctrl_c_stops_the_sweep_keeps_what_finished_and_a_rerun_completes(
     again = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"{len(done)} already in" in again.stdout
-    assert [r["status"] for r in read_results(out, load_sweep(str(sweep_file)))] == ["ok"] * 20
+    assert [r["status"] for r in read_results(out, load_sweep(str(sweep_file)))] == ["ok"] * 8
