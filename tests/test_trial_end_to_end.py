@@ -114,8 +114,11 @@ def test_hil_run_records_every_frame_cycle_and_truth_and_analyze_agrees(tmp_path
 
 
 def _peak_error_um(trial: str, tmp_path: Path) -> float:
+    """The peak position error [µm] over the first 3.5 s: the reversal at 3 s and the
+    approach to it (the Table 7.1 matrix test runs all four reversals)."""
     out = tmp_path / f"{trial}.mcap"
-    cycles = run_direct(prepare_trial(load_trial(trial), output=out)).recording.cycles
+    spec = load_trial(trial).with_overrides(duration=3.5)
+    cycles = run_direct(prepare_trial(spec, output=out)).recording.cycles
     return float(np.max(np.abs(cycles["ref_position"] - cycles["position"]))) * 1e6
 
 
