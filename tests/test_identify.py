@@ -22,12 +22,12 @@ from hil.identify.errors import IdentificationError
 from hil.identify.experiments import (
     encoder_resolution,
     fit_record,
-    read_record,
+    record_of,
     resolution_from_frames,
 )
 from hil.identify.friction_map_fit import fit_friction_map, fit_stribeck, stribeck_force
 from hil.identify.params_file import write_parameters
-from hil.recording import read_recording
+from hil.recording import Recording, read_recording
 from hil.reference.constant_velocity import RunsReference, velocity_sweep
 from hil.reference.factory import build_reference
 from hil.trial.prepare import prepare_trial
@@ -179,9 +179,13 @@ def _variance(path: Path) -> float:
     return float(pixels[..., :3].var())
 
 
+Breakaway = tuple[Path, dict[str, object], Recording]
+
+
 @pytest.fixture(scope="module")
-def breakaway(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, object]]:
-    """One break-away position on the bus engine (the emulated drive's process, over CAN)."""
+def breakaway(tmp_path_factory: pytest.TempPathFactory) -> Breakaway:
+    """One break-away position on the bus engine (the emulated drive's process, over CAN):
+    the recording's path, the command's JSON, the recording read back (once: it is long)."""
     folder = tmp_path_factory.mktemp("identify")
     record = folder / "breakaway.mcap"
     result = CliRunner().invoke(
@@ -199,13 +203,13 @@ def breakaway(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str,
         ],
     )
     assert result.exit_code == 0, result.output
-    return record, json.loads(result.output)
+    return record, json.loads(result.output), read_recording(record)
 
 
 def test_breakaway_on_the_bus_gives_both_directions_in_the_document_band(
-    breakaway: tuple[Path, dict[str, object]],
+    breakaway: Breakaway,
 ) -> None:
-    record, out = breakaway
+    record, out, rec = breakaway
     values = out["values"]
     assert isinstance(values, dict)
     for side in ("positive", "negative"):  # 002: 35-45 N; the emulated spread ~38-47 N
@@ -213,22 +217,21 @@ def test_breakaway_on_the_bus_gives_both_directions_in_the_document_band(
     picture = record.parent / "plots" / "breakaway.png"
     assert _variance(picture) > 1e-3
     # the resolution as a real drive gives it: its link's SDO uploads in the recorded frames
-    rec = read_recording(record)
     from_frames = resolution_from_frames(rec.frames, 1)
     assert from_frames == pytest.approx(encoder_resolution(rec.metadata["plant"]), rel=1e-9)
     assert resolution_from_frames(rec.frames, 2) is None  # no other node on that bus
 
 
 def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
-    breakaway: tuple[Path, dict[str, object]],
+    breakaway: Breakaway,
 ) -> None:
-    record, _ = breakaway
+    record, _, rec = breakaway
     result = CliRunner().invoke(cli, ["identify", "frf", "--from", str(record)])
     assert result.exit_code == 1  # another experiment's recording, refused in one line
     assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
     assert f"{record}: a recording of the frf experiment" in result.output
     assert "got one with excitation 'ramps'" in result.output
-    recorded = read_record(record)
+    recorded = record_of(rec)
     for experiment in ("friction-map", "hysteresis"):
         with pytest.raises(IdentificationError, match=f"a recording of the {experiment} "):
             fit_record(experiment, recorded, "hapticmaster-z")
@@ -243,9 +246,7 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
 
 
-def test_rigid_body_from_a_csv_and_from_a_recording(
-    breakaway: tuple[Path, dict[str, object]], tmp_path: Path
-) -> None:
+def test_rigid_body_from_a_csv_and_from_a_recording(breakaway: Breakaway, tmp_path: Path) -> None:
     rng = np.random.default_rng(1)
     t = np.arange(0.0, 10.0, 1e-3)
     x = 0.05 * np.sin(2.0 * np.pi * 0.5 * t) + 0.02 * np.sin(2.0 * np.pi * 1.3 * t)
@@ -277,7 +278,7 @@ def test_rigid_body_from_a_csv_and_from_a_recording(
     assert body["coulomb"] == pytest.approx(33.0, rel=0.02)
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(csv)])
     assert result.exit_code == 2 and "--time, --position and --force" in result.output
-    record, _ = breakaway
+    record, _, _ = breakaway
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(record)])
     # rigid-body reads any experiment's record; the break-away's ramps and slips do not excite
     # a rigid body (its least squares gives a negative viscous friction): refused, in one line

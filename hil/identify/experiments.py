@@ -34,7 +34,7 @@ from hil.link.cyclic import StopSignal
 from hil.trial.spec import TrialSpec, parse_trial
 
 if TYPE_CHECKING:
-    from hil.recording.reader import Table
+    from hil.recording.reader import Recording, Table
 
 __all__ = [
     "EXPERIMENTS",
@@ -316,11 +316,19 @@ def read_record(path: Path) -> Record:
 
     :raises IdentificationError: a recording without controller cycles.
     """
-    import json
-
     from hil.recording.reader import read_recording
 
-    rec = read_recording(path)
+    return record_of(read_recording(path))
+
+
+def record_of(rec: Recording) -> Record:
+    """The columns the fits read of a recording already read (:func:`read_record`).
+
+    :raises IdentificationError: a recording without controller cycles.
+    """
+    import json
+
+    path = rec.path
     c = rec.cycles
     if len(c) < 2:
         raise IdentificationError(str(path), "a recording with controller cycles, got none")
