@@ -53,6 +53,7 @@ _Q = QuickStopOption
 _F = FaultReactionOption
 _SLOW_DOWN = (_Q.SLOW_DOWN_RAMP, _Q.SLOW_DOWN_RAMP_STAY)
 _QUICK_STOP = (_Q.QUICK_STOP_RAMP, _Q.QUICK_STOP_RAMP_STAY)
+_DECELERATIONS = (Index.PROFILE_DECELERATION, Index.QUICK_STOP_DECELERATION)
 
 
 _SETTING_KEYS = tuple(
@@ -150,12 +151,16 @@ class DriveCycle:
         self.internal_limit = False
 
     def check_write(self, index: int, subindex: int, value: int) -> None:
-        """The drive application's rule for a value about to be written: the max torque 0x6072
-        at most the amplifier's peak (SdoAbortError 0x06090031 above it)."""
+        """The drive application's rules for a value about to be written, whatever its EDS's
+        limits: the max torque 0x6072 at most the amplifier's peak (SdoAbortError 0x06090031
+        above it); a deceleration 0x6084/0x6085 above zero (0x06090032: a stop along a ramp of
+        zero never ends, and its braking distance has none)."""
         if index == Index.MAX_TORQUE and value > self.peak_permille:
             raise SdoAbortError(
                 AbortCode.VALUE_TOO_HIGH, index, subindex, f"above the peak {self.peak_permille}"
             )
+        if index in _DECELERATIONS and value <= 0:
+            raise SdoAbortError(AbortCode.VALUE_TOO_LOW, index, subindex, "deceleration of 0")
 
     def run(self) -> Fault | None:
         """One cycle: command, advance, feedback, monitors."""

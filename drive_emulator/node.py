@@ -499,7 +499,7 @@ class DriveNode:
             raise SdoAbortError(AbortCode.INVALID_VALUE, index, subindex, "SYNC producer/29-bit id")
         elif index == Index.COB_ID_EMCY:
             check_cob_id_change(entry, self._store.get_int(index), value)
-        elif index == Index.MAX_TORQUE:
+        elif index in (Index.MAX_TORQUE, Index.PROFILE_DECELERATION, Index.QUICK_STOP_DECELERATION):
             self._cycle.check_write(index, subindex, value)
         elif index == Index.MODES_OF_OPERATION and value not in SUPPORTED_MODES:
             raise SdoAbortError(AbortCode.INVALID_VALUE, index, subindex, "mode not supported")

@@ -227,3 +227,30 @@ def test_the_eds_describes_every_stopping_and_supervision_object() -> None:
     assert h.node.value(0x6085) == round(0.25 * 600.0 * 4096 / (2 * math.pi))
     assert h.node.value(0x6084) == round(0.05 * 600.0 * 4096 / (2 * math.pi))
     assert h.node.value(0x606F) == round(0.3 * 4096 / (2 * math.pi))
+
+
+@pytest.mark.parametrize("eds", [None, "protocols/drives/fixed-map-drive.eds"])
+def test_a_deceleration_of_zero_is_refused_and_the_quick_stop_still_brakes(
+    eds: str | None,
+) -> None:
+    """0x6084/0x6085 = 0 abort with 0x06090032 (value too low) on either drive, whatever its
+    EDS says: the drive application needs a ramp that ends. The second drive's EDS had no low
+    limit; it took 0 and the quick stop that followed raised out of the node (ValueError)."""
+    from pathlib import Path
+
+    h = Harness(eds=None if eds is None else Path(eds))
+    for index in (0x6084, 0x6085):
+        code = f"80 {index & 0xFF:02x} 60 00 32 00 09 06"
+        assert h.write(index, 0, 0, 4) == [(0x585, code)]
+    h.start()
+    h.enable_cst()
+    assert h.write(0x6071, 0, 1000, 2)[0][1].startswith("60")
+    for _ in range(20):  # 2 N m for 20 ms: 4 rad/s
+        h.sync()
+        h.tick(0.001)
+    h.write(0x6040, 0, 0x02, 2)
+    for _ in range(60):  # 0x6085 by default: 150 rad/s^2 (the second drive's: more)
+        h.sync()
+        h.tick(0.001)
+    assert h.node.power_state is PowerState.SWITCH_ON_DISABLED
+    assert abs(h.axis.velocity) < 0.3
