@@ -30,11 +30,12 @@ too short 0x8210, too long 0x8220 (not processed either way), SYNC with more tha
 0x8240 (ignored), an RPDO value the object refuses 0x6320 (PDO not processed).
 
 Lost connection, acted on in OPERATION ENABLED as 0x6007 says (0 nothing, 1 fault, 2 disable
-voltage, 3 quick stop): leaving NMT OPERATIONAL (stop, pre-operational, resets; fault code
-0x8100, manufacturer byte 0x0A); a heartbeat consumed by 0x1016 not received in time (EMCY
-0x8130); an RPDO not received within its event timer 0x140x:5 once received (EMCY 0x8250 and
-the target torque 0x6071 set to 0). Every watchdog counts from the frames' arrival times
-(:meth:`DriveNode.handle`'s ``age``), not from when a queued frame is processed.
+voltage, 3 quick stop): leaving NMT OPERATIONAL (stop, pre-operational, resets), entering NMT
+STOPPED or a reset from PRE-OPERATIONAL (fault code 0x8100, manufacturer byte 0x0A); a
+heartbeat consumed by 0x1016 not received in time (EMCY 0x8130); an RPDO not received within
+its event timer 0x140x:5 once received (EMCY 0x8250 and the target torque 0x6071 set to 0).
+Every watchdog counts from the frames' arrival times (:meth:`DriveNode.handle`'s ``age``), not
+from when a queued frame is processed.
 
 What a master does to reach OPERATION ENABLED in CST (node id n):
 1. wait for the boot-up 0x700+n [00]; in PRE-OPERATIONAL set by SDO (0x600+n) the cycle
@@ -323,7 +324,10 @@ class DriveNode:
             return
         before = self._nmt.state
         action = self._nmt.command(command, addressed)
-        if before is NmtState.OPERATIONAL and self._nmt.state is not NmtState.OPERATIONAL:
+        after = self._nmt.state
+        if (before is NmtState.OPERATIONAL and after is not NmtState.OPERATIONAL) or (
+            before is not after and after in (NmtState.STOPPED, None)
+        ):
             self._left_operational(command)
         if action is NmtAction.RESET_APPLICATION:
             self._axis.command_torque(0.0)
@@ -549,7 +553,9 @@ class DriveNode:
             )
 
     def _left_operational(self, command: NmtCommand) -> None:
-        """NMT stop, pre-operational or a reset while OPERATIONAL: the connection is aborted."""
+        """The connection is aborted: NMT OPERATIONAL left (stop, pre-operational, a reset), or
+        NMT STOPPED entered or a reset from any state (CiA 402's events for 0x6007; a drive
+        enabled by SDO in PRE-OPERATIONAL gets no more commands once stopped)."""
         detail = manufacturer_bytes(ManufacturerCode.NMT_STATE_CHANGE, bytes((int(command),)))
         self._connection_lost(
             Fault(EmcyCode.COMMUNICATION, ErrorRegister.COMMUNICATION, detail), report=False

@@ -168,3 +168,20 @@ def test_the_default_sync_watchdog_rides_out_a_20_ms_stall_of_the_master() -> No
     assert h.node.tick() == []
     synced(h, 10)
     assert h.node.power_state is S.OPERATION_ENABLED
+
+
+@pytest.mark.parametrize("command", [0x02, 0x82])  # stop, reset communication
+def test_nmt_stop_or_a_reset_from_pre_operational_acts_on_0x6007(command: int) -> None:
+    """Enabled by SDO in PRE-OPERATIONAL (target torque 0x6071 by SDO too), 0x6007 = 1: NMT
+    stop (CiA 402: "NMT stopped state entered") or reset communication faults the drive and it
+    brakes; a stopped node takes no SDO, so its master could not have changed the torque. The
+    drive kept applying 2 N m (only leaving OPERATIONAL counted)."""
+    h = Harness()
+    h.enable_cst()
+    assert h.write(0x6071, 0, 1000, 2)[0][1].startswith("60")
+    synced(h, 20)
+    h.send(0x000, [command, NODE_ID])
+    assert h.node.power_state is S.FAULT_REACTION_ACTIVE
+    assert h.node.value(0x603F) == 0x8100
+    assert S.FAULT in synced(h, 60)
+    assert abs(h.axis.velocity) < 0.3
