@@ -78,9 +78,11 @@ class ConnectionMonitor:
         }
         self._rpdo_seen = {}
 
-    def restart(self) -> None:
-        """Forget every arrival (NMT state change): monitoring starts with the next frames."""
-        self._heard = {}
+    def restart_rpdos(self) -> None:
+        """Forget the RPDOs' arrivals (NMT state change): their deadlines start with the next
+        reception in OPERATIONAL. Heartbeat monitoring goes on (CiA 301: it starts with the
+        first heartbeat and only a reset, or a write of 0x1016, starts it anew), so a master
+        that dies after its NMT start is still found out."""
         self._rpdo_seen = {}
 
     def rpdo(self, number: int, received: float) -> None:

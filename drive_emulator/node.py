@@ -340,7 +340,7 @@ class DriveNode:
             self._boot_up()
         elif self._nmt.state is not before:
             self._pdo.restart()
-            self._connection.restart()
+            self._connection.restart_rpdos()
             if not self._nmt.sdo_allowed:
                 self._sdo.reset()
 

@@ -185,3 +185,26 @@ def test_nmt_stop_or_a_reset_from_pre_operational_acts_on_0x6007(command: int) -
     assert h.node.value(0x603F) == 0x8100
     assert S.FAULT in synced(h, 60)
     assert abs(h.axis.velocity) < 0.3
+
+
+def test_heartbeat_monitoring_goes_on_across_the_nmt_start() -> None:
+    """0x1016:1 = node 1, 50 ms: the master's heartbeat heard in PRE-OPERATIONAL, then its NMT
+    start, then nothing more from it (its RPDO1 keeps coming, as from a cyclic thread left
+    running): EMCY 0x8130 and the fault 50 ms after that heartbeat. The drive forgot the
+    heartbeat on the NMT state change and never noticed the master was gone."""
+    h = Harness()
+    h.write(0x1016, 1, (1 << 16) | 50, 4)
+    h.send(HEARTBEAT_OF_MASTER, [0x7F])
+    h.start()
+    h.write(0x6060, 0, 10, 1)
+    for controlword in (0x06, 0x0F):
+        h.send(RPDO1, rpdo1(controlword, 0))
+    lost: list[str] = []
+    cycles = 0
+    while not lost and cycles < 100:
+        h.send(RPDO1, rpdo1(0x0F, 500))
+        lost += [data for cob, data in h.sync() + h.tick(0.001) if cob == EMCY]
+        cycles += 1
+    assert lost == ["30 81 11 08 01 32 00 00"]
+    assert cycles == pytest.approx(50, abs=2)
+    assert h.node.power_state is S.FAULT_REACTION_ACTIVE
