@@ -16,7 +16,8 @@ no more than 0x606F times 0x6070 within 0x6070): the quick stop in SWITCH ON DIS
 (:attr:`DriveCycle.fault_reaction_done`).
 
 Software position limits 0x607D, in OPERATION ENABLED: the drive faults (0x8612) when the
-distance it needs to stop at the fault reaction's deceleration reaches a limit, moving
+distance it needs to stop at the fault reaction's deceleration (no more than the max torque
+0x6072 gives the inertia) reaches a limit, moving
 outwards (faster than the deadband 0x606F, judged on the encoder over 0x6070), so that its
 fault reaction ends the motion at the limit; and beyond a limit moving outwards. Standing
 beyond a limit, or moving back in, is allowed. All unit conversions go through
@@ -73,7 +74,8 @@ _SETTING_KEYS = tuple(
 @dataclass(frozen=True)
 class _Settings:
     """The monitors' figures: standstill window [cycles] and deadband [counts within it], the
-    fault reaction's deceleration [rad/s^2] (None: coasting), the cycle period [s]."""
+    fault reaction's deceleration [rad/s^2] (its ramp, or what 0x6072 gives the inertia when
+    that is less; None: coasting), the cycle period [s]."""
 
     window_cycles: int
     allowed: float
@@ -304,9 +306,9 @@ class DriveCycle:
                 self._store.get_int(Index.VELOCITY_THRESHOLD_TIME)
             )
             deceleration = self._fault_deceleration()
-            if deceleration is not None and math.isinf(deceleration):  # at the torque limit
+            if deceleration is not None:  # no faster than the torque limit 0x6072 allows
                 limit = self.scaling.permille_to_max_torque(self._store.get_int(Index.MAX_TORQUE))
-                deceleration = max(limit, 1e-12) / self._axis.inertia
+                deceleration = min(deceleration, max(limit, 1e-12) / self._axis.inertia)
             self._settings_cache = _Settings(
                 window_cycles=max(1, math.ceil(window / period - 1e-9)),
                 allowed=allowed_counts(self._store.get_int(Index.VELOCITY_THRESHOLD), window),

@@ -254,3 +254,28 @@ def test_a_deceleration_of_zero_is_refused_and_the_quick_stop_still_brakes(
         h.tick(0.001)
     assert h.node.power_state is PowerState.SWITCH_ON_DISABLED
     assert abs(h.axis.velocity) < 0.3
+
+
+def test_the_braking_distance_counts_on_no_more_than_the_max_torque_gives() -> None:
+    """0x6072 lowered to 300 per mille (0.6 N m: 60 rad/s^2 on the 0.01 kg m^2 rotor) under a
+    quick-stop ramp 0x6085 of 150 rad/s^2, the rotor pushed at that limit towards 0x607D:2 at
+    3 rad: the drive faults early enough to brake at 0.6 N m and stands before the limit. It
+    reckoned with the ramp's 150 rad/s^2 and the rotor ran 1.2 rad past."""
+    h = Harness()
+    assert h.write(0x6072, 0, 300, 2)[0][1].startswith("60")
+    limit = 3.0  # [rad]
+    h.write(0x607D, 2, round(limit * 4096 / (2 * math.pi)), 4)
+    h.start()
+    h.write(0x6060, 0, 10, 1)
+    rpdo1 = 0x200 + NODE_ID
+    for controlword in (0x06, 0x0F):
+        h.send(rpdo1, controlword.to_bytes(2, "little") + (300).to_bytes(2, "little"))
+    for _ in range(1000):  # about 0.45 s to the fault and its reaction's end
+        h.send(rpdo1, (0x0F).to_bytes(2, "little") + (300).to_bytes(2, "little"))
+        h.sync()
+        h.tick(0.001)
+        if h.node.power_state is PowerState.FAULT:
+            break
+    assert h.node.power_state is PowerState.FAULT
+    assert h.node.value(0x603F) == 0x8612
+    assert limit - 0.1 < h.axis.angle <= limit  # braked at 0.6 N m from 13 rad/s
