@@ -98,8 +98,9 @@ class DirectDrive:
         self._power.controlword(int(ControlCommand.QUICK_STOP), option)
 
     def disable(self) -> None:
-        """Controlword 0x0006 (shutdown): torque off. A fault reaction under way first runs to
-        its end (FAULT), for at most :data:`REACTION_TIME_AT_MOST` of cycles of zero target."""
+        """Controlword 0x0006 (shutdown): torque off, after 0x0000 (disable voltage) in QUICK
+        STOP ACTIVE, as the bus master does. A fault reaction under way first runs to its end
+        (FAULT), for at most :data:`REACTION_TIME_AT_MOST` of cycles of zero target."""
         period = max(self._cycle.period, 1e-6)
         for _ in range(math.ceil(REACTION_TIME_AT_MOST / period)):
             if self._power.state is not PowerState.FAULT_REACTION_ACTIVE:
@@ -109,8 +110,12 @@ class DirectDrive:
             self._cycle.remove_torque()
             self._power.fault_reaction_complete()
         option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
-        self._store.put(Index.CONTROLWORD, 0, int(ControlCommand.SHUTDOWN))
-        self._power.controlword(int(ControlCommand.SHUTDOWN), option)
+        commands = [ControlCommand.SHUTDOWN]
+        if self._power.state is PowerState.QUICK_STOP_ACTIVE:  # 5-8 hold there; 12 leaves it
+            commands.insert(0, ControlCommand.DISABLE_VOLTAGE)
+        for command in commands:
+            self._store.put(Index.CONTROLWORD, 0, int(command))
+            self._power.controlword(int(command), option)
 
     def sync(self, target: int) -> None:
         """One SYNC with target torque ``target`` [per mille] in force: command, advance,

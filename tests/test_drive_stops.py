@@ -10,10 +10,12 @@ quarter, the slow-down a twentieth of what the peak torque gives the axis inerti
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
-from test_drive_node_support import NODE_ID, Harness, PlantHarness
+from test_drive_node_support import NODE_ID, Harness, PlantHarness, RigidInertia
 
+from drive_emulator.direct_drive import DirectDrive
 from protocols.cia402 import PowerState
 
 EMCY = 0x80 + NODE_ID
@@ -236,8 +238,6 @@ def test_a_deceleration_of_zero_is_refused_and_the_quick_stop_still_brakes(
     """0x6084/0x6085 = 0 abort with 0x06090032 (value too low) on either drive, whatever its
     EDS says: the drive application needs a ramp that ends. The second drive's EDS had no low
     limit; it took 0 and the quick stop that followed raised out of the node (ValueError)."""
-    from pathlib import Path
-
     h = Harness(eds=None if eds is None else Path(eds))
     for index in (0x6084, 0x6085):
         code = f"80 {index & 0xFF:02x} 60 00 32 00 09 06"
@@ -279,3 +279,24 @@ def test_the_braking_distance_counts_on_no_more_than_the_max_torque_gives() -> N
     assert h.node.power_state is PowerState.FAULT
     assert h.node.value(0x603F) == 0x8612
     assert limit - 0.1 < h.axis.angle <= limit  # braked at 0.6 N m from 13 rad/s
+
+
+def test_the_direct_drive_disables_out_of_a_quick_stop_that_holds() -> None:
+    """The direct engine's drive as the bus master's: 0x605A = 6, braked to rest and holding
+    in QUICK STOP ACTIVE (0x0617); disable takes it to READY TO SWITCH ON with no torque.
+    It stayed holding (shutdown is no transition from QUICK STOP ACTIVE)."""
+    axis = RigidInertia()
+    drive = DirectDrive(NODE_ID, axis)
+    drive.write(0x605A, 0, 6)
+    drive.write(0x6060, 0, 10)
+    drive.enable()
+    for _ in range(20):
+        drive.sync(1000)
+    drive.quick_stop()
+    for _ in range(100):
+        drive.sync(1000)
+    assert drive.statusword == QSA_STOPPED
+    drive.disable()
+    assert drive.power_state is PowerState.READY_TO_SWITCH_ON
+    drive.sync(1000)
+    assert axis.command == 0.0

@@ -194,6 +194,32 @@ def test_quick_stop_takes_the_torque_from_the_master_and_brakes() -> None:
         assert node.power_state is PowerState.SWITCH_ON_DISABLED
 
 
+def test_disable_leaves_a_quick_stop_that_holds() -> None:
+    """0x605A = 6 (quick-stop ramp, then hold in QUICK STOP ACTIVE): once the drive holds
+    (0x0617), the link's disable takes it out (disable voltage, then shutdown: READY TO SWITCH
+    ON, no torque). Shutdown alone is no transition from QUICK STOP ACTIVE: the drive went on
+    holding after the master had left."""
+    with drive_thread() as (channel, nodes), _virtual(channel) as bus:
+        port = FramePort(bus)
+        link = CiA402Link(port, 1)
+        master = CyclicMaster(port, [link], period=PERIOD)
+        _lockstep_watchdog(master, [link])
+        _set_up(link)
+        link.sdo.write(0x605A, 0, 6)
+        master.run(lambda k, fb: [0.1 * N_PER_N_M], 20)
+        link.quick_stop()
+        master.run(lambda k, fb: [0.0], 100)
+        node = nodes[0]
+        assert node.statusword & 0x046F == 0x0407  # holding, target reached
+        link.disable()
+        assert node.power_state is PowerState.READY_TO_SWITCH_ON
+        port.send(0x080, b"")  # one more cycle: no torque demanded
+        deadline = time.monotonic() + 2.0
+        while node.value(0x6074) != 0 and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert node.value(0x6074) == 0
+
+
 def test_realtime_mode_paces_sync_on_the_wall_clock() -> None:
     """What holds however loaded the host is: every SYNC's deadline lies on the period's grid,
     one period after the last, or as many as were lost after a missed one (never a burst to

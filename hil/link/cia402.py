@@ -545,10 +545,14 @@ class CiA402Link(DriveLink):
             self._command(ControlCommand.QUICK_STOP)
 
     def disable(self) -> None:
-        """Zero torque, then shutdown (torque off), then NMT pre-operational."""
+        """Zero torque, then shutdown (torque off), then NMT pre-operational. A drive last seen
+        in QUICK STOP ACTIVE (0x605A 5-8 holds there) first gets disable voltage: shutdown is
+        no transition out of it (CiA 402: 12 and 16 only)."""
         self._controlword = int(ControlCommand.SHUTDOWN)
         if self._scaling is not None:
             self._send_force(0.0)
+        if self._statusword & PowerState.QUICK_STOP_ACTIVE.mask == PowerState.QUICK_STOP_ACTIVE:
+            self._command(ControlCommand.DISABLE_VOLTAGE)
         self._command(ControlCommand.SHUTDOWN)
         self._nmt(codec.NmtCommand.ENTER_PRE_OPERATIONAL)
 
