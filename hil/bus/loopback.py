@@ -48,11 +48,11 @@ SPIN_WINDOW: Final = 0.002
 RECEIVE_BUFFER: Final = 1 << 20
 """[bytes] socket receive buffer: a burst of frames waits there instead of being dropped."""
 MAX_DATAGRAM: Final = 4096
+"""[bytes] largest datagram read (a packed CAN FD frame is well below)."""
 SO_TIMESTAMPNS: Final = 35
 """Linux socket option: stamp each received datagram with its arrival (struct timespec)."""
 _TIMESPEC: Final = struct.Struct("@ll")
 _ANCILLARY_SIZE: Final = socket.CMSG_SPACE(_TIMESPEC.size)
-"""[bytes] largest datagram read (a packed CAN FD frame is well below)."""
 
 _yield = os.sched_yield
 
