@@ -299,7 +299,10 @@ class DriveNode:
 
     # -- initialisation and NMT -----------------------------------------------------------
     def _load_application(self) -> None:
-        """All objects to their defaults, motor data from the axis, drive restarted."""
+        """All objects to their defaults, motor data from the axis, drive restarted (its SYNC
+        watchdog too: a reset communication leaves the drive application, and the time of the
+        last SYNC its watchdog and a braking reaction go by, as they were)."""
+        self._last_sync = None
         self._store.reset()
         self._cycle.load_motor_data()
         if self._sync_loss_default is not None and (Index.SYNC_LOSS_LIMIT, 0) in self._od:
@@ -312,7 +315,6 @@ class DriveNode:
         self._reload_pdos()
         self._pdo.restart()
         self._connection.reload_heartbeat()
-        self._last_sync = None
         self._nmt.boot()
         self._schedule_heartbeat()
         self._emit(cob_id(Function.HEARTBEAT, self.node_id), encode_heartbeat(NmtState.BOOT_UP))

@@ -208,3 +208,23 @@ def test_heartbeat_monitoring_goes_on_across_the_nmt_start() -> None:
     assert lost == ["30 81 11 08 01 32 00 00"]
     assert cycles == pytest.approx(50, abs=2)
     assert h.node.power_state is S.FAULT_REACTION_ACTIVE
+
+
+def test_a_reset_communication_neither_ends_the_braking_nor_the_sync_watchdog() -> None:
+    """0x6007 = 1 and NMT reset communication at 10 rad/s, the drive process ticking before
+    the next SYNC (as host.serve may): the fault reaction brakes to rest. The reset forgot the
+    last SYNC's time, the tick took that for a silent SYNC and removed the torque (the rotor
+    coasted on at 10 rad/s). With 0x6007 = 0 the drive stays enabled and its SYNC watchdog
+    still counts from the last SYNC: it faults when no SYNC follows (it never did)."""
+    h = spinning(1)
+    h.send(0x000, [0x82, NODE_ID])
+    h.tick(0.0005)
+    assert S.FAULT in synced(h, 200)
+    assert abs(h.axis.velocity) < 0.3
+    h = spinning(0)
+    h.send(0x000, [0x82, NODE_ID])
+    assert h.node.power_state is S.OPERATION_ENABLED
+    h.tick(0.2)  # 200 periods without SYNC, the limit 0x2000 being 100: torque off
+    h.tick(0.001)
+    assert h.node.power_state is S.FAULT
+    assert h.node.value(0x603F) == 0x8100
