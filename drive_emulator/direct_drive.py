@@ -22,7 +22,7 @@ from drive_emulator.emcy_node import Fault
 from drive_emulator.od_node import ObjectStore
 from drive_emulator.state_machine import PowerStateMachine
 from drive_emulator.status import statusword
-from protocols.cia402 import ControlCommand, PowerState, QuickStopOption
+from protocols.cia402 import ControlCommand, PowerState, QuickStopOption, Statusword
 from protocols.datatypes import Value
 from protocols.od import Index, load
 from protocols.truth import AxisTruth
@@ -98,9 +98,10 @@ class DirectDrive:
         self._power.controlword(int(ControlCommand.QUICK_STOP), option)
 
     def disable(self) -> None:
-        """Controlword 0x0006 (shutdown): torque off, after 0x0000 (disable voltage) in QUICK
-        STOP ACTIVE, as the bus master does. A fault reaction under way first runs to its end
-        (FAULT), for at most :data:`REACTION_TIME_AT_MOST` of cycles of zero target."""
+        """Controlword 0x0006 (shutdown): torque off, after 0x0000 (disable voltage) when
+        holding in QUICK STOP ACTIVE (its stop done), as the bus master does. A fault reaction
+        under way first runs to its end (FAULT), for at most :data:`REACTION_TIME_AT_MOST` of
+        cycles of zero target."""
         period = max(self._cycle.period, 1e-6)
         for _ in range(math.ceil(REACTION_TIME_AT_MOST / period)):
             if self._power.state is not PowerState.FAULT_REACTION_ACTIVE:
@@ -111,7 +112,9 @@ class DirectDrive:
             self._power.fault_reaction_complete()
         option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
         commands = [ControlCommand.SHUTDOWN]
-        if self._power.state is PowerState.QUICK_STOP_ACTIVE:  # 5-8 hold there; 12 leaves it
+        if self.statusword & Statusword.TARGET_REACHED and (
+            self._power.state is PowerState.QUICK_STOP_ACTIVE
+        ):  # holding after its stop (5-8): 12 leaves it
             commands.insert(0, ControlCommand.DISABLE_VOLTAGE)
         for command in commands:
             self._store.put(Index.CONTROLWORD, 0, int(command))

@@ -284,7 +284,8 @@ def test_the_braking_distance_counts_on_no_more_than_the_max_torque_gives() -> N
 def test_the_direct_drive_disables_out_of_a_quick_stop_that_holds() -> None:
     """The direct engine's drive as the bus master's: 0x605A = 6, braked to rest and holding
     in QUICK STOP ACTIVE (0x0617); disable takes it to READY TO SWITCH ON with no torque.
-    It stayed holding (shutdown is no transition from QUICK STOP ACTIVE)."""
+    It stayed holding (shutdown is no transition from QUICK STOP ACTIVE). A drive still braking
+    there (0x0217) is left to brake."""
     axis = RigidInertia()
     drive = DirectDrive(NODE_ID, axis)
     drive.write(0x605A, 0, 6)
@@ -293,6 +294,11 @@ def test_the_direct_drive_disables_out_of_a_quick_stop_that_holds() -> None:
     for _ in range(20):
         drive.sync(1000)
     drive.quick_stop()
+    drive.sync(1000)
+    drive.disable()
+    assert drive.statusword == QSA
+    drive.sync(1000)
+    assert axis.command < -1.0  # braking on: 150 rad/s^2 on 0.01 kg m^2
     for _ in range(100):
         drive.sync(1000)
     assert drive.statusword == QSA_STOPPED

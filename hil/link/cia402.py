@@ -546,12 +546,13 @@ class CiA402Link(DriveLink):
 
     def disable(self) -> None:
         """Zero torque, then shutdown (torque off), then NMT pre-operational. A drive last seen
-        in QUICK STOP ACTIVE (0x605A 5-8 holds there) first gets disable voltage: shutdown is
-        no transition out of it (CiA 402: 12 and 16 only)."""
+        holding in QUICK STOP ACTIVE, its stop done (0x605A 5-8; statusword bit 10), first gets
+        disable voltage: shutdown is no transition out of it (CiA 402: 12 and 16 only). One
+        still braking there is left to brake."""
         self._controlword = int(ControlCommand.SHUTDOWN)
         if self._scaling is not None:
             self._send_force(0.0)
-        if self._statusword & PowerState.QUICK_STOP_ACTIVE.mask == PowerState.QUICK_STOP_ACTIVE:
+        if _holds_quick_stop(self._statusword):
             self._command(ControlCommand.DISABLE_VOLTAGE)
         self._command(ControlCommand.SHUTDOWN)
         self._nmt(codec.NmtCommand.ENTER_PRE_OPERATIONAL)
@@ -649,3 +650,11 @@ _TPDO_FUNCTIONS = {
     3: codec.Function.TPDO3,
     4: codec.Function.TPDO4,
 }
+
+
+def _holds_quick_stop(statusword: int) -> bool:
+    """True when ``statusword`` is QUICK STOP ACTIVE with its stop done (target reached)."""
+    state = PowerState.QUICK_STOP_ACTIVE
+    return statusword & (state.mask | Statusword.TARGET_REACHED) == (
+        state | Statusword.TARGET_REACHED
+    )
