@@ -168,3 +168,63 @@ def test_the_default_sync_watchdog_rides_out_a_20_ms_stall_of_the_master() -> No
     assert h.node.tick() == []
     synced(h, 10)
     assert h.node.power_state is S.OPERATION_ENABLED
+
+
+@pytest.mark.parametrize("command", [0x02, 0x82])  # stop, reset communication
+def test_nmt_stop_or_a_reset_from_pre_operational_acts_on_0x6007(command: int) -> None:
+    """Enabled by SDO in PRE-OPERATIONAL (target torque 0x6071 by SDO too), 0x6007 = 1: NMT
+    stop (CiA 402: "NMT stopped state entered") or reset communication faults the drive and it
+    brakes; a stopped node takes no SDO, so its master could not have changed the torque. The
+    drive kept applying 2 N m (only leaving OPERATIONAL counted)."""
+    h = Harness()
+    h.enable_cst()
+    assert h.write(0x6071, 0, 1000, 2)[0][1].startswith("60")
+    synced(h, 20)
+    h.send(0x000, [command, NODE_ID])
+    assert h.node.power_state is S.FAULT_REACTION_ACTIVE
+    assert h.node.value(0x603F) == 0x8100
+    assert S.FAULT in synced(h, 60)
+    assert abs(h.axis.velocity) < 0.3
+
+
+def test_heartbeat_monitoring_goes_on_across_the_nmt_start() -> None:
+    """0x1016:1 = node 1, 50 ms: the master's heartbeat heard in PRE-OPERATIONAL, then its NMT
+    start, then nothing more from it (its RPDO1 keeps coming, as from a cyclic thread left
+    running): EMCY 0x8130 and the fault 50 ms after that heartbeat. The drive forgot the
+    heartbeat on the NMT state change and never noticed the master was gone."""
+    h = Harness()
+    h.write(0x1016, 1, (1 << 16) | 50, 4)
+    h.send(HEARTBEAT_OF_MASTER, [0x7F])
+    h.start()
+    h.write(0x6060, 0, 10, 1)
+    for controlword in (0x06, 0x0F):
+        h.send(RPDO1, rpdo1(controlword, 0))
+    lost: list[str] = []
+    cycles = 0
+    while not lost and cycles < 100:
+        h.send(RPDO1, rpdo1(0x0F, 500))
+        lost += [data for cob, data in h.sync() + h.tick(0.001) if cob == EMCY]
+        cycles += 1
+    assert lost == ["30 81 11 08 01 32 00 00"]
+    assert cycles == pytest.approx(50, abs=2)
+    assert h.node.power_state is S.FAULT_REACTION_ACTIVE
+
+
+def test_a_reset_communication_neither_ends_the_braking_nor_the_sync_watchdog() -> None:
+    """0x6007 = 1 and NMT reset communication at 10 rad/s, the drive process ticking before
+    the next SYNC (as host.serve may): the fault reaction brakes to rest. The reset forgot the
+    last SYNC's time, the tick took that for a silent SYNC and removed the torque (the rotor
+    coasted on at 10 rad/s). With 0x6007 = 0 the drive stays enabled and its SYNC watchdog
+    still counts from the last SYNC: it faults when no SYNC follows (it never did)."""
+    h = spinning(1)
+    h.send(0x000, [0x82, NODE_ID])
+    h.tick(0.0005)
+    assert S.FAULT in synced(h, 200)
+    assert abs(h.axis.velocity) < 0.3
+    h = spinning(0)
+    h.send(0x000, [0x82, NODE_ID])
+    assert h.node.power_state is S.OPERATION_ENABLED
+    h.tick(0.2)  # 200 periods without SYNC, the limit 0x2000 being 100: torque off
+    h.tick(0.001)
+    assert h.node.power_state is S.FAULT
+    assert h.node.value(0x603F) == 0x8100

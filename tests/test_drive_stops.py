@@ -10,10 +10,12 @@ quarter, the slow-down a twentieth of what the peak torque gives the axis inerti
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
-from test_drive_node_support import NODE_ID, Harness, PlantHarness
+from test_drive_node_support import NODE_ID, Harness, PlantHarness, RigidInertia
 
+from drive_emulator.direct_drive import DirectDrive
 from protocols.cia402 import PowerState
 
 EMCY = 0x80 + NODE_ID
@@ -227,3 +229,80 @@ def test_the_eds_describes_every_stopping_and_supervision_object() -> None:
     assert h.node.value(0x6085) == round(0.25 * 600.0 * 4096 / (2 * math.pi))
     assert h.node.value(0x6084) == round(0.05 * 600.0 * 4096 / (2 * math.pi))
     assert h.node.value(0x606F) == round(0.3 * 4096 / (2 * math.pi))
+
+
+@pytest.mark.parametrize("eds", [None, "protocols/drives/fixed-map-drive.eds"])
+def test_a_deceleration_of_zero_is_refused_and_the_quick_stop_still_brakes(
+    eds: str | None,
+) -> None:
+    """0x6084/0x6085 = 0 abort with 0x06090032 (value too low) on either drive, whatever its
+    EDS says: the drive application needs a ramp that ends. The second drive's EDS had no low
+    limit; it took 0 and the quick stop that followed raised out of the node (ValueError)."""
+    h = Harness(eds=None if eds is None else Path(eds))
+    for index in (0x6084, 0x6085):
+        code = f"80 {index & 0xFF:02x} 60 00 32 00 09 06"
+        assert h.write(index, 0, 0, 4) == [(0x585, code)]
+    h.start()
+    h.enable_cst()
+    assert h.write(0x6071, 0, 1000, 2)[0][1].startswith("60")
+    for _ in range(20):  # 2 N m for 20 ms: 4 rad/s
+        h.sync()
+        h.tick(0.001)
+    h.write(0x6040, 0, 0x02, 2)
+    for _ in range(60):  # 0x6085 by default: 150 rad/s^2 (the second drive's: more)
+        h.sync()
+        h.tick(0.001)
+    assert h.node.power_state is PowerState.SWITCH_ON_DISABLED
+    assert abs(h.axis.velocity) < 0.3
+
+
+def test_the_braking_distance_counts_on_no_more_than_the_max_torque_gives() -> None:
+    """0x6072 lowered to 300 per mille (0.6 N m: 60 rad/s^2 on the 0.01 kg m^2 rotor) under a
+    quick-stop ramp 0x6085 of 150 rad/s^2, the rotor pushed at that limit towards 0x607D:2 at
+    3 rad: the drive faults early enough to brake at 0.6 N m and stands before the limit. It
+    reckoned with the ramp's 150 rad/s^2 and the rotor ran 1.2 rad past."""
+    h = Harness()
+    assert h.write(0x6072, 0, 300, 2)[0][1].startswith("60")
+    limit = 3.0  # [rad]
+    h.write(0x607D, 2, round(limit * 4096 / (2 * math.pi)), 4)
+    h.start()
+    h.write(0x6060, 0, 10, 1)
+    rpdo1 = 0x200 + NODE_ID
+    for controlword in (0x06, 0x0F):
+        h.send(rpdo1, controlword.to_bytes(2, "little") + (300).to_bytes(2, "little"))
+    for _ in range(1000):  # about 0.45 s to the fault and its reaction's end
+        h.send(rpdo1, (0x0F).to_bytes(2, "little") + (300).to_bytes(2, "little"))
+        h.sync()
+        h.tick(0.001)
+        if h.node.power_state is PowerState.FAULT:
+            break
+    assert h.node.power_state is PowerState.FAULT
+    assert h.node.value(0x603F) == 0x8612
+    assert limit - 0.1 < h.axis.angle <= limit  # braked at 0.6 N m from 13 rad/s
+
+
+def test_the_direct_drive_disables_out_of_a_quick_stop_that_holds() -> None:
+    """The direct engine's drive as the bus master's: 0x605A = 6, braked to rest and holding
+    in QUICK STOP ACTIVE (0x0617); disable takes it to READY TO SWITCH ON with no torque.
+    It stayed holding (shutdown is no transition from QUICK STOP ACTIVE). A drive still braking
+    there (0x0217) is left to brake."""
+    axis = RigidInertia()
+    drive = DirectDrive(NODE_ID, axis)
+    drive.write(0x605A, 0, 6)
+    drive.write(0x6060, 0, 10)
+    drive.enable()
+    for _ in range(20):
+        drive.sync(1000)
+    drive.quick_stop()
+    drive.sync(1000)
+    drive.disable()
+    assert drive.statusword == QSA
+    drive.sync(1000)
+    assert axis.command < -1.0  # braking on: 150 rad/s^2 on 0.01 kg m^2
+    for _ in range(100):
+        drive.sync(1000)
+    assert drive.statusword == QSA_STOPPED
+    drive.disable()
+    assert drive.power_state is PowerState.READY_TO_SWITCH_ON
+    drive.sync(1000)
+    assert axis.command == 0.0

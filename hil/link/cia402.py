@@ -545,10 +545,15 @@ class CiA402Link(DriveLink):
             self._command(ControlCommand.QUICK_STOP)
 
     def disable(self) -> None:
-        """Zero torque, then shutdown (torque off), then NMT pre-operational."""
+        """Zero torque, then shutdown (torque off), then NMT pre-operational. A drive last seen
+        holding in QUICK STOP ACTIVE, its stop done (0x605A 5-8; statusword bit 10), first gets
+        disable voltage: shutdown is no transition out of it (CiA 402: 12 and 16 only). One
+        still braking there is left to brake."""
         self._controlword = int(ControlCommand.SHUTDOWN)
         if self._scaling is not None:
             self._send_force(0.0)
+        if _holds_quick_stop(self._statusword):
+            self._command(ControlCommand.DISABLE_VOLTAGE)
         self._command(ControlCommand.SHUTDOWN)
         self._nmt(codec.NmtCommand.ENTER_PRE_OPERATIONAL)
 
@@ -645,3 +650,11 @@ _TPDO_FUNCTIONS = {
     3: codec.Function.TPDO3,
     4: codec.Function.TPDO4,
 }
+
+
+def _holds_quick_stop(statusword: int) -> bool:
+    """True when ``statusword`` is QUICK STOP ACTIVE with its stop done (target reached)."""
+    state = PowerState.QUICK_STOP_ACTIVE
+    return statusword & (state.mask | Statusword.TARGET_REACHED) == (
+        state | Statusword.TARGET_REACHED
+    )
