@@ -22,7 +22,7 @@ from drive_emulator.emcy_node import Fault
 from drive_emulator.od_node import ObjectStore
 from drive_emulator.state_machine import PowerStateMachine
 from drive_emulator.status import statusword
-from protocols.cia402 import ControlCommand, PowerState, QuickStopOption, Statusword
+from protocols.cia402 import ControlCommand, PowerState, QuickStopOption, holds_quick_stop
 from protocols.datatypes import Value
 from protocols.od import Index, load
 from protocols.truth import AxisTruth
@@ -112,9 +112,7 @@ class DirectDrive:
             self._power.fault_reaction_complete()
         option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
         commands = [ControlCommand.SHUTDOWN]
-        if self.statusword & Statusword.TARGET_REACHED and (
-            self._power.state is PowerState.QUICK_STOP_ACTIVE
-        ):  # holding after its stop (5-8): 12 leaves it
+        if holds_quick_stop(self.statusword):  # holding after its stop (5-8): 12 leaves it
             commands.insert(0, ControlCommand.DISABLE_VOLTAGE)
         for command in commands:
             self._store.put(Index.CONTROLWORD, 0, int(command))

@@ -109,6 +109,15 @@ class ControlCommand(IntEnum):
     FAULT_RESET = 0x0080
 
 
+def holds_quick_stop(statusword: int) -> bool:
+    """True when ``statusword`` is QUICK STOP ACTIVE with its stop done (bit 10, target
+    reached: a drive of quick stop option 5-8 holding at rest)."""
+    state = PowerState.QUICK_STOP_ACTIVE
+    return statusword & (state.mask | Statusword.TARGET_REACHED) == (
+        state | Statusword.TARGET_REACHED
+    )
+
+
 def decode_command(controlword: int) -> ControlCommand | None:
     """The level command coded in ``controlword`` (bit 7 clear), or None when bit 7 is set.
 

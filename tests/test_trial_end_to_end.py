@@ -260,8 +260,14 @@ def test_the_drive_faults_beyond_the_trials_position_limits_and_the_trial_aborts
     )
     result = run_trial(spec, output=tmp_path / "limits.mcap")
     assert "EMCY 0x8612" in result.aborted  # reference limit
-    positions = read_recording(tmp_path / "limits.mcap").cycles["position"]
-    assert -0.0100 < float(np.min(positions)) < -0.009
+    rec = read_recording(tmp_path / "limits.mcap")
+    assert -0.0100 < float(np.min(rec.cycles["position"])) < -0.009
+    # the master cycles on while the drive's fault reaction brakes (the SYNC drives its
+    # cycle), so that it ends in FAULT at rest inside the limit, not cut short by the disable
+    states = [e.message for e in rec.log if e.name == "node 1"]
+    assert any("FAULT_REACTION_ACTIVE -> FAULT " in s for s in states), states
+    assert len(rec.truth) > result.cycles + 10
+    assert float(np.min(rec.truth["motor_position"])) > -0.0100  # the limit's encoder side
 
 
 def test_the_disturbance_observer_estimates_the_true_friction(tmp_path: Path) -> None:

@@ -50,6 +50,7 @@ from protocols.cia402 import (
     PowerState,
     Statusword,
     SupportedDriveModes,
+    holds_quick_stop,
 )
 from protocols.errors import DecodeError, SdoAbortError
 from protocols.od import Index, ObjectDictionary, load
@@ -552,7 +553,7 @@ class CiA402Link(DriveLink):
         self._controlword = int(ControlCommand.SHUTDOWN)
         if self._scaling is not None:
             self._send_force(0.0)
-        if _holds_quick_stop(self._statusword):
+        if holds_quick_stop(self._statusword):
             self._command(ControlCommand.DISABLE_VOLTAGE)
         self._command(ControlCommand.SHUTDOWN)
         self._nmt(codec.NmtCommand.ENTER_PRE_OPERATIONAL)
@@ -650,11 +651,3 @@ _TPDO_FUNCTIONS = {
     3: codec.Function.TPDO3,
     4: codec.Function.TPDO4,
 }
-
-
-def _holds_quick_stop(statusword: int) -> bool:
-    """True when ``statusword`` is QUICK STOP ACTIVE with its stop done (target reached)."""
-    state = PowerState.QUICK_STOP_ACTIVE
-    return statusword & (state.mask | Statusword.TARGET_REACHED) == (
-        state | Statusword.TARGET_REACHED
-    )

@@ -38,7 +38,7 @@ from hil.link.port import FramePort
 from kernel.errors import ConfigError, LinkError
 from kernel.params import check_number
 from protocols import codec
-from protocols.cia402 import PowerState
+from protocols.cia402 import PowerState, holds_quick_stop
 from protocols.errors import DecodeError
 
 __all__ = [
@@ -53,8 +53,8 @@ __all__ = [
     "StopSignal",
     "Supervision",
     "TripError",
+    "braking",
     "stop_drives",
-    "stopping",
     "wait_until",
 ]
 
@@ -216,11 +216,11 @@ class CyclicMaster:
         elif freezing:
             gc.freeze()
         try:
-            stopping = self._loop(
+            stopping, reacting = self._loop(
                 controller, cycles, stats, stop, observer, before_sync, supervision
             )
-            if stopping:
-                self._quick_stop(stopping)
+            if stopping or reacting:
+                self._quick_stop(stopping, reacting)
         finally:
             if realtime and collecting:
                 gc.enable()
@@ -238,10 +238,11 @@ class CyclicMaster:
         observer: Observer | None,
         before_sync: Callable[[int], None] | None,
         supervision: Supervision | None,
-    ) -> tuple[DriveLink, ...]:
+    ) -> tuple[tuple[DriveLink, ...], tuple[DriveLink, ...]]:
         """The cycles; the drives that get a quick stop (a limit tripped: every one; a drive
         faulted or fell silent: the others), none if the cycles ended otherwise (the reason in
-        ``stats.aborted``)."""
+        ``stats.aborted``); and the drive in its own fault reaction, if one faulted (cycled
+        while it brakes: the SYNC drives its cycle)."""
         clock = self.port.clock
         port, links, period = self.port, self.links, self.period
         realtime = self.mode is Mode.REALTIME
@@ -254,6 +255,7 @@ class CyclicMaster:
         next_deadline = start
         pending: CycleRecord | None = None  # observed once the next SYNC is out
         tripped: tuple[DriveLink, ...] = ()
+        reacting: tuple[DriveLink, ...] = ()
         for k in range(cycles):
             if stop is not None and stop.is_set():
                 break
@@ -287,6 +289,8 @@ class CyclicMaster:
                 # the other axes of the machine stop, not coast with their torque removed
                 stats.aborted = problem
                 tripped = tuple(link for i, link in enumerate(links) if i != culprit)
+                if links[culprit].fault() is not None:
+                    reacting = (links[culprit],)
                 break
             # -- supervision: the controller's limits (feedback, force) --------------------
             try:
@@ -319,22 +323,26 @@ class CyclicMaster:
         stats.wall_time = clock() - start
         if pending is not None and observer is not None:
             observer(pending)
-        return tripped
+        return tripped, reacting
 
-    def _quick_stop(self, links: tuple[DriveLink, ...]) -> None:
+    def _quick_stop(
+        self, links: tuple[DriveLink, ...], reacting: tuple[DriveLink, ...] = ()
+    ) -> None:
         """After a trip: each of ``links`` zero torque (in force by one SYNC), then its quick
         stop; then cycles (SYNC, zero torque with the quick-stop controlword, paced as the run
-        was) until each has left QUICK STOP ACTIVE (its stop done), ``QUICK_STOP_TIME`` of
+        was) until none of them nor of ``reacting`` (a faulted drive, braking in its fault
+        reaction) is still braking (:func:`braking`), ``QUICK_STOP_TIME`` of
         cycles passed or ``QUICK_STOP_WALL_TIME`` of wall time, or no drive answered for
         ``MIN_SILENCE`` (none is braking on these cycles: a late answer or two, which a host
         loaded enough to trip delays past a real-time cycle's wait, is no silence). Best
         effort: a drive that does not answer is left to the caller's disable."""
         port = self.port
         sync_data = codec.encode_sync()
+        every = (*links, *reacting)
         # zero torque in force on every drive first (a synchronous RPDO takes effect at the
         # next SYNC): the quick stops' SDOs wait on each drive in turn, 0.5 s on a dead one,
         # and a drive not yet told would keep its last torque meanwhile
-        for link in links:
+        for link in every:
             link.send_force(0.0)
             link.begin_cycle()
         port.send(self.sync_cob_id, sync_data)
@@ -351,17 +359,17 @@ class CyclicMaster:
             if realtime:
                 self._wait_until(deadline)
                 deadline = max(deadline + self.period, port.clock())
-            for link in links:
+            for link in every:
                 link.begin_cycle()
             port.send(self.sync_cob_id, sync_data)
-            port.wait_for(lambda: all(link.has_feedback() for link in links), wait)
-            if any(link.has_feedback() for link in links):
+            port.wait_for(lambda: all(link.has_feedback() for link in every), wait)
+            if any(link.has_feedback() for link in every):
                 answered = port.clock()
             elif port.clock() - answered >= MIN_SILENCE:
                 return  # no drive answers: none is braking on our cycles
-            if not any(_stopping(link.feedback().statusword) for link in links):
+            if not any(braking(link.feedback().statusword) for link in every):
                 return
-            for link in links:
+            for link in every:
                 link.send_force(0.0)
 
     def _problem(self, feedback: tuple[Feedback, ...], silent: list[int]) -> tuple[str, int]:
@@ -395,17 +403,21 @@ def wait_until(
             poll(remaining - spin)
 
 
-def stopping(state: PowerState) -> bool:
-    """True while a drive still applies torque: the master's, or its quick stop's."""
-    return state in (PowerState.OPERATION_ENABLED, PowerState.QUICK_STOP_ACTIVE)
-
-
-def _stopping(statusword: int) -> bool:
-    """True while the drive of ``statusword`` is still enabled or in its quick stop."""
+def braking(statusword: int) -> bool:
+    """True while the drive of ``statusword`` still applies torque: enabled (the master's), in
+    its quick stop before it holds (statusword bit 10: 0x605A 5-8 hold once stopped), or in
+    its fault reaction (0x605E)."""
     try:
-        return stopping(PowerState.from_statusword(statusword))
+        state = PowerState.from_statusword(statusword)
     except DecodeError:
         return False
+    if holds_quick_stop(statusword):
+        return False
+    return state in (
+        PowerState.OPERATION_ENABLED,
+        PowerState.QUICK_STOP_ACTIVE,
+        PowerState.FAULT_REACTION_ACTIVE,
+    )
 
 
 def stop_drives(links: Sequence[DriveLink]) -> list[str]:

@@ -36,8 +36,8 @@ from hil.link.cyclic import (
     CycleRecord,
     StopSignal,
     TripError,
+    braking,
     stop_drives,
-    stopping,
 )
 from hil.link.direct import DirectLink
 from hil.link.mode import Mode
@@ -267,7 +267,7 @@ def _quick_stop(
     for _, link in pairs:
         link.quick_stop()
     for _ in range(math.ceil(QUICK_STOP_TIME * rate)):
-        if not any(stopping(drive.power_state) for drive, _ in pairs):
+        if not any(braking(drive.statusword) for drive, _ in pairs):
             return
         now = time.time_ns()
         for _, link in pairs:
