@@ -228,11 +228,7 @@ def _loop(
             link.sync()
         now = wall_ns()
         if truth:
-            for drive, link in pairs:
-                truth_list.append((now, drive_truth(drive.truth(), link.node_id)))
-            for other in others:  # nothing of theirs reaches the controlled axes
-                other.sync(0)
-                truth_list.append((now, drive_truth(other.truth(), other.node_id)))
+            _truth_cycle(truth_list, now, pairs, others)
         feedback = tuple([link.feedback() for link in links])
         for (drive, link), seen in zip(pairs, feedback, strict=True):
             _log_state(records, now, link.node_id, seen.statusword)
@@ -274,11 +270,23 @@ def _quick_stop(
             link.sync()
             _log_state(records, now, link.node_id, link.feedback().statusword)
         if truth:
-            for drive, link in pairs:
-                records.truth.append((now, drive_truth(drive.truth(), link.node_id)))
-            for other in others:
-                other.sync(0)
-                records.truth.append((now, drive_truth(other.truth(), other.node_id)))
+            _truth_cycle(records.truth, now, pairs, others)
+
+
+def _truth_cycle(
+    truth: list[tuple[int, Record]],
+    now: int,
+    pairs: list[tuple[DirectDrive, DirectLink]],
+    others: list[DirectDrive],
+) -> None:
+    """The truth of this cycle of every drive at ``now`` [ns]: the controlled ones (stepped
+    already), then the idle ones, stepped here with zero torque (nothing of theirs reaches the
+    controlled axes)."""
+    for drive, link in pairs:
+        truth.append((now, drive_truth(drive.truth(), link.node_id)))
+    for other in others:
+        other.sync(0)
+        truth.append((now, drive_truth(other.truth(), other.node_id)))
 
 
 def _log_state(records: _Records, now: int, node_id: int, statusword: int) -> None:
