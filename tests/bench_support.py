@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -79,12 +80,13 @@ def pd_trial(
     amplitude: float = 0.005,
     sync_loss_cycles: int | None = None,
     max_silent_cycles: int | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> tuple[list[Sample], CycleStats, CiA402Link]:
     """A PD position loop on a 1 Hz sine of ``amplitude`` [m], HapticMaster-like gains, run
     through the CiA 402 link; returns what the controller saw and sent each cycle.
     ``sync_loss_cycles``: the drive's SYNC watchdog, default the master's for the mode;
-    ``max_silent_cycles``: the master's, default its own."""
-    port = FramePort(bus)
+    ``max_silent_cycles``: the master's, default its own; ``clock`` [s] the master's."""
+    port = FramePort(bus, clock=clock)
     link = CiA402Link(port, node_id, plan=plan)
     link.connect()
     master = CyclicMaster(

@@ -225,17 +225,24 @@ def test_realtime_mode_paces_sync_on_the_wall_clock() -> None:
     one period after the last, or as many as were lost after a missed one (never a burst to
     catch up, never a period skipped for nothing); SYNC never goes out before its deadline;
     the cycles take at least their periods of wall time; the PD loop still follows its sine.
-    (Whether the deadlines are met is the host's business: bench/bench_link.py measures it.)"""
+    (Whether the deadlines are met is the host's business: bench/bench_link.py measures it.)
+    The master's clock reads as on a host up for 11.6 days: deadlines summed period by period
+    onto such a clock drift off the grid (by 1e-6 of a period within 300 cycles at 9 hours)."""
     # across two processes, as the bench runs: a drive thread in this process would share the
     # GIL with the master's busy wait, which real time does not tolerate
     rate, cycles = 1000.0, 1000
     config = BusConfig.for_trial()
+
+    def clock() -> float:
+        return time.perf_counter() + 1.0e6
+
     with drive_process(config), config.open() as bus:
         # the SYNC watchdog (tested on its own above) at 2 s: a loaded host may stall the drive
         # process longer than the real-time default of 20 periods, which trips it, rightly
         samples, stats, link = pd_trial(
             bus, cycles, rate=rate, mode=Mode.REALTIME, sync_loss_cycles=2000,
             max_silent_cycles=cycles,  # a loaded host may delay feedback: no abort for that
+            clock=clock,
         )  # fmt: skip
         assert link.emergencies == []
         assert stats.aborted == ""

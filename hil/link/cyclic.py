@@ -252,6 +252,9 @@ class CyclicMaster:
         silent = [0] * len(links)
         late_possible = False  # True once a cycle gave up on a frame that may still come
         start = clock()
+        # the deadlines are start + n periods, n an integer: summing the period onto a clock
+        # of hours rounds the same way every cycle and drifts (3e-12 s a cycle at 9 h uptime)
+        deadline_index = 0
         next_deadline = start
         pending: CycleRecord | None = None  # observed once the next SYNC is out
         tripped: tuple[DriveLink, ...] = ()
@@ -303,14 +306,16 @@ class CyclicMaster:
             slack = math.nan
             behind = 0
             if realtime:
-                next_deadline += period
+                deadline_index += 1
+                next_deadline = start + deadline_index * period
                 slack = next_deadline - clock()
                 stats.slack.append(slack)
                 if slack < 0:
                     stats.missed_deadlines += 1
                     # skip the cycles already lost instead of bursting SYNCs to catch up
                     behind = math.floor(-slack / period) + 1
-                    next_deadline += (behind - 1) * period
+                    deadline_index += behind - 1
+                    next_deadline = start + deadline_index * period
             stats.cycles += 1
             pending = CycleRecord(k, sync_time - start, feedback, sent, slack)
             # -- supervision: the loop's limits (deadlines) ----------------------------------
