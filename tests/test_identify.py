@@ -20,6 +20,7 @@ from hil.control.open_loop import GatedController
 from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
 from hil.identify.experiments import (
+    RAMP_FOLLOWING_ERROR,
     encoder_resolution,
     fit_record,
     record_of,
@@ -184,8 +185,9 @@ Breakaway = tuple[Path, dict[str, object], Recording]
 
 @pytest.fixture(scope="module")
 def breakaway(tmp_path_factory: pytest.TempPathFactory) -> Breakaway:
-    """One break-away position on the bus engine (the emulated drive's process, over CAN):
-    the recording's path, the command's JSON, the recording read back (once: it is long)."""
+    """One break-away position on the bus engine (the emulated drive's process, over CAN),
+    the hysteresis probe's (0 m): the recording's path, the command's JSON, the recording read
+    back (once: it is long)."""
     folder = tmp_path_factory.mktemp("identify")
     record = folder / "breakaway.mcap"
     result = CliRunner().invoke(
@@ -194,7 +196,7 @@ def breakaway(tmp_path_factory: pytest.TempPathFactory) -> Breakaway:
             "identify",
             "breakaway",
             "--positions",
-            "0.02",
+            "0.0",
             "--record",
             str(record),
             "--json",
@@ -214,6 +216,10 @@ def test_breakaway_on_the_bus_gives_both_directions_in_the_document_band(
     assert isinstance(values, dict)
     for side in ("positive", "negative"):  # 002: 35-45 N; the emulated spread ~38-47 N
         assert 35.0 <= values[side]["mean"] <= 48.0
+    # each ramp slides 1 mm with the feedback off and coasts on: beyond the 1 mm following
+    # error a trial resting at one position gets by default, which stopped it (and the
+    # hysteresis probe) at the first cut; a break-away trial allows 3 mm
+    assert 1.0e-3 < float(np.max(np.abs(rec.cycles["error"]))) < RAMP_FOLLOWING_ERROR
     picture = record.parent / "plots" / "breakaway.png"
     assert _variance(picture) > 1e-3
     # the resolution as a real drive gives it: its link's SDO uploads in the recorded frames
@@ -246,7 +252,9 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
 
 
-def test_rigid_body_from_a_csv_and_from_a_recording(breakaway: Breakaway, tmp_path: Path) -> None:
+def test_rigid_body_from_a_csv_recovers_the_body_and_refuses_a_negative_damper(
+    tmp_path: Path,
+) -> None:
     rng = np.random.default_rng(1)
     t = np.arange(0.0, 10.0, 1e-3)
     x = 0.05 * np.sin(2.0 * np.pi * 0.5 * t) + 0.02 * np.sin(2.0 * np.pi * 1.3 * t)
@@ -278,10 +286,12 @@ def test_rigid_body_from_a_csv_and_from_a_recording(breakaway: Breakaway, tmp_pa
     assert body["coulomb"] == pytest.approx(33.0, rel=0.02)
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(csv)])
     assert result.exit_code == 2 and "--time, --position and --force" in result.output
-    record, _, _ = breakaway
-    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(record)])
-    # rigid-body reads any experiment's record; the break-away's ramps and slips do not excite
-    # a rigid body (its least squares gives a negative viscous friction): refused, in one line
+    # a record no body makes: a negative damper (as the least squares gives on records that
+    # do not excite a body, a break-away's ramps and slips at 0.02 m): refused, in one line
+    f = 22.0 * a - 150.0 * v + 33.0 * np.sign(v) + rng.normal(0.0, 0.2, t.size)
+    np.savetxt(csv, np.c_[t, x, f], delimiter=",", header="time,pos,force", comments="")
+    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(csv), "--time",
+                                      "time", "--position", "pos", "--force", "force"])  # fmt: skip
     assert result.exit_code == 1, result.output
     assert "viscous -" in result.output and "a record that excites them" in result.output
     assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output

@@ -179,9 +179,20 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
     data["reference"] = {"kind": "positions", "positions": positions, "rest": rest}
     data["excitation"] = {
         "kind": "ramps", "starts": ramp_starts, "directions": [1, -1] * len(positions),
-        "level": level, "rate": rate, "window": window,
+        "level": level, "rate": rate, "window": window, "stop_distance": RAMP_STOP_DISTANCE,
     }  # fmt: skip
+    limits = data.setdefault("limits", {})
+    limits.setdefault("following_error", RAMP_FOLLOWING_ERROR)
     return data
+
+
+RAMP_STOP_DISTANCE = 1e-3
+"""m: a break-away ramp's force is cut once the axis has slid this far from where it began."""
+RAMP_FOLLOWING_ERROR = 3 * RAMP_STOP_DISTANCE
+"""m: the following-error limit of a break-away trial whose base gives none: with the
+feedback off the axis is meant to slide :data:`RAMP_STOP_DISTANCE` and then coast out (about
+0.1-0.3 mm on the emulated HapticMaster), from where it rested; the default limit of a
+trial that rests at one position (1 mm) would trip on the cut itself."""
 
 
 HYSTERESIS_FRACTION = 0.9
