@@ -250,6 +250,27 @@ def _motor(t: Table) -> MotorParams:
     return m
 
 
+def _torsion_for_mode(
+    masses: tuple[float, float, float], coupling: float, frequency: float
+) -> float:
+    """The motor-shaft torsion stiffness [N/m, linear at the nut] that gives the chain rotor -
+    torsion - screw - ``coupling`` [N/m] - load (``masses`` [kg]) its highest natural frequency
+    at ``frequency`` [Hz]. The rotor-screw pair alone at ``frequency`` is the start (the
+    coupling to the load raises the mode by about 1 %); the mode follows sqrt(stiffness), so a
+    few rescalings converge."""
+    from drive_emulator.mechanics import MassChain
+
+    rotor, screw, _ = masses
+    k = (2.0 * math.pi * frequency) ** 2 * rotor * screw / (rotor + screw)
+    for _ in range(50):
+        chain = MassChain(masses, (k, coupling), (0.0, 0.0), (0.0, 0.0, 0.0))
+        natural = float(chain.natural_frequencies()[-1])
+        if abs(natural - frequency) <= 1e-9 * frequency:
+            break
+        k *= (frequency / natural) ** 2
+    return k
+
+
 def _transmission(t: Table, motor: MotorParams) -> TransmissionParams:
     lead = t.number("lead", above=0.0, unit="m/rev")
     radius = lead / (2.0 * math.pi)
@@ -282,8 +303,9 @@ def _transmission(t: Table, motor: MotorParams) -> TransmissionParams:
     torsion_zeta = t.number("torsion_damping_ratio", 0.0, at_least=0.0, at_most=2.0)
     torsion_stiffness = torsion_damping = 0.0
     if torsion:
+        # the whole chain's mode at torsion_f (the pair alone at it: 879.5 Hz on the HapticMaster)
+        k_lin = _torsion_for_mode((rotor_mass, screw_mass, load_mass), stiffness, torsion_f)
         mu = rotor_mass * screw_mass / (rotor_mass + screw_mass)
-        k_lin = (2.0 * math.pi * torsion_f) ** 2 * mu
         torsion_stiffness = k_lin * radius**2
         torsion_damping = 2.0 * torsion_zeta * math.sqrt(k_lin * mu) * radius**2
     t.finish()

@@ -70,8 +70,10 @@ def test_hapticmaster_modes_are_the_measured_50_and_870_hz() -> None:
     with_torsion = dict(NO_FLAWS, **{"transmission.torsion": True})
     three_mass = LeadScrewAxis(axis_with("hapticmaster-z", "z", with_torsion), seed=0)
     f3 = three_mass.chain.natural_frequencies()
-    assert f3[1] == pytest.approx(50.0, rel=0.05)
-    assert f3[2] == pytest.approx(870.0, rel=0.05)
+    assert f3[1] == pytest.approx(50.0, rel=0.02)  # the screw side split: 49.45 Hz
+    # the torsion is the whole chain's mode at 870 Hz, not the rotor-screw pair's alone
+    # (which the coupling to the load would raise to 879.5 Hz)
+    assert f3[2] == pytest.approx(870.0, rel=1e-6)
 
 
 def test_exact_discretization_matches_free_oscillation() -> None:
