@@ -712,8 +712,13 @@ def _fit_quantised(
 def _quantised_least_squares(
     x: FloatArray, f: FloatArray, q: float, k: FloatArray, d: FloatArray, scale: float
 ) -> tuple[FloatArray, FloatArray, float]:
-    """scipy's least_squares on log k_i, log d_i and the rest point's phase within its count,
-    the residual :func:`_quantised_residuals` over the whole loop (:data:`_SAMPLES` samples)."""
+    """Least squares on log k_i, log d_i and the rest point's phase within its count over the
+    whole loop (:data:`_SAMPLES` samples), in two stages: the model's displacement under the
+    measured force against the counts (:func:`_displacement_residuals`: smooth in the
+    parameters, it finds the basin), then, from there, the force against the model's force
+    over each count (:func:`_quantised_residuals`, the residual reported: where a branch is
+    steep, a displacement a fraction of a count off is a large force); the better of the two
+    by that residual."""
     step = max(1, x.size // _SAMPLES)
     xs, fs = x[::step], f[::step]
     n = k.size
@@ -721,16 +726,26 @@ def _quantised_least_squares(
     peak = float(np.max(np.abs(f)))
     span = float(np.ptp(x)) + q
 
-    def residuals(p: FloatArray) -> FloatArray:
+    def held(k: FloatArray, d: FloatArray, size: int) -> list[float]:
+        """A model that would slide at the loop's peak force, penalised."""
+        return [max(_HOLD * peak - float(k.dot(d)), 0.0) * math.sqrt(size) / scale]
+
+    def in_counts(p: FloatArray) -> FloatArray:
         k, d = np.exp(p[:n]), np.exp(p[n : 2 * n])
-        held = max(_HOLD * peak - float(k.dot(d)), 0.0)  # a model that would slide
         r = _displacement_residuals(xs, fs, q, k, d, p[-1]) / span
-        return np.concatenate([r, [held * math.sqrt(r.size) / scale]])
+        return np.concatenate([r, held(k, d, r.size)])
+
+    def in_force(p: FloatArray) -> FloatArray:
+        k, d = np.exp(p[:n]), np.exp(p[n : 2 * n])
+        r = _quantised_residuals(xs, fs, q, k, d, p[-1]) / scale
+        return np.concatenate([r, held(k, d, r.size)])
 
     p0 = np.concatenate([np.log(k), np.log(d), [0.5]])
     lower = np.concatenate([np.full(n, math.log(1e2)), np.full(n, math.log(q * 1e-3)), [0.0]])
     upper = np.concatenate([np.full(n, math.log(1e11)), np.full(n, math.log(span * 10)), [1.0]])
-    p = _minimise(residuals, p0, lower, upper)
+    first = _minimise(in_counts, p0, lower, upper)
+    second = _minimise(in_force, first, lower, upper)
+    p = min((first, second), key=lambda p: float(np.sum(in_force(p) ** 2)))
     return np.exp(p[:n]), np.exp(p[n : 2 * n]), float(p[-1])
 
 
