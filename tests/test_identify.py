@@ -15,7 +15,7 @@ from matplotlib import image
 
 from hil.cli.main import cli
 from hil.compensation.presets import COMPENSATOR_PRESETS
-from hil.control.excitation import ForceRamps
+from hil.control.excitation import ForceRamps, PreslidingLoop
 from hil.control.open_loop import GatedController
 from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
@@ -89,6 +89,47 @@ def test_force_ramp_rises_at_its_rate_and_stops_once_the_axis_slides() -> None:
     assert ramps.force(2.6, -1.1e-3) == 0.0
     assert ramps.force(2.7, 0.0) == 0.0  # stays cut for the rest of the window
     assert ramps.open_windows == ((1.0, 4.5),)
+
+
+# 002 Table 6.1's elements: stiffness [N/m], saturation force [N]
+GMS_K = np.array([1.1e7, 9.1e5, 2.0e5, 5.0e4])
+GMS_W = np.array([14.65, 9.28, 11.03, 4.19])
+
+
+def _quasi_static_turn(forces: np.ndarray, target: float) -> np.ndarray:
+    """Maxwell-slip elements (002 Table 6.1) driven quasi-statically to the total force
+    ``target`` [N] from their forces ``forces`` [N]: the elements' forces there."""
+    s = 1.0 if target >= forces.sum() else -1.0
+    travel = np.maximum((GMS_W - s * forces) / GMS_K, 0.0)  # [m] to each one's saturation
+    knots = np.concatenate([[0.0], np.sort(travel)])
+    total = np.minimum(knots[:, None], travel[None, :]) @ GMS_K
+    needed = s * (target - forces.sum())
+    assert needed <= total[-1] + 1e-9, "the elements slide"
+    return forces + s * GMS_K * np.minimum(np.interp(needed, total, knots), travel)
+
+
+def test_the_wipe_out_leaves_the_elements_of_the_loop_without_memory() -> None:
+    """The decaying alternating force before a presliding loop (the axis held by its
+    controller does not rest in the virgin state): from either full saturation (after a
+    slide) or from rest, every element ends within one decrement (amplitude / wipe cycles) of
+    zero force, and the loop starts where its fits expect it: at zero force, feedback off."""
+    amplitude, wipe = 34.0, 20
+    loop = PreslidingLoop(amplitude, 4.0, 3, start=1.0, wipe_cycles=wipe, wipe_period=0.25)
+    assert loop.loop_start == pytest.approx(6.0) and loop.open_windows == ((1.0, 18.0),)
+    t = np.arange(1.0, loop.loop_start, 1e-4)
+    force = np.array([loop.force(v, 0.0) for v in t])
+    assert np.max(np.abs(force)) <= amplitude and abs(force[-1]) < 0.1
+    assert loop.force(loop.loop_start + 1.0, 0.0) == pytest.approx(amplitude)  # the loop's top
+    step = np.diff(force)
+    turns = [i for i in range(1, step.size) if step[i] * step[i - 1] < 0.0] + [force.size - 1]
+    assert len(turns) == 2 * wipe + 1  # two turns a cycle, then back to zero
+    for start in (GMS_W, -GMS_W, np.zeros(4)):
+        forces = start.copy()
+        for i in turns:
+            forces = _quasi_static_turn(forces, float(force[i]))
+        assert np.max(np.abs(forces)) < amplitude / wipe, start
+    with pytest.raises(ConfigError, match="wipe_cycles"):
+        PreslidingLoop(amplitude, 4.0, 3, wipe_cycles=-1)
 
 
 def test_stribeck_fit_recovers_table_5_1_with_intervals_that_cover_it() -> None:

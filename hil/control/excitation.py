@@ -13,7 +13,8 @@ start (the reference's t).
   (a safety stop, as on a real break-away test): the force itself is a function of time.
 - :class:`PreslidingLoop` (002 5.3, appendix C; 001's virgin curve): open loop, a triangle
   force from 0 up to +amplitude (the virgin curve), down to -amplitude and back, ``cycles``
-  times, ending at 0, at ``period`` s a cycle: below break-away, the presliding loop.
+  times, ending at 0, at ``period`` s a cycle: below break-away, the presliding loop;
+  optionally after a decaying alternating force that wipes out the friction's memory.
 - :class:`Chirp` (002 4.2 and 6.3): a sine sweep from ``f_start`` to ``f_end`` Hz (``log`` or
   ``linear``), repeated every ``period`` s from ``start`` to ``end``, faded in over its first
   0.1 s; in a closed loop it is 002's w added to the controller output (``u_extra`` = w),
@@ -118,23 +119,43 @@ def triangle(u: float) -> float:
 
 class PreslidingLoop(Excitation):
     """The presliding loop's triangle force: ``amplitude`` [N], ``period`` [s] a cycle,
-    ``cycles`` cycles from ``start`` [s]; open loop throughout."""
+    ``cycles`` cycles from :attr:`loop_start` [s]; open loop throughout.
 
-    def __init__(self, amplitude: float, period: float, cycles: int, start: float = 0.0) -> None:
+    A loop's fits read its first branch as the virgin curve, from a friction without memory.
+    An axis brought to rest by its controller is not in that state (its elements hold what
+    the last motion and the settling left). ``wipe_cycles`` > 0 cycles of ``wipe_period``
+    [s] from ``start`` first wipe the memory out: a triangle whose amplitude falls linearly
+    from ``amplitude`` to 0 (each turn a smaller loop inside the last, as a decaying AC field
+    demagnetises a hysteretic material), which leaves every element within one decrement of
+    zero force; the loop follows."""
+
+    def __init__(
+        self, amplitude: float, period: float, cycles: int, start: float = 0.0,
+        wipe_cycles: int = 0, wipe_period: float = 0.25,
+    ) -> None:  # fmt: skip
         owner = "PreslidingLoop"
         self.amplitude = check_number(owner, "amplitude", amplitude, "N", above=0.0)
         self.period = check_number(owner, "period", period, "s", above=0.0)
         if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
             raise ConfigError(owner, "cycles", f"an integer >= 1, got {cycles!r}")
+        if isinstance(wipe_cycles, bool) or not isinstance(wipe_cycles, int) or wipe_cycles < 0:
+            raise ConfigError(owner, "wipe_cycles", f"an integer >= 0, got {wipe_cycles!r}")
         self.cycles = cycles
+        self.wipe_cycles = wipe_cycles
+        self.wipe_period = check_number(owner, "wipe_period", wipe_period, "s", above=0.0)
         self.start = check_number(owner, "start", start, "s", at_least=0.0)
-        self.end = self.start + cycles * self.period
+        self.loop_start = self.start + wipe_cycles * self.wipe_period
+        self.end = self.loop_start + cycles * self.period
         self.open_windows = ((self.start, self.end),)
 
     def force(self, t: float, position: float) -> float:
         if not self.start <= t < self.end:
             return 0.0
-        return self.amplitude * triangle((t - self.start) / self.period)
+        if t < self.loop_start:
+            tau = t - self.start
+            fading = 1.0 - tau / (self.loop_start - self.start)
+            return self.amplitude * fading * triangle(tau / self.wipe_period)
+        return self.amplitude * triangle((t - self.loop_start) / self.period)
 
 
 class Chirp(Excitation):
@@ -193,7 +214,8 @@ def build_excitation(kind: str, params: Mapping[str, object], source: str) -> Ex
     ramps    starts [s], directions (+1/-1), level [N]            rate (10 N/s),
                                                                   stop_distance (1e-3 m),
                                                                   window (level / rate + 2 s)
-    presl.   amplitude [N], period [s], cycles                    start (0 s)
+    presl.   amplitude [N], period [s], cycles                    start (0 s), wipe_cycles
+                                                                  (0), wipe_period (0.25 s)
     chirp    amplitude [N], f_start, f_end [Hz], period, start,   shape ("log"), open_loop
              end [s]                                              (false)
     ======== ==================================================== ===========================
@@ -214,11 +236,13 @@ def build_excitation(kind: str, params: Mapping[str, object], source: str) -> Ex
                 _float(source, params, "window", level / rate + 2.0),
             )  # fmt: skip
         if kind == "presliding":
-            check_keys(source, kind, params, ("amplitude", "period", "cycles"), ("start",))
-            cycles = params["cycles"]
+            optional = ("start", "wipe_cycles", "wipe_period")
+            check_keys(source, kind, params, ("amplitude", "period", "cycles"), optional)
+            cycles, wipe = params["cycles"], params.get("wipe_cycles", 0)
             return PreslidingLoop(
                 _float(source, params, "amplitude", None), _float(source, params, "period", None),
                 cycles if isinstance(cycles, int) else 0, _float(source, params, "start", 0.0),
+                wipe if isinstance(wipe, int) else -1, _float(source, params, "wipe_period", 0.25),
             )  # fmt: skip
         if kind == "chirp":
             required = ("amplitude", "f_start", "f_end", "period", "start", "end")

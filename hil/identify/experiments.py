@@ -200,27 +200,50 @@ HYSTERESIS_FRACTION = 0.9
 forces measured at the loop's rest position just before (002 5.3 took its loop close to
 break-away: +-40 N for 35-45 N)."""
 HYSTERESIS_REST = 0.0
-"""m: where the presliding loop is taken (the stroke's origin)."""
+"""m: where the presliding loop is taken by default (the stroke's origin)."""
+HYSTERESIS_WIPE = (20, 0.25)
+"""The decaying alternating force before the loop that wipes out the friction's memory
+(:class:`hil.control.excitation.PreslidingLoop`): cycles, period [s]."""
+
+
+def hysteresis_rest(setup: Setup) -> float:
+    """The loop's rest position [m]: the one ``positions`` option, else :data:`HYSTERESIS_REST`."""
+    given = setup.options.get("positions")
+    if given is None:
+        return HYSTERESIS_REST
+    if len(given) != 1:
+        raise IdentificationError(
+            f"--positions {','.join(f'{p:g}' for p in given)}",
+            "one position for hysteresis: where its loop rests",
+        )
+    return float(given[0])
 
 
 def hysteresis_probe_trial(setup: Setup) -> dict[str, Any]:
     """The break-away ramps, one each way, at the loop's rest position (the amplitude rule)."""
-    probe = replace(setup, options={**setup.options, "positions": [HYSTERESIS_REST]})
+    probe = replace(setup, options={**setup.options, "positions": [hysteresis_rest(setup)]})
     return breakaway_trial(probe)
 
 
 def hysteresis_trial(setup: Setup) -> dict[str, Any]:
-    """Open loop at rest: a triangle force of ``amplitude`` [N] (the option; :func:`identify`
-    sets :data:`HYSTERESIS_FRACTION` of the break-away measured there), 3 cycles of 4 s."""
+    """The controller brings the axis to the loop's rest and holds it; then, with the feedback
+    off, the decaying force of :data:`HYSTERESIS_WIPE` and a triangle force of ``amplitude``
+    [N] (the option; :func:`identify` sets :data:`HYSTERESIS_FRACTION` of the break-away
+    measured there), 3 cycles of 4 s; the feedback fades back in afterwards."""
+    from hil.reference.constant_velocity import position_holds
+
     amplitude = float(_option(setup, "amplitude", 34.0))
     period, cycles = 4.0, 3
+    wipe_cycles, wipe_period = HYSTERESIS_WIPE
+    settle, back = 0.5, 1.5  # s at rest before the wipe; for the feedback's return after it
+    rest = settle + wipe_cycles * wipe_period + cycles * period + back
+    position = hysteresis_rest(setup)
+    _, starts = position_holds([position], rest)
     data = _base_trial(setup, "identify-hysteresis")
-    data["controller"] = {"kind": "open-loop"}
-    rest = period * cycles + 0.5
-    data["reference"] = {"kind": "positions", "positions": [HYSTERESIS_REST], "rest": rest}
+    data["reference"] = {"kind": "positions", "positions": [position], "rest": rest}
     data["excitation"] = {
         "kind": "presliding", "amplitude": amplitude, "period": period, "cycles": cycles,
-        "start": 0.25,
+        "start": starts[0] + settle, "wipe_cycles": wipe_cycles, "wipe_period": wipe_period,
     }  # fmt: skip
     return data
 
@@ -320,6 +343,7 @@ class Record:
     resolution: float | None = None
     excitation: str = ""
     reference: str = ""
+    excitation_params: Mapping[str, Any] = field(default_factory=dict)
 
 
 def read_record(path: Path) -> Record:
@@ -360,6 +384,7 @@ def record_of(rec: Recording) -> Record:
         encoder_resolution(rec.metadata.get("plant", {}))
         or resolution_from_frames(rec.frames, int(resolved.get("node_id", 1) or 1)),
         str(resolved.get("excitation_kind", "")), str(resolved.get("reference_kind", "")),
+        dict(resolved.get("excitation", {}) or {}),
     )  # fmt: skip
 
 
@@ -480,6 +505,19 @@ def _window(record: Record) -> slice:
     return slice(int(active[0]), int(active[-1]) + 1)
 
 
+def _loop_window(record: Record) -> slice:
+    """The presliding loop's samples: the excitation's, from where its loop starts (after the
+    wipe-out, if the recording's excitation had one)."""
+    w = _window(record)
+    params = record.excitation_params
+    wipe = int(params.get("wipe_cycles", 0) or 0)
+    if not wipe:
+        return w
+    start = float(params.get("start", 0.0)) + wipe * float(params.get("wipe_period", 0.25))
+    first = int(np.searchsorted(record.t, start - 0.5 / record.rate))
+    return slice(max(first, w.start), w.stop)
+
+
 def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Identified:
     """The presliding loop's fits, with the encoder's resolution when the recording gives it
     (quantisation-aware, :mod:`hil.identify.presliding_branches`).
@@ -497,7 +535,7 @@ def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Iden
         turning_points,
     )
 
-    w = _window(record)
+    w = _loop_window(record)
     x = record.position[w] - record.position[w][0]
     f = record.u_sent[w]
     if np.any(np.abs(record.u_total[w] - f) > 1e-6):
@@ -764,7 +802,7 @@ def identify(
     if probe is not None:
         result.notes.append(
             f"amplitude {setup.options['amplitude']:.3g} N: {HYSTERESIS_FRACTION:g} x the lower "
-            f"break-away force at {HYSTERESIS_REST:g} m ({probe})"
+            f"break-away force at {hysteresis_rest(setup):g} m ({probe})"
         )
         result.recordings.append(probe)
         _cap_saturation(result, level)
