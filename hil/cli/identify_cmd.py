@@ -64,7 +64,8 @@ def _floats(text: str | None, option: str) -> list[float] | None:
 @click.option("--force", "force_column", default=None, help="CSV column of the force [N]")
 @click.option("--velocities", default=None, metavar="V1,V2,...",
               help="friction-map velocities [m/s] (default 12 log-spaced, 1e-4..0.2)")  # fmt: skip
-@click.option("--positions", default=None, metavar="X1,X2,...", help="break-away positions [m]")
+@click.option("--positions", default=None, metavar="X1,X2,...",
+              help="break-away positions [m]; hysteresis: the loop's rest (one; default 0)")  # fmt: skip
 @click.option("--level", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="break-away ramps' top force [N] (default 60)")  # fmt: skip
 @click.option("--amplitude", type=click.FloatRange(min=0.0, min_open=True), default=None,
