@@ -64,10 +64,22 @@ def _floats(text: str | None, option: str) -> list[float] | None:
 @click.option("--force", "force_column", default=None, help="CSV column of the force [N]")
 @click.option("--velocities", default=None, metavar="V1,V2,...",
               help="friction-map velocities [m/s] (default 12 log-spaced, 1e-4..0.2)")  # fmt: skip
-@click.option("--positions", default=None, metavar="X1,X2,...",
-              help="break-away positions [m]; hysteresis: the loop's rest (one; default 0)")  # fmt: skip
+@click.option(
+    "--positions",
+    default=None,
+    metavar="X1,X2,...",
+    help="break-away positions [m]; hysteresis: its loop's rest (one, default 0)",
+)
 @click.option("--level", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="break-away ramps' top force [N] (default 60)")  # fmt: skip
+@click.option(
+    "--wipe",
+    "wipe_cycles",
+    type=click.IntRange(min=0),
+    default=None,
+    help="hysteresis: cycles (0.25 s each) of a decaying force that first wipe out "
+    "the friction's memory, for an axis not at rest in a virgin state (default 0)",
+)
 @click.option("--amplitude", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="hysteresis force amplitude (default 0.9 x the lower break-away force "
               "measured at the loop's rest first) or the FRF chirp's (20 N)")  # fmt: skip
@@ -87,8 +99,8 @@ def identify_command(
     seed: int | None, engine: str, real_drive: bool, record: Path | None, overwrite: bool,
     source: Path | None, time_column: str | None, position_column: str | None,
     force_column: str | None, velocities: str | None, positions: str | None,
-    level: float | None, amplitude: float | None, out: Path | None, as_json: bool,
-    plot_dir: Path | None, fmt: str, bus: BusOptions,
+    level: float | None, wipe_cycles: int | None, amplitude: float | None, out: Path | None,
+    as_json: bool, plot_dir: Path | None, fmt: str, bus: BusOptions,
 ) -> None:  # fmt: skip
     """Identify EXPERIMENT (friction-map, breakaway, hysteresis, frf, rigid-body) on the
     emulated drive (default), a real one (--real-drive and the bus options), or from a
@@ -116,7 +128,8 @@ def identify_command(
         record_ = read_record(source)
         result = fit_record(experiment, record_, plant or record_.plant or "unknown")
     else:
-        setup = _setup(trial, plant, overrides, seed, velocities, positions, level, amplitude)
+        setup = _setup(trial, plant, overrides, seed, velocities, positions, level, amplitude,
+                       wipe_cycles)  # fmt: skip
         if out is not None:  # a refused --out said before the trials, not after them
             from hil.identify.params_file import check_target
 
@@ -146,6 +159,7 @@ def identify_command(
 def _setup(
     trial: str | None, plant: str | None, overrides: str | None, seed: int | None,
     velocities: str | None, positions: str | None, level: float | None, amplitude: float | None,
+    wipe_cycles: int | None = None,
 ) -> Setup:  # fmt: skip
     from hil.identify.experiments import DEFAULT_PLANT, Setup
     from hil.trial.spec import load_trial
@@ -165,7 +179,7 @@ def _setup(
             raise click.BadParameter("a JSON object", param_hint="--plant-overrides")
     options = {"velocities": _floats(velocities, "--velocities"),
                "positions": _floats(positions, "--positions"), "level": level,
-               "amplitude": amplitude}  # fmt: skip
+               "amplitude": amplitude, "wipe_cycles": wipe_cycles}  # fmt: skip
     return Setup(
         plant=plant or (base.plant if base is not None else DEFAULT_PLANT), base=base,
         seed=seed if seed is not None else (base.seed if base is not None else 1),

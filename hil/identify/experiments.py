@@ -201,9 +201,12 @@ forces measured at the loop's rest position just before (002 5.3 took its loop c
 break-away: +-40 N for 35-45 N)."""
 HYSTERESIS_REST = 0.0
 """m: where the presliding loop is taken by default (the stroke's origin)."""
-HYSTERESIS_WIPE = (20, 0.25)
-"""The decaying alternating force before the loop that wipes out the friction's memory
-(:class:`hil.control.excitation.PreslidingLoop`): cycles, period [s]."""
+HYSTERESIS_WIPE_PERIOD = 0.25
+"""s: a cycle of the decaying alternating force that may wipe out the friction's memory
+before the loop (option ``wipe_cycles``, default 0: :class:`hil.control.excitation.PreslidingLoop`).
+On the emulated HapticMaster 20 cycles ratchet the axis 0.12 mm (the fast swings meet the GMS's
+rate dependence) and narrow the loop that follows: a wipe-out for an axis whose memory is not
+known, not for one at rest in the virgin state."""
 
 
 def hysteresis_rest(setup: Setup) -> float:
@@ -227,14 +230,15 @@ def hysteresis_probe_trial(setup: Setup) -> dict[str, Any]:
 
 def hysteresis_trial(setup: Setup) -> dict[str, Any]:
     """The controller brings the axis to the loop's rest and holds it; then, with the feedback
-    off, the decaying force of :data:`HYSTERESIS_WIPE` and a triangle force of ``amplitude``
-    [N] (the option; :func:`identify` sets :data:`HYSTERESIS_FRACTION` of the break-away
-    measured there), 3 cycles of 4 s; the feedback fades back in afterwards."""
+    off, ``wipe_cycles`` (the option, default 0) of the decaying force of
+    :data:`HYSTERESIS_WIPE_PERIOD` and a triangle force of ``amplitude`` [N] (the option;
+    :func:`identify` sets :data:`HYSTERESIS_FRACTION` of the break-away measured there),
+    3 cycles of 4 s; the feedback fades back in afterwards."""
     from hil.reference.constant_velocity import position_holds
 
     amplitude = float(_option(setup, "amplitude", 34.0))
     period, cycles = 4.0, 3
-    wipe_cycles, wipe_period = HYSTERESIS_WIPE
+    wipe_cycles, wipe_period = int(_option(setup, "wipe_cycles", 0)), HYSTERESIS_WIPE_PERIOD
     settle, back = 0.5, 1.5  # s at rest before the wipe; for the feedback's return after it
     rest = settle + wipe_cycles * wipe_period + cycles * period + back
     position = hysteresis_rest(setup)
