@@ -252,23 +252,27 @@ def _motor(t: Table) -> MotorParams:
 
 def _torsion_for_mode(
     masses: tuple[float, float, float], coupling: float, frequency: float
-) -> float:
+) -> float | None:
     """The motor-shaft torsion stiffness [N/m, linear at the nut] that gives the chain rotor -
     torsion - screw - ``coupling`` [N/m] - load (``masses`` [kg]) its highest natural frequency
-    at ``frequency`` [Hz]. The rotor-screw pair alone at ``frequency`` is the start (the
-    coupling to the load raises the mode by about 1 %); the mode follows sqrt(stiffness), so a
-    few rescalings converge."""
-    from drive_emulator.mechanics import MassChain
+    at ``frequency`` [Hz]; None when no stiffness does (``frequency`` at or below the
+    screw-load mode with the rotor free, :func:`_screw_load_mode`). The chain's modes
+    lambda = omega^2 solve lambda^2 - lambda (k1 a + k2 b) + k1 k2 c = 0 (a = 1/m1 + 1/m2,
+    b = 1/m2 + 1/m3, c = (m1 + m2 + m3) / (m1 m2 m3)): linear in k1 for a given lambda, and
+    the root is the higher one for every k1 > 0."""
+    rotor, screw, load = masses
+    lam = (2.0 * math.pi * frequency) ** 2
+    a, b = 1.0 / rotor + 1.0 / screw, 1.0 / screw + 1.0 / load
+    c = (rotor + screw + load) / (rotor * screw * load)
+    if not frequency > _screw_load_mode(masses, coupling):
+        return None
+    return lam * (lam - coupling * b) / (lam * a - coupling * c)
 
-    rotor, screw, _ = masses
-    k = (2.0 * math.pi * frequency) ** 2 * rotor * screw / (rotor + screw)
-    for _ in range(50):
-        chain = MassChain(masses, (k, coupling), (0.0, 0.0), (0.0, 0.0, 0.0))
-        natural = float(chain.natural_frequencies()[-1])
-        if abs(natural - frequency) <= 1e-9 * frequency:
-            break
-        k *= (frequency / natural) ** 2
-    return k
+
+def _screw_load_mode(masses: tuple[float, float, float], coupling: float) -> float:
+    """[Hz] the screw-load mode with the rotor free: the least highest mode any torsion gives."""
+    _, screw, load = masses
+    return math.sqrt(coupling * (1.0 / screw + 1.0 / load)) / (2.0 * math.pi)
 
 
 def _transmission(t: Table, motor: MotorParams) -> TransmissionParams:
@@ -304,7 +308,14 @@ def _transmission(t: Table, motor: MotorParams) -> TransmissionParams:
     torsion_stiffness = torsion_damping = 0.0
     if torsion:
         # the whole chain's mode at torsion_f (the pair alone at it: 879.5 Hz on the HapticMaster)
-        k_lin = _torsion_for_mode((rotor_mass, screw_mass, load_mass), stiffness, torsion_f)
+        masses = (rotor_mass, screw_mass, load_mass)
+        k_lin = _torsion_for_mode(masses, stiffness, torsion_f)
+        if k_lin is None:
+            floor = _screw_load_mode(masses, stiffness)
+            raise t.error(
+                "torsion_resonance", f"above {floor:.4g} Hz (the screw-load mode with the rotor "
+                "free: the chain's highest mode, which torsion_resonance is, lies above it)",
+            )  # fmt: skip
         mu = rotor_mass * screw_mass / (rotor_mass + screw_mass)
         torsion_stiffness = k_lin * radius**2
         torsion_damping = 2.0 * torsion_zeta * math.sqrt(k_lin * mu) * radius**2

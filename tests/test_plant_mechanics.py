@@ -10,6 +10,7 @@ import pytest
 
 from drive_emulator.mechanics import MassChain, discretize
 from drive_emulator.plant import LeadScrewAxis
+from kernel.errors import ConfigError
 from tests.conftest import axis_with
 
 NO_FLAWS = {
@@ -74,6 +75,25 @@ def test_hapticmaster_modes_are_the_measured_50_and_870_hz() -> None:
     # the torsion is the whole chain's mode at 870 Hz, not the rotor-screw pair's alone
     # (which the coupling to the load would raise to 879.5 Hz)
     assert f3[2] == pytest.approx(870.0, rel=1e-6)
+
+
+def test_torsion_resonance_is_the_chains_mode_or_refused() -> None:
+    """The shaft stiffness that puts the 3-mass chain's highest mode at torsion_resonance is
+    exact close to the screw-load mode too (150 Hz on the HapticMaster); a resonance at or
+    below that mode (the rotor decoupled: 138 Hz) no shaft gives: refused, naming the key."""
+    for f in (870.0, 150.0):
+        changes = {"transmission.torsion": True, "transmission.torsion_resonance": f}
+        axis = LeadScrewAxis(axis_with("hapticmaster-z", "z", dict(NO_FLAWS, **changes)), seed=0)
+        assert axis.chain.natural_frequencies()[2] == pytest.approx(f, rel=1e-9)
+    m1, m2, m3 = axis.chain.masses
+    k2 = axis.chain.couplings[1]
+    assert k2 == pytest.approx((2.0 * math.pi * 50.0) ** 2 * (m1 + m2) * m3 / (m1 + m2 + m3))
+    screw_load = math.sqrt(k2 * (1.0 / m2 + 1.0 / m3)) / (2.0 * math.pi)  # the rotor free
+    assert screw_load == pytest.approx(138.0, abs=0.5)
+    changes = {"transmission.torsion": True, "transmission.torsion_resonance": 120.0}
+    with pytest.raises(ConfigError, match="torsion_resonance") as err:
+        axis_with("hapticmaster-z", "z", dict(NO_FLAWS, **changes))
+    assert "138" in str(err.value)
 
 
 def test_exact_discretization_matches_free_oscillation() -> None:
