@@ -293,6 +293,22 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
 
 
+def test_a_hysteresis_loop_that_slides_is_refused_with_the_option_to_change(
+    tmp_path: Path,
+) -> None:
+    """Beyond break-away (35-45 N) the loop's force slides the axis with the feedback off:
+    the supervision stops it on the following error, and the error says what to change (the
+    amplitude, not the limit); the recording stays."""
+    record = tmp_path / "slid.mcap"
+    result = CliRunner().invoke(cli, ["identify", "hysteresis", "--engine", "direct",
+                                      "--amplitude", "55", "--record", str(record)])  # fmt: skip
+    assert result.exit_code == 1, result.output
+    assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
+    assert "limits.following_error" in result.output  # the trip as it was
+    assert "slid under the loop's 55 N" in result.output and "lower --amplitude" in result.output
+    assert record.stat().st_size > 0
+
+
 def test_rigid_body_from_a_csv_recovers_the_body_and_refuses_a_negative_damper(
     tmp_path: Path,
 ) -> None:

@@ -800,8 +800,19 @@ def identify(
             setup, engine, output, overwrite, bus_config, stop
         )
     spec = experiment_trial(experiment, setup)
-    path = run_trial_recorded(spec, output, engine=engine, overwrite=overwrite,
-                              bus_config=bus_config, stop=stop)  # fmt: skip
+    try:
+        path = run_trial_recorded(spec, output, engine=engine, overwrite=overwrite,
+                                  bus_config=bus_config, stop=stop)  # fmt: skip
+    except IdentificationError as err:
+        if experiment != "hysteresis" or "(limits.following_error)" not in err.expected:
+            raise
+        # the feedback is off over the wipe-out and the loop: a trip on the following error
+        # is the axis sliding under the loop's force, not a limit to raise
+        raise IdentificationError(
+            err.what, f"{err.expected}: the axis slid under the loop's "
+            f"{float(spec.excitation['amplitude']):.3g} N with the feedback off (a presliding "
+            "loop stays below break-away: lower --amplitude)",
+        ) from err  # fmt: skip
     result = fit_record(experiment, read_record(path), spec.plant)
     if probe is not None:
         result.notes.append(
