@@ -21,7 +21,9 @@ from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
 from hil.identify.experiments import (
     RAMP_FOLLOWING_ERROR,
+    Setup,
     encoder_resolution,
+    experiment_trial,
     fit_record,
     record_of,
     resolution_from_frames,
@@ -291,6 +293,26 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
     result = CliRunner().invoke(cli, ["identify", "breakaway", "--from", str(record), "--out",
                                       str(record.parent / "p.toml")])  # fmt: skip
     assert result.exit_code == 2 and "identifies no compensator parameter" in result.output
+
+
+def test_break_away_trials_allow_the_ramps_slide_within_the_position_limits() -> None:
+    """3 mm of following error for the ramp's slide and coast, but no more than half the
+    margin from the rests to the position limits (the supervisor's rule: the other half is
+    for the stop), and a [limits] following_error of the trial file wins."""
+    base = {"name": "b", "plant": "hapticmaster-z", "reference": {"kind": "reversal"},
+            "controller": {"kind": "hapticmaster-pd", "k": 3.16e5},
+            "position_limits": [-0.05, 0.05]}  # fmt: skip
+    spec = parse_trial(base, "base.toml")
+    setup = Setup(base=spec, options={"positions": [0.0]})
+    assert experiment_trial("breakaway", setup).limits["following_error"] == RAMP_FOLLOWING_ERROR
+    near = Setup(base=spec, options={"positions": [0.046]})  # 4 mm from the limit
+    assert experiment_trial("breakaway", near).limits["following_error"] == pytest.approx(2e-3)
+    probe = Setup(base=spec, options={"positions": [-0.047]})  # the hysteresis probe's rest
+    limits = experiment_trial("hysteresis-probe", probe).limits
+    assert limits["following_error"] == pytest.approx(1.5e-3)
+    given = parse_trial({**base, "limits": {"following_error": 5e-3}}, "base.toml")
+    setup = Setup(base=given, options={"positions": [0.046]})
+    assert experiment_trial("breakaway", setup).limits["following_error"] == 5e-3
 
 
 def test_a_hysteresis_loop_that_slides_is_refused_with_the_option_to_change(

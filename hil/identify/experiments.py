@@ -182,8 +182,21 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
         "level": level, "rate": rate, "window": window, "stop_distance": RAMP_STOP_DISTANCE,
     }  # fmt: skip
     limits = data.setdefault("limits", {})
-    limits.setdefault("following_error", RAMP_FOLLOWING_ERROR)
+    if "following_error" not in limits:
+        limits["following_error"] = ramp_following_error(positions, data.get("position_limits"))
     return data
+
+
+def ramp_following_error(positions: list[float], position_limits: list[float] | None) -> float:
+    """[m] A break-away trial's following-error limit when its base gives none:
+    :data:`RAMP_FOLLOWING_ERROR`, at most half the margin from the rests (and the start,
+    0 m) to the trial's ``position_limits`` [m], as the supervisor's default keeps it (a trip
+    leaves the other half for the stop)."""
+    if position_limits is None:
+        return RAMP_FOLLOWING_ERROR
+    low, high = position_limits
+    margin = min(min(0.0, *positions) - low, high - max(0.0, *positions))
+    return min(RAMP_FOLLOWING_ERROR, 0.5 * margin) if margin > 0.0 else RAMP_FOLLOWING_ERROR
 
 
 RAMP_STOP_DISTANCE = 1e-3
