@@ -19,6 +19,7 @@ import platform
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -58,7 +59,10 @@ def peak_and_rms(trial: str, plant: str, parameters: Path, output: Path) -> tupl
     """Peak and RMS position error [m] of ``trial`` on ``plant`` with ``parameters``."""
     spec = replace(load_trial(trial).with_overrides(plant=plant), compensator={},
                    compensator_parameters=parameters)  # fmt: skip
-    run_direct(prepare_trial(spec, output=output), record=True)
+    with warnings.catch_warnings():  # 002's parameters on the worn plant: meant, not a mistake
+        warnings.filterwarnings("ignore", message=".*parameters identified on plant")
+        prepared = prepare_trial(spec, output=output)
+    run_direct(prepared, record=True)
     row = comparison_row(read_recording(output))
     return row.peak_position_error_m, row.rms_position_error_m
 
