@@ -25,6 +25,7 @@ from hil.identify.experiments import (
     encoder_resolution,
     experiment_trial,
     fit_record,
+    identify,
     record_of,
     resolution_from_frames,
 )
@@ -363,6 +364,17 @@ def test_rigid_body_from_a_csv_recovers_the_body_and_refuses_a_negative_damper(
     assert body["mass"] == pytest.approx(22.0, rel=0.02)
     assert body["viscous"] == pytest.approx(150.0, rel=0.02)
     assert body["coulomb"] == pytest.approx(33.0, rel=0.02)
+    assert "hardly accelerates" not in result.output
+    # a slow motion (0.2 m/s^2 at most: m a 4 N beside 33 N of Coulomb friction) is said to
+    # hardly excite the mass; its estimate is not trusted for its small interval
+    xs = 0.05 * np.sin(2.0 * np.pi * 0.3 * t)
+    vs = np.gradient(xs, t)
+    fs = 22.0 * np.gradient(vs, t) + 150.0 * vs + 33.0 * np.sign(vs) + rng.normal(0.0, 0.2, t.size)
+    slow = tmp_path / "slow.csv"
+    np.savetxt(slow, np.c_[t, xs, fs], delimiter=",", header="time,pos,force", comments="")
+    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(slow), "--time",
+                                      "time", "--position", "pos", "--force", "force"])  # fmt: skip
+    assert result.exit_code == 0 and "the record hardly accelerates the body" in result.output
     result = CliRunner().invoke(cli, ["identify", "rigid-body", "--from", str(csv)])
     assert result.exit_code == 2 and "--time, --position and --force" in result.output
     # a record no body makes: a negative damper (as the least squares gives on records that
@@ -374,6 +386,23 @@ def test_rigid_body_from_a_csv_recovers_the_body_and_refuses_a_negative_damper(
     assert result.exit_code == 1, result.output
     assert "viscous -" in result.output and "a record that excites them" in result.output
     assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
+
+
+def test_rigid_body_by_default_accelerates_the_emulated_body_and_measures_its_mass(
+    tmp_path: Path,
+) -> None:
+    """The default motion (a 1.3 Hz sine of 25 mm, 1.6 m/s^2) under 002's PD on the emulated
+    HapticMaster: the whole moving mass (rotor 12.33 kg + screw 0.76 kg + carriage 9 kg) and
+    the friction's viscous and Coulomb levels (002 Table 5.1: 150 / 140 N s/m, 33 / 32.3 N;
+    the unmodelled Stribeck rise takes a few per cent off Coulomb). 002's reversal (0.1 m/s^2)
+    gave 9.5 kg."""
+    result = identify("rigid-body", Setup(), engine="direct", output=tmp_path / "rb.mcap")
+    body = result.values["rigid_body"]
+    assert body["mass"] == pytest.approx(22.09, rel=0.05)
+    assert 140.0 <= body["viscous"] <= 160.0
+    assert body["coulomb"] == pytest.approx(32.65, rel=0.06)
+    assert result.values["excitation"]["inertia_share"] > 0.2
+    assert not any("hardly accelerates" in n for n in result.notes)
 
 
 def test_a_refused_out_is_said_before_the_experiment_runs(

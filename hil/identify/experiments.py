@@ -303,16 +303,26 @@ def presliding_frf_trial(setup: Setup) -> dict[str, Any]:
     return data
 
 
+RIGID_BODY_SINE = {"kind": "sine", "amplitude": 0.025, "peak_velocity": 0.2, "cycles": 6}
+"""The default rigid-body motion under 002's PD: x = A (1 - cos(w t)), 6 cycles of 0.79 s
+(1.3 Hz, far below the 50 Hz mode, so the whole 22 kg moves as one), 0.2 m/s at most (the
+tacho reads to 0.28 m/s) and A w^2 = 1.6 m/s^2: an inertial force of 35 N beside 33 N of
+Coulomb friction (002's reversal accelerates at 0.1 m/s^2: 2 N, and the mass came out at
+9.5 kg from it)."""
+INERTIA_SHARE_FLOOR = 0.2
+"""Below this share of the force (RMS) the fitted m a is said to be poorly excited."""
+
+
 def rigid_body_trial(setup: Setup) -> dict[str, Any]:
-    """002's reversal under PD without compensation (the Table 7.1 reference), or the base
-    trial's reference."""
+    """:data:`RIGID_BODY_SINE` within the stroke under 002's PD, or the base trial's
+    reference."""
     data = _base_trial(setup, "identify-rigid-body")
     base = setup.base
     if base is not None:
         data["reference"] = {"kind": base.reference_kind, **dict(base.reference)}
     else:
-        data["reference"] = {"kind": "reversal"}
-        data["position_limits"] = [-0.25, 0.05]
+        data["reference"] = dict(RIGID_BODY_SINE)
+        data["position_limits"] = list(setup.stroke())
     return data
 
 
@@ -706,9 +716,11 @@ def fit_rigid_body_arrays(
 
     fit = fit_rigid_body(t, position, force)
     names = ("mass", "viscous", "coulomb", "offset")
-    values = {"rigid_body": {n: float(getattr(fit, n)) for n in names}}
+    values = {"rigid_body": {n: float(getattr(fit, n)) for n in names},
+              "excitation": {"inertia_share": float(fit.inertia_share)}}  # fmt: skip
     half = {n: 0.5 * (getattr(fit, f"{n}_ci")[1] - getattr(fit, f"{n}_ci")[0]) for n in names}
-    intervals = {"rigid_body": {n: float(v) for n, v in half.items()}}
+    intervals = {"rigid_body": {n: float(v) for n, v in half.items()},
+                 "excitation": {"inertia_share": math.nan}}  # fmt: skip
 
     def plot(folder: Path, fmt: str) -> list[Path]:
         from hil.identify.plots_fits import plot_rigid_body
@@ -716,6 +728,13 @@ def fit_rigid_body_arrays(
         return [plot_rigid_body(t, position, force, fit, folder / f"rigid-body.{fmt}", fmt)]
 
     notes = ["rigid-body parameters are not compensator parameters: --out writes none"]
+    if fit.inertia_share < INERTIA_SHARE_FLOOR:
+        notes.append(
+            f"the record hardly accelerates the body: m a is {fit.inertia_share:.0%} of the "
+            f"force (RMS), so the mass takes up what the model leaves out (Stribeck friction, "
+            f"modes) whatever its interval says; a record that accelerates it (the default "
+            f"sine) measures it"
+        )
     residual = {"rigid_body_rms_n": float(fit.residual)}
     return Identified("rigid-body", plant, values, intervals, residual, {}, notes, plot, [source])
 

@@ -58,7 +58,9 @@ class RigidBodyFit:
     errors (from the residual variance; the filtered, decimated residuals are not quite white,
     so they are indicative); ``*_ci``: 95 % confidence intervals (Student t); residual: RMS
     force residual [N]; samples_used: rows of the least-squares system; cutoff [Hz] and
-    decimate: the filter and decimation used.
+    decimate: the filter and decimation used; inertia_share: RMS of the fitted m a over the RMS
+    force on those rows (small: the record hardly accelerates the body, and what the model
+    leaves out, Stribeck friction for one, goes into the mass with a small standard error).
     """
 
     mass: float
@@ -77,6 +79,7 @@ class RigidBodyFit:
     samples_used: int
     cutoff: float = 0.0
     decimate: int = 1
+    inertia_share: float = math.nan
 
     def relative_std(self) -> dict[str, float]:
         """Standard error / |value| per parameter (large: the record does not excite it)."""
@@ -292,6 +295,7 @@ def fit_rigid_body(
         int(w.shape[0]),
         fc,
         d,
+        float(np.sqrt(np.mean((theta[0] * a) ** 2)) / np.sqrt(np.mean(f**2))),
     )
 
 
