@@ -316,6 +316,29 @@ def test_break_away_trials_allow_the_ramps_slide_within_the_position_limits() ->
     assert experiment_trial("breakaway", setup).limits["following_error"] == 5e-3
 
 
+def test_the_loop_and_the_presliding_chirp_are_taken_with_the_axis_held_until_then() -> None:
+    """Neither leaves the axis to itself (a vertical one would fall): the base trial's
+    controller holds it at the rest (the hysteresis at --positions X, its probe there too), the
+    excitation's window is the only time the feedback is off, and it starts after the move and
+    a settle."""
+    from hil.control.excitation import build_excitation
+    from hil.reference.constant_velocity import position_holds
+
+    setup = Setup(options={"positions": [0.05], "amplitude": 30.0})
+    loop = experiment_trial("hysteresis", setup)
+    probe = experiment_trial("hysteresis-probe", setup)
+    chirp = experiment_trial("frf-presliding", Setup())
+    for spec in (loop, probe, chirp):
+        assert spec.controller_kind == "hapticmaster-pd"
+    assert loop.reference["positions"] == [0.05] == probe.reference["positions"]
+    _, arrival = position_holds([0.05], 1.0)
+    window = build_excitation("presliding", loop.excitation, "loop").open_windows
+    assert window[0][0] > arrival[0] > 1.0  # the move to 5 cm first, then the loop
+    assert build_excitation("chirp", chirp.excitation, "chirp").open_windows[0][0] > 0.0
+    with pytest.raises(IdentificationError, match="one position for hysteresis"):
+        experiment_trial("hysteresis", Setup(options={"positions": [0.0, 0.05]}))
+
+
 def test_a_hysteresis_loop_that_slides_is_refused_with_the_option_to_change(
     tmp_path: Path,
 ) -> None:

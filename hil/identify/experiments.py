@@ -10,10 +10,12 @@ map        directions and one run over the stroke (the friction over the positio
            direction with Table 5.1's model (:mod:`hil.identify.friction_map_fit`)
 breakaway  002 5.2: at rest at several positions, open-loop force ramps up in each direction
            (feedback off during the ramp, :mod:`hil.identify.breakaway_fit`)
-hysteresis 002 5.3 / appendix C: open loop, a triangle force below break-away (the presliding
-           loop), fitted with Maxwell-slip elements, the LuGre sigma0 and 000's sinc x_s, A0
+hysteresis 002 5.3 / appendix C: held at rest, then with the feedback off a triangle force
+           below break-away (the presliding loop), fitted with Maxwell-slip elements, the
+           LuGre sigma0 and 000's sinc x_s, A0
 frf        002 4.2: a chirp added to the control output at constant velocity (S, PS, H =
-           -PS/S); 002 6.3: an open-loop chirp at rest below break-away (the presliding FRF)
+           -PS/S); 002 6.3: held at rest, then with the feedback off a chirp below break-away
+           (the presliding FRF)
 rigid-body mass, viscous and Coulomb friction and offset from a position/force record
 ========== ============================================================================
 """
@@ -290,15 +292,19 @@ def frf_trial(setup: Setup) -> dict[str, Any]:
 
 
 def presliding_frf_trial(setup: Setup) -> dict[str, Any]:
-    """Open loop at rest: a log chirp 2-400 Hz of ``presliding_amplitude`` (10 N, well below
-    break-away) every 4 s, 5 periods."""
+    """Held at 0 m by the controller, then with the feedback off (as the hysteresis loop: an
+    axis is not left to itself, a vertical one would fall) a log chirp 2-400 Hz of
+    ``presliding_amplitude`` (10 N, well below break-away) every 4 s, 5 periods; the feedback
+    fades back in afterwards."""
     duration = 5 * FRF_PERIOD
+    settle, back = 0.5, 1.5  # s at rest before the chirp; for the feedback's return after it
     data = _base_trial(setup, "identify-frf-presliding")
-    data["controller"] = {"kind": "open-loop"}
-    data["reference"] = {"kind": "positions", "positions": [0.0], "rest": duration}
+    data["reference"] = {"kind": "positions", "positions": [0.0],
+                         "rest": settle + duration + back}  # fmt: skip
     data["excitation"] = {
         "kind": "chirp", "amplitude": float(_option(setup, "presliding_amplitude", 10.0)),
-        "f_start": 2.0, "f_end": 400.0, "period": FRF_PERIOD, "start": 0.0, "end": duration,
+        "f_start": 2.0, "f_end": 400.0, "period": FRF_PERIOD, "start": settle,
+        "end": settle + duration, "open_loop": True,
     }  # fmt: skip
     return data
 
@@ -670,13 +676,13 @@ def _longest_part(record: Record) -> slice:
 
 
 def fit_frf_record(record: Record, plant: str) -> Identified:
-    """The closed-loop FRF (a recording whose controller is not open-loop) or the presliding
-    FRF (open-loop)."""
+    """The closed-loop FRF (a chirp added to a closed loop) or the presliding FRF (a chirp with
+    the feedback off: the excitation's ``open_loop``, or an open-loop controller)."""
     from hil.identify.frf_fit import closed_loop_plant, estimate_frf, fit_presliding_frf, resonances
 
     values: dict[str, dict[str, float]] = {}
     sections: dict[str, Any] = {}
-    if record.controller == "open-loop":
+    if record.controller == "open-loop" or record.excitation_params.get("open_loop") is True:
         w = _window(record)
         frf = estimate_frf(record.u_sent[w], record.position[w], record.rate)
         fit = fit_presliding_frf(frf)
