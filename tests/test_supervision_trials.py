@@ -63,8 +63,14 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
     assert bus.aborted.endswith(f"beyond 50.00 µm (limits.following_error) at cycle {bus.cycles}")
     assert bus.cycles == direct.cycles < bus.planned_cycles
     recording = read_recording(bus.output)
-    errors = recording.cycles["error"]
-    assert len(errors) == bus.cycles and np.all(np.abs(errors) <= 5e-5)  # sent within it
+    errors, sent = recording.cycles["error"], recording.cycles["u_sent"]
+    # every cycle sent within the limit; the one that tripped is recorded too, with what
+    # tripped it (its error beyond the limit) and nothing sent (the quick stop's zero), on
+    # both engines alike
+    assert len(errors) == bus.cycles + 1 and np.all(np.abs(errors[:-1]) <= 5e-5)
+    assert abs(errors[-1]) > 5e-5 and sent[-1] == 0.0
+    assert recording.cycles["cycle"][-1] == bus.cycles
+    np.testing.assert_array_equal(in_process.recording.cycles["error"], errors)
     assert recording.metadata["run"]["aborted"] == bus.aborted
     assert any(e.level is LogLevel.ERROR and bus.aborted in e.message for e in recording.log)
     # on the wire, after the last cycle's command: the quick stop, then the disable

@@ -245,7 +245,8 @@ def test_a_trial_whose_emulated_drive_dies_aborts_with_a_message_and_keeps_the_f
         and run["outcome_reason"] == last[len("Error: trial aborted: ") :]
     )
     assert (
-        f"\noutcome             ABORTED after {len(rec.cycles)} of 30000 cycles: supervision: "
+        # the cycles that ran, then the one that tripped (recorded with its feedback)
+        f"\noutcome             ABORTED after {len(rec.cycles) - 1} of 30000 cycles: supervision: "
         "node 1: no fresh feedback" in stdout
     )
 

@@ -300,6 +300,8 @@ class CyclicMaster:
                 forces = controller(k, feedback)
             except TripError as trip:
                 stats.aborted, tripped = str(trip), links
+                # recorded too: the feedback that tripped, no force sent (the quick stop's zero)
+                pending = CycleRecord(k, sync_time - start, feedback, (0.0,) * len(links), math.nan)
                 break
             # ------------------------------------------------------------------------------
             sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])

@@ -136,8 +136,22 @@ class AxesController:
         return self.deadlines.cycle_ended(k, missed)
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
-        """Cycle ``k``'s force command of each axis [N at the nut], in drive order."""
-        return [c.control(k, feedback)[0] for c in self.axes]
+        """Cycle ``k``'s force command of each axis [N at the nut], in drive order.
+
+        :raises TripError: the first axis' trip, once every axis has computed this cycle (so
+            that the tripping cycle can be recorded whole, :meth:`records`).
+        """
+        forces: list[float] = []
+        trip: TripError | None = None
+        for c in self.axes:
+            try:
+                forces.append(c.control(k, feedback)[0])
+            except TripError as err:
+                trip = trip or err
+                forces.append(0.0)
+        if trip is not None:
+            raise trip
+        return forces
 
     def records(self, record: CycleRecord) -> list[ControllerCycle]:
         """The recorded cycle of each axis (the last one :meth:`control` computed)."""

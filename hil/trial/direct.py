@@ -239,6 +239,10 @@ def _loop(
         try:  # the supervision: a trip stops every drive quickly, the reason ends the run
             forces = control(k, feedback)
         except TripError as trip:
+            # recorded too: the feedback that tripped, no force sent (the quick stop's zero)
+            zero = (0.0,) * len(links)
+            for cycle in records_of(CycleRecord(k, sync_time, feedback, zero, math.nan)):
+                cycle_list.append((now, cycle))
             _quick_stop(pairs, others, records, truth, trial.plan.rate)
             return k, str(trip)
         sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
