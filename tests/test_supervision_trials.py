@@ -93,6 +93,24 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
     assert len(in_process.recording.truth) > direct.cycles + 5  # the drive cycled on
 
 
+def test_a_two_axis_trip_records_the_tripping_cycle_of_both_axes(tmp_path: Path) -> None:
+    """001's circle with a following-error limit one axis passes first: the cycle that tripped
+    is recorded for both axes (each with its own terms of that cycle), nothing sent."""
+    spec = _spec(tmp_path, "xy-circle-2mmps-none", "following_error = 2e-7\n", duration=0.5)
+    run = run_direct(prepare_trial(spec, output=tmp_path / "xy.mcap"))
+    assert run.result.aborted.startswith("supervision: node ")
+    cycles = run.recording.cycles
+    last = cycles["cycle"] == run.result.cycles
+    assert sorted(cycles["node_id"][last].tolist()) == [1, 2]
+    assert np.all(cycles["u_sent"][last] == 0.0)
+    tripped = int(run.result.aborted.split("node ")[1].split(":")[0])
+    beyond = np.abs(cycles["error"][last & (cycles["node_id"] == tripped)])
+    assert beyond[0] > 2e-7
+    for node in (1, 2):  # each axis' own reference of that cycle, not its last cycle's again
+        refs = cycles["ref_position"][cycles["node_id"] == node]
+        assert refs[-1] != refs[-2], node
+
+
 def test_hil_run_exits_non_zero_with_the_trips_reason_on_one_line(tmp_path: Path) -> None:
     path = _trial_file(tmp_path, "hapticmaster-pd-none", "velocity = 0.005\n")
     out = tmp_path / "v.mcap"
