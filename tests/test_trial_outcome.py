@@ -313,3 +313,36 @@ def test_an_unexpected_error_in_the_start_up_is_recorded_as_an_abort_not_a_kille
     assert (run["outcome"], run["cycles"]) == ("aborted", "0")
     assert run["outcome_reason"] == "RuntimeError: the stop broke"
     assert recorded_outcome(read_recording(out).metadata).kind is OutcomeKind.ABORTED
+
+
+@pytest.mark.parametrize("engine", ["bus", "direct"])
+def test_an_error_part_way_keeps_the_cycles_that_ran_and_says_after_how_many(
+    engine: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A controller that fails at cycle 40 (a defect, not a trip): the error reaches the
+    caller, and the recording holds the 40 cycles before it with a run record that says so
+    (aborted by the error after 40 cycles, not after 0), on both engines; the drive is left
+    disabled."""
+    from hil.trial.controller import AxesController
+
+    control = AxesController.control
+
+    def failing(self: AxesController, k: int, feedback: object) -> list[float]:
+        if k == 40:
+            raise RuntimeError("a defect in the law")
+        return control(self, k, feedback)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(AxesController, "control", failing)
+    spec = load_trial("hapticmaster-pd-gms").with_overrides(duration=0.1)
+    out = tmp_path / f"{engine}.mcap"
+    with pytest.raises(RuntimeError, match="a defect in the law"):
+        if engine == "bus":
+            run_trial(spec, output=out)
+        else:
+            run_direct(prepare_trial(spec, output=out), record=True)
+    rec = read_recording(out)
+    assert len(rec.cycles) == 40 and rec.cycles["cycle"][-1] == 39
+    outcome = recorded_outcome(rec.metadata)
+    assert outcome.kind is OutcomeKind.ABORTED and outcome.cycles == 40
+    assert "RuntimeError: a defect in the law" in outcome.describe()
+    assert "after 40 of 250 cycles" in outcome.describe()

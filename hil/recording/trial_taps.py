@@ -52,6 +52,8 @@ class TrialTaps:
         self._cycle = NO_CYCLE  # the cycle that frames belong to
         self._frames: deque[tuple[can.Message, bool, int]] = deque()  # tapped, not recorded
         self._receiver = TruthReceiver(self._on_truth, deferred=deferred) if truth else None
+        self.cycles_recorded = 0
+        """Cycles with a recorded controller cycle (1 + the last one's index)."""
 
     @property
     def truth_socket(self) -> str | None:
@@ -93,6 +95,7 @@ class TrialTaps:
     def record_cycle(self, record: ControllerCycle) -> None:
         """Queue one controller cycle (log time: now)."""
         self.recorder.record(CYCLE_TOPIC, time.time_ns(), record)
+        self.cycles_recorded = max(self.cycles_recorded, record.cycle + 1)
 
     def idle(self) -> bool:
         """Recording work of a lockstep wait: in its quiet part as much as there is, after

@@ -148,6 +148,7 @@ def run_direct(
     started = time.perf_counter()
     cycles, aborted = 0, ""
     faulted: list[DirectLink] = []
+    error: Exception | None = None  # one that ended the cycles: recorded, then raised
     try:
         for link in links:  # inside: a drive enabled before another's enable failed is stopped
             if stop is not None and stop.is_set():
@@ -158,8 +159,12 @@ def run_direct(
         started = time.perf_counter()
         if stop is None or not stop.is_set():
             with logged_warnings(records.log.append):
-                cycles, aborted = _loop(trial, drives, others, links, records, truth, stop,
-                                        progress)  # fmt: skip
+                try:
+                    cycles, aborted = _loop(trial, drives, others, links, records, truth, stop,
+                                            progress)  # fmt: skip
+                except Exception as err:  # as on the bus: the recording says so, then raised
+                    error, aborted = err, f"{type(err).__name__}: {err}"
+                    cycles = len(records.cycles) // len(links)  # one record per axis
             faulted = [link for link in links if link.fault() is not None]
     finally:
         wall_time = time.perf_counter() - started
@@ -196,6 +201,8 @@ def run_direct(
     records.log += end_entries(result)
     if record:
         result = _write(trial, metadata, topics, records.log, result)
+    if error is not None:
+        raise error
     return DirectRun(result, recording_of(plan.output, metadata, topics, records.log))
 
 

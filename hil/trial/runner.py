@@ -162,11 +162,13 @@ def execute_trial(
         if not lockstep:
             recorder.log(preflight_entry(preflight))
         with logged_warnings(recorder.log):
+            taps: list[TrialTaps] = []  # the run's, once it has them: how many cycles it recorded
             try:
-                result = _run(trial, recorder, stop, progress)
+                result = _run(trial, recorder, stop, progress, taps)
             except Exception as err:  # the recording says so too, then the caller is told
                 # (any error: without a run record the file would read as a killed run's)
-                _finish(recorder, _failed(trial, f"{type(err).__name__}: {err}"))
+                ran = taps[0].cycles_recorded if taps else 0
+                _finish(recorder, _failed(trial, f"{type(err).__name__}: {err}", ran))
                 raise
         _finish(recorder, result)
         if not lockstep:
@@ -182,12 +184,13 @@ def _finish(recorder: Recorder, result: TrialResult) -> None:
     recorder.add_metadata(RUN_METADATA, result.metadata())
 
 
-def _failed(trial: PreparedTrial, why: str) -> TrialResult:
-    """The result of a trial that an error ended (a drive that did not answer its SDOs, ...)."""
+def _failed(trial: PreparedTrial, why: str, cycles: int) -> TrialResult:
+    """The result of a trial that an error ended (a drive that did not answer its SDOs, ...)
+    after ``cycles`` cycles (recorded)."""
     plan = trial.plan
-    outcome = trial_outcome(cycles=0, planned_cycles=plan.cycles, aborted=why)
+    outcome = trial_outcome(cycles=cycles, planned_cycles=plan.cycles, aborted=why)
     return TrialResult(
-        output=plan.output, cycles=0, planned_cycles=plan.cycles, stopped_early=True,
+        output=plan.output, cycles=cycles, planned_cycles=plan.cycles, stopped_early=True,
         lost_feedback=0, missed_deadlines=0, wall_time=0.0, truth_records=0, frames_sent=0,
         frames_received=0, dropped_records=0, rate=plan.rate, aborted=why, outcome=outcome,
     )  # fmt: skip
@@ -204,13 +207,15 @@ def _checkpoint(stop: StopSignal | None) -> None:
 
 
 def _run(
-    trial: PreparedTrial, recorder: Recorder, stop: StopSignal | None, progress: Progress | None
-) -> TrialResult:
+    trial: PreparedTrial, recorder: Recorder, stop: StopSignal | None, progress: Progress | None,
+    given: list[TrialTaps],
+) -> TrialResult:  # fmt: skip
     """The trial's resources, opened in order and closed in the reverse order whatever
     happens: the recording's taps (closed last, so that the truth stream holds every record
     the drive sent), the bus (before the drive, so that its boot-up is on the record), the
     emulated drive, the link (zero torque and disabled first). A stop asked for during the
-    start-up ends it between two steps (and none of the cycles runs)."""
+    start-up ends it between two steps (and none of the cycles runs). The taps are put in
+    ``given`` as soon as they exist (for the caller's account of an error)."""
     spec, plan = trial.spec, trial.plan
     lockstep = spec.mode is Mode.LOCKSTEP
     problems: list[str] = []
@@ -221,6 +226,7 @@ def _run(
     with ExitStack() as stack:
         stack.enter_context(suppress(_StopDuringStartError))  # left last: the rest undone
         taps = TrialTaps(recorder, deferred=lockstep, truth=trial.emulated)
+        given.append(taps)
         stack.callback(lambda: taps.close(TRUTH_CLOSE_TIMEOUT if started else 0.0))
         port = FramePort(
             stack.enter_context(trial.bus.open()),
