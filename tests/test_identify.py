@@ -192,6 +192,32 @@ def test_parameter_file_merges_into_its_own_plant_and_refuses_another_file(tmp_p
         write_parameters(out, "hapticmaster-z-worn", curve)
 
 
+def test_merging_into_a_parameter_file_keeps_its_comments(tmp_path: Path) -> None:
+    """A user's notes in an identified file survive the next experiment's merge; what is
+    merged is what merge_parameters gives (values replaced, tables merged, the rest kept)."""
+    out = tmp_path / "params.toml"
+    text = (
+        '# HapticMaster in lab 2, identified 2026-12-01\nplant = "hapticmaster-z"\n\n'
+        "[curve.positive]  # friction map of the morning\ncoulomb = 33.0\nstatic = 43.0\n"
+        "viscous = 150.0\nstribeck_velocity = 0.0025\nshape = 0.7\n\n"
+        "[kinds.static]\n\n[kinds.gms.gms]  # from the loop at 0 m\n"
+        "stiffnesses = [1.0e7, 1.0e6]\nsaturation_forces = [20.0, 19.0]\nattraction = 1.0e4\n"
+    )
+    out.write_text(text, encoding="utf-8")
+    before = read_toml(out)
+    new = {"kinds": {"gms": {"gms": {"stiffnesses": [2.0e7, 9.0e5], "saturation_forces":
+           [15.0, 24.0]}}, "lugre": {"lugre": {"sigma0": 1.5e6}}},
+           "curve": {"negative": TABLE_5_1}}  # fmt: skip
+    assert write_parameters(out, "hapticmaster-z", new) == "merged into"
+    written = out.read_text(encoding="utf-8")
+    for note in ("# HapticMaster in lab 2, identified 2026-12-01", "# friction map of the morning",
+                 "# from the loop at 0 m"):  # fmt: skip
+        assert note in written
+    from hil.identify.params_file import merge_parameters
+
+    assert read_toml(out) == merge_parameters(before, {"plant": "hapticmaster-z", **new})
+
+
 def _gms_trial(tmp_path: Path, parameters: str) -> dict[str, object]:
     return {
         "name": "t", "plant": "hapticmaster-z", "reference": {"kind": "reversal"},

@@ -3,8 +3,9 @@
 
 Writing into an existing file merges: the sections the experiment identified replace those of
 the file (key by key within a kind's table), the others are kept, so that the experiments of
-one machine fill one file. A file that is not a compensator-parameter file, or one of another
-plant, is refused unless ``overwrite`` (then it is replaced).
+one machine fill one file; the file's comments and layout are kept too (tomlkit edits the text
+in place; tomllib only reads). A file that is not a compensator-parameter file, or one of
+another plant, is refused unless ``overwrite`` (then it is replaced).
 """
 
 from __future__ import annotations
@@ -105,15 +106,42 @@ def write_parameters(
     :raises ConfigError: naming the file: not a compensator-parameter file of ``plant`` and no
         ``overwrite`` (:func:`check_target`).
     """
-    old, action = check_target(path, plant, overwrite=overwrite)
-    data = merge_parameters(old, {"plant": plant, **sections})
+    _, action = check_target(path, plant, overwrite=overwrite)
+    new = {"plant": plant, **sections}
+    if action == "merged into":
+        text = _merged_text(path.read_text(encoding="utf-8"), new)
+    else:
+        text = HEADER + to_toml(new)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
     temporary = Path(name)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as stream:
-            stream.write(HEADER + to_toml(data))
+            stream.write(text)
         os.replace(temporary, path)
     finally:
         temporary.unlink(missing_ok=True)
     return action
+
+
+def _merged_text(text: str, new: Mapping[str, Any]) -> str:
+    """``text`` (a parameter file's TOML) with ``new``'s tables merged in as
+    :func:`merge_parameters` merges them, its comments and layout kept."""
+    import tomlkit
+    from tomlkit.items import Table
+
+    document = tomlkit.parse(text)
+
+    def merge(into: Any, values: Mapping[str, Any]) -> None:
+        for key, value in values.items():
+            here = into.get(key)
+            if isinstance(value, Mapping) and isinstance(here, Table | dict):
+                merge(here, value)
+            elif isinstance(value, Mapping):
+                into[key] = tomlkit.table()
+                merge(into[key], value)
+            else:
+                into[key] = list(value) if isinstance(value, tuple) else value
+
+    merge(document, new)
+    return tomlkit.dumps(document)
