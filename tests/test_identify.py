@@ -428,6 +428,32 @@ def test_rigid_body_by_default_accelerates_the_emulated_body_and_measures_its_ma
     assert not any("hardly accelerates" in n for n in result.notes)
 
 
+def test_rigid_body_runs_a_trial_files_csv_reference_from_any_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A --trial whose reference is a CSV relative to the trial file (as hil run reads it):
+    the rigid-body trial runs that profile, from whatever folder hil identify is called."""
+    folder = tmp_path / "trials"
+    folder.mkdir()
+    t = np.linspace(0.0, 2.0, 201)
+    np.savetxt(folder / "profile.csv", np.c_[t, 0.01 * (1.0 - np.cos(np.pi * t))],
+               delimiter=",", header="time,position", comments="")  # fmt: skip
+    (folder / "rb.toml").write_text(
+        'name = "rb"\nplant = "hapticmaster-z"\nposition_limits = [-0.1, 0.15]\n'
+        '[controller]\nkind = "hapticmaster-pd"\nk = 3.16e5\nf_zero = 8.0\n'
+        'f_pole = 500.0\nderivative = "tacho"\n[reference]\nkind = "csv"\n'
+        'path = "profile.csv"\n',
+        encoding="utf-8",
+    )
+    monkeypatch.chdir(tmp_path)
+    from hil.trial.spec import load_trial
+
+    spec = experiment_trial("rigid-body", Setup(base=load_trial(str(folder / "rb.toml"))))
+    reference = prepare_trial(spec, output=tmp_path / "rb.mcap").reference
+    assert reference.duration == pytest.approx(2.0)
+    assert reference.sample(1.0).position == pytest.approx(0.02, rel=1e-3)
+
+
 def test_a_refused_out_is_said_before_the_experiment_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -321,11 +321,14 @@ INERTIA_SHARE_FLOOR = 0.2
 
 def rigid_body_trial(setup: Setup) -> dict[str, Any]:
     """:data:`RIGID_BODY_SINE` within the stroke under 002's PD, or the base trial's
-    reference."""
+    reference (a CSV's path relative to the trial file, as ``hil run`` reads it)."""
     data = _base_trial(setup, "identify-rigid-body")
     base = setup.base
     if base is not None:
         data["reference"] = {"kind": base.reference_kind, **dict(base.reference)}
+        path = data["reference"].get("path")
+        if isinstance(path, str) and not Path(path).is_absolute() and base.source.endswith(".toml"):
+            data["reference"]["path"] = str(Path(base.source).parent / path)
     else:
         data["reference"] = dict(RIGID_BODY_SINE)
         data["position_limits"] = list(setup.stroke())
