@@ -454,6 +454,18 @@ def test_rigid_body_runs_a_trial_files_csv_reference_from_any_folder(
     assert reference.sample(1.0).position == pytest.approx(0.02, rel=1e-3)
 
 
+def test_an_existing_recording_is_kept_and_the_refusal_names_overwrite(tmp_path: Path) -> None:
+    """hil identify replaces a recording with --overwrite (its --force is a CSV column): the
+    refusal says so, and the file is left as it was."""
+    kept = tmp_path / "rb.mcap"
+    kept.write_bytes(b"an earlier recording")
+    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--engine", "direct", "--record",
+                                      str(kept)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert f"{kept}: exists; use --overwrite" in result.output and "--force" not in result.output
+    assert kept.read_bytes() == b"an earlier recording"
+
+
 def test_a_refused_out_is_said_before_the_experiment_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
