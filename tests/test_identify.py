@@ -417,8 +417,8 @@ def test_rigid_body_by_default_accelerates_the_emulated_body_and_measures_its_ma
     """The default motion (a 1.3 Hz sine of 25 mm, 1.6 m/s^2) under 002's PD on the emulated
     HapticMaster: the whole moving mass (rotor 12.33 kg + screw 0.76 kg + carriage 9 kg) and
     the friction's viscous and Coulomb levels (002 Table 5.1: 150 / 140 N s/m, 33 / 32.3 N;
-    the unmodelled Stribeck rise takes a few per cent off Coulomb). 002's reversal (0.1 m/s^2)
-    gave 9.5 kg."""
+    the friction's variation over the sine's 0-50 mm moves both by a few per cent). 002's
+    reversal (0.1 m/s^2) gave 9.5 kg."""
     result = identify("rigid-body", Setup(), engine="direct", output=tmp_path / "rb.mcap")
     body = result.values["rigid_body"]
     assert body["mass"] == pytest.approx(22.09, rel=0.05)
