@@ -18,7 +18,8 @@ start (the reference's t).
 - :class:`Chirp` (002 4.2 and 6.3): a sine sweep from ``f_start`` to ``f_end`` Hz (``log`` or
   ``linear``), repeated every ``period`` s from ``start`` to ``end``, faded in over its first
   0.1 s; in a closed loop it is 002's w added to the controller output (``u_extra`` = w),
-  in open loop (controller ``open-loop``) the presliding FRF's force.
+  with the feedback off over it (``open_loop``, or controller ``open-loop``) the presliding
+  FRF's force.
 """
 
 from __future__ import annotations
