@@ -443,8 +443,8 @@ def test_rigid_body_by_default_accelerates_the_emulated_body_and_measures_its_ma
     """The default motion (a 1.3 Hz sine of 25 mm, 1.6 m/s^2) under 002's PD on the emulated
     HapticMaster: the whole moving mass (rotor 12.33 kg + screw 0.76 kg + carriage 9 kg) and
     the friction's viscous and Coulomb levels (002 Table 5.1: 150 / 140 N s/m, 33 / 32.3 N;
-    the unmodelled Stribeck rise takes a few per cent off Coulomb). 002's reversal (0.1 m/s^2)
-    gave 9.5 kg."""
+    the friction's variation over the sine's 0-50 mm moves both by a few per cent). 002's
+    reversal (0.1 m/s^2) gave 9.5 kg."""
     result = identify("rigid-body", Setup(), engine="direct", output=tmp_path / "rb.mcap")
     body = result.values["rigid_body"]
     assert body["mass"] == pytest.approx(22.09, rel=0.05)
@@ -452,6 +452,44 @@ def test_rigid_body_by_default_accelerates_the_emulated_body_and_measures_its_ma
     assert body["coulomb"] == pytest.approx(32.65, rel=0.06)
     assert result.values["excitation"]["inertia_share"] > 0.2
     assert not any("hardly accelerates" in n for n in result.notes)
+
+
+def test_rigid_body_runs_a_trial_files_csv_reference_from_any_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A --trial whose reference is a CSV relative to the trial file (as hil run reads it):
+    the rigid-body trial runs that profile, from whatever folder hil identify is called."""
+    folder = tmp_path / "trials"
+    folder.mkdir()
+    t = np.linspace(0.0, 2.0, 201)
+    np.savetxt(folder / "profile.csv", np.c_[t, 0.01 * (1.0 - np.cos(np.pi * t))],
+               delimiter=",", header="time,position", comments="")  # fmt: skip
+    (folder / "rb.toml").write_text(
+        'name = "rb"\nplant = "hapticmaster-z"\nposition_limits = [-0.1, 0.15]\n'
+        '[controller]\nkind = "hapticmaster-pd"\nk = 3.16e5\nf_zero = 8.0\n'
+        'f_pole = 500.0\nderivative = "tacho"\n[reference]\nkind = "csv"\n'
+        'path = "profile.csv"\n',
+        encoding="utf-8",
+    )
+    monkeypatch.chdir(tmp_path)
+    from hil.trial.spec import load_trial
+
+    spec = experiment_trial("rigid-body", Setup(base=load_trial(str(folder / "rb.toml"))))
+    reference = prepare_trial(spec, output=tmp_path / "rb.mcap").reference
+    assert reference.duration == pytest.approx(2.0)
+    assert reference.sample(1.0).position == pytest.approx(0.02, rel=1e-3)
+
+
+def test_an_existing_recording_is_kept_and_the_refusal_names_overwrite(tmp_path: Path) -> None:
+    """hil identify replaces a recording with --overwrite (its --force is a CSV column): the
+    refusal says so, and the file is left as it was."""
+    kept = tmp_path / "rb.mcap"
+    kept.write_bytes(b"an earlier recording")
+    result = CliRunner().invoke(cli, ["identify", "rigid-body", "--engine", "direct", "--record",
+                                      str(kept)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert f"{kept}: exists; use --overwrite" in result.output and "--force" not in result.output
+    assert kept.read_bytes() == b"an earlier recording"
 
 
 def test_a_refused_out_is_said_before_the_experiment_runs(
