@@ -160,6 +160,12 @@ def friction_map_trial(setup: Setup) -> dict[str, Any]:
     return data
 
 
+SETTLE = 0.5
+"""s: an experiment's rest before the feedback goes off (a ramp, the loop, the chirp)."""
+FEEDBACK_BACK = 1.5
+"""s: the rest after such a window, for the feedback's return (it fades in over 1 s)."""
+
+
 def breakaway_trial(setup: Setup) -> dict[str, Any]:
     """Rests at ``positions`` (default 5 over the stroke's middle 80 %), in each a ramp up
     in the positive direction, one in the negative (feedback off during each window)."""
@@ -171,7 +177,7 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
     level = float(_option(setup, "level", 60.0))
     rate = float(_option(setup, "ramp_rate", 20.0))
     window = level / rate + 0.5
-    settle, back = 0.5, 1.5  # s at rest before a ramp; for the feedback's return after one
+    settle, back = SETTLE, FEEDBACK_BACK
     rest = settle + 2.0 * (window + back)
     _, starts = position_holds(positions, rest)
     ramp_starts: list[float] = []
@@ -254,7 +260,7 @@ def hysteresis_trial(setup: Setup) -> dict[str, Any]:
     amplitude = float(_option(setup, "amplitude", 34.0))
     period, cycles = 4.0, 3
     wipe_cycles, wipe_period = int(_option(setup, "wipe_cycles", 0)), HYSTERESIS_WIPE_PERIOD
-    settle, back = 0.5, 1.5  # s at rest before the wipe; for the feedback's return after it
+    settle, back = SETTLE, FEEDBACK_BACK
     rest = settle + wipe_cycles * wipe_period + cycles * period + back
     position = hysteresis_rest(setup)
     _, starts = position_holds([position], rest)
@@ -297,7 +303,7 @@ def presliding_frf_trial(setup: Setup) -> dict[str, Any]:
     ``presliding_amplitude`` (10 N, well below break-away) every 4 s, 5 periods; the feedback
     fades back in afterwards."""
     duration = 5 * FRF_PERIOD
-    settle, back = 0.5, 1.5  # s at rest before the chirp; for the feedback's return after it
+    settle, back = SETTLE, FEEDBACK_BACK
     data = _base_trial(setup, "identify-frf-presliding")
     data["reference"] = {"kind": "positions", "positions": [0.0],
                          "rest": settle + duration + back}  # fmt: skip
