@@ -408,3 +408,28 @@ def test_the_circles_velocity_and_acceleration_are_the_derivatives_of_its_positi
     for t in np.linspace(0.0, path.duration, 31):
         x, y = path.axis(0).sample(float(t)).position, path.axis(1).sample(float(t)).position
         assert math.hypot(x - path.centre[0], y - path.centre[1]) == pytest.approx(0.002)
+
+
+@pytest.mark.filterwarnings("ignore::hil.bus.load.BusLoadWarning")  # 95 %: see above
+def test_the_circle_is_x_cosine_y_sine_whatever_order_the_file_gives_the_axes(
+    tmp_path: Path,
+) -> None:
+    """001: X cosine, Y sine. A trial file with [axes.y] before [axes.x] drives the same
+    circle (the components go by node-id order, X = node 1), not its mirror image."""
+    from hil.trial.spec import trial_path
+
+    text = trial_path("xy-circle-2mmps-none").read_text(encoding="utf-8")
+    head, _, tables = text.partition("[axes.x.")
+    x_part, _, y_part = ("[axes.x." + tables).partition("[axes.y.")
+    swapped = tmp_path / "yx.toml"
+    swapped.write_text(head + "[axes.y." + y_part + "\n" + x_part, encoding="utf-8")
+    assert swapped.read_text(encoding="utf-8").index("[axes.y.") < swapped.read_text(
+        encoding="utf-8"
+    ).index("[axes.x.")
+    shipped = prepare_trial(load_trial("xy-circle-2mmps-none"))
+    mirrored = prepare_trial(load_trial(str(swapped)))
+    for t in (0.0, 3.0, 17.0, 40.0):
+        ours = {a.spec.node_id: a.reference.sample(t).position for a in mirrored.axis_trials()}
+        theirs = {a.spec.node_id: a.reference.sample(t).position for a in shipped.axis_trials()}
+        assert ours == theirs, t
+    assert {a.spec.node_id: a.spec.axis for a in mirrored.axis_trials()} == {1: "x", 2: "y"}

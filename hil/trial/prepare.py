@@ -459,10 +459,14 @@ def _axis_node_ids(spec: TrialSpec) -> list[int]:
 
 def _with_axes(trial: PreparedTrial, h: float, base_dir: Path | None) -> PreparedTrial:
     """``trial`` with the trial of each ``[axes.NAME]``: its node id, its reference (its own
-    table, else the trial's, a circle's component by the axis' place in the file) and law."""
+    table, else the trial's, a circle's component by the axis' place in node-id order: the
+    lowest node id is X, the cosine, whatever order the file gives the tables in) and law."""
     spec = trial.spec
     axes = []
-    for index, (axis, node_id) in enumerate(zip(spec.axes, _axis_node_ids(spec), strict=True)):
+    node_ids = _axis_node_ids(spec)
+    places = {node: place for place, node in enumerate(sorted(node_ids))}
+    for axis, node_id in zip(spec.axes, node_ids, strict=True):
+        index = places[node_id]
         one = replace(
             spec, axis=axis.name, node_id=node_id, axes=(),
             controller_kind=axis.controller_kind, controller=axis.controller,
