@@ -490,6 +490,16 @@ def test_an_existing_recording_is_kept_and_the_refusal_names_overwrite(tmp_path:
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert f"{kept}: exists; use --overwrite" in result.output and "--force" not in result.output
     assert kept.read_bytes() == b"an earlier recording"
+    # the recording beside it (frf's presliding one, the hysteresis probe's) counts too, and
+    # is said before any trial runs: none is written
+    for experiment, beside in (("frf", "-presliding"), ("hysteresis", "-breakaway")):
+        second = tmp_path / f"{experiment}{beside}.mcap"
+        second.write_bytes(b"an earlier one")
+        first = tmp_path / f"{experiment}.mcap"
+        result = CliRunner().invoke(cli, ["identify", experiment, "--engine", "direct",
+                                          "--record", str(first)])  # fmt: skip
+        assert result.exit_code == 1 and f"{second}: exists; use --overwrite" in result.output
+        assert not first.exists() and second.read_bytes() == b"an earlier one"
 
 
 def test_a_refused_out_is_said_before_the_experiment_runs(

@@ -839,7 +839,21 @@ def identify(
     closed-loop one (to ``output``) and the presliding one (beside it, ``-presliding``);
     ``hysteresis`` without an amplitude first measures the break-away at the loop's rest
     position (beside it, ``-breakaway``) and takes :data:`HYSTERESIS_FRACTION` of the lower.
-    ``stop`` ends the trial running (and the identification: an error)."""
+    ``stop`` ends the trial running (and the identification: an error).
+
+    :raises RecordingExistsError: ``output`` or a recording beside it exists (without
+        ``overwrite``), before any trial runs.
+    """
+    if output is not None and not overwrite:
+        from hil.recording.errors import RecordingExistsError
+
+        beside = {"frf": "-presliding", "hysteresis": "-breakaway"}.get(experiment)
+        targets = [output]
+        if beside and not (experiment == "hysteresis" and setup.options.get("amplitude")):
+            targets.append(output.with_name(f"{output.stem}{beside}{output.suffix}"))
+        for target in targets:
+            if target.exists():
+                raise RecordingExistsError(target, "exists; use --force to overwrite it")
     probe: Path | None = None
     level = math.nan
     if experiment == "hysteresis" and setup.options.get("amplitude") is None:
