@@ -23,7 +23,7 @@ from hil.link.cia402 import CiA402Link
 from hil.link.cyclic import CyclicMaster, Mode, TripError, stop_drives
 from hil.link.pdo_plan import COMPACT
 from hil.link.port import FramePort
-from hil.recording import read_recording
+from hil.recording import NO_CYCLE, read_recording
 from hil.recording.log_topic import LogLevel
 from hil.reference.factory import build_reference
 from hil.trial.direct import run_direct
@@ -85,6 +85,13 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
     assert len(quick) == 1 and shutdown and shutdown[-1] > quick[0]
     last_cycle = int(np.flatnonzero(frames["cycle"] == bus.cycles - 1)[0])
     assert quick[0] > last_cycle
+    # the frames of a cycle are its own exchange: one SYNC for each recorded cycle (the one
+    # that tripped too), the quick stop's SYNCs and SDOs belong to no cycle (the shut-down),
+    # so that the lockstep bus load counts the cycles' frames over the cycles' time
+    tagged = frames["cycle"]
+    syncs = (frames["id"] == 0x080) & (frames["direction"] == "tx")
+    np.testing.assert_array_equal(tagged[syncs & (tagged != NO_CYCLE)], recording.cycles["cycle"])
+    assert np.all(tagged[quick[0] :] == NO_CYCLE)
     states = [e.message for e in recording.log if e.name == "node 1"]
     assert any("-> QUICK_STOP_ACTIVE" in s for s in states), states
     # the direct engine stops its drive the same way: quick stop, cycles while it brakes

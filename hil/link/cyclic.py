@@ -199,10 +199,13 @@ class CyclicMaster:
         observer: Observer | None = None,
         before_sync: Callable[[int], None] | None = None,
         supervision: Supervision | None = None,
+        cycles_ended: Callable[[], None] | None = None,
     ) -> CycleStats:
         """Run up to ``cycles`` cycles (fewer if ``stop`` is set or a limit trips); return the
         statistics. ``before_sync(k)`` is told each cycle's index before its SYNC goes out;
-        ``supervision`` how many deadlines each cycle passed (real time)."""
+        ``supervision`` how many deadlines each cycle passed (real time); ``cycles_ended()``
+        is told when the last cycle is over, before a trip's quick stop (whose frames are
+        then no cycle's)."""
         stats = CycleStats(self.mode, self.period)
         realtime = self.mode is Mode.REALTIME
         collecting = gc.isenabled()
@@ -219,6 +222,8 @@ class CyclicMaster:
             stopping, reacting = self._loop(
                 controller, cycles, stats, stop, observer, before_sync, supervision
             )
+            if cycles_ended is not None:
+                cycles_ended()
             if stopping or reacting:
                 self._quick_stop(stopping, reacting)
         finally:

@@ -348,8 +348,8 @@ class _Cycles:
         stats = master.run(
             self.control, cycles, stop=stop, observer=observe,
             before_sync=self.taps.cycle_starting, supervision=self.controller,
+            cycles_ended=self.taps.cycles_ended,
         )  # fmt: skip
-        self.taps.cycles_ended()
         return stats
 
     def control(self, k: int, feedback: Sequence[Feedback]) -> list[float]:
