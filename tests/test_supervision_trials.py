@@ -381,3 +381,42 @@ def test_the_default_velocity_limit_stays_within_what_the_tacho_can_report(
     run = run_direct(trial)
     assert "(limits.velocity)" in run.result.aborted, run.result.aborted
     assert float(np.max(np.abs(run.recording.cycles["velocity"]))) <= reported * 1.001
+
+
+class _FailingRecv(ForwardingBus):
+    """A bus whose receive fails once :attr:`armed` (a CAN interface gone down)."""
+
+    armed = False
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self.armed:
+            raise can.CanOperationError("the interface went down")
+        return super()._recv_internal(timeout)
+
+
+def test_an_error_in_the_next_cycles_wait_still_observes_the_cycle_that_ran() -> None:
+    """Real time: cycle 39 sent its force, then the bus fails in cycle 40's wait for its
+    deadline (before 39 was observed, which happens once 40's SYNC is out): the error reaches
+    the caller, and every cycle that sent a force was observed, 39 too (the recording's)."""
+    rate = 250.0
+    with (
+        drive_thread() as (channel, _),
+        _FailingRecv(can.Bus(interface="virtual", channel=channel)) as bus,
+    ):
+        port = FramePort(bus)
+        link = CiA402Link(port, 1, sync_loss_cycles=2000)
+        master = CyclicMaster(port, [link], period=1.0 / rate, mode=Mode.REALTIME)
+        link.connect()
+        link.configure(1.0 / rate)
+        link.enable()
+        observed: list[int] = []
+
+        def controller(k: int, feedback: object) -> list[float]:
+            bus.armed = k == 39
+            return [0.0]
+
+        with pytest.raises(can.CanOperationError, match="went down"):
+            master.run(controller, 100, observer=lambda r: observed.append(r.index))
+        bus.armed = False
+        stop_drives([link])
+    assert observed == list(range(40))

@@ -267,21 +267,27 @@ class CyclicMaster:
         for k in range(cycles):
             if stop is not None and stop.is_set():
                 break
-            if realtime:
-                self._wait_until(next_deadline)
-            sync_time = clock()
-            if realtime:
-                stats.jitter.append(sync_time - next_deadline)
-            if before_sync is not None:
-                before_sync(k)
-            if late_possible:
-                # Frames still waiting answer an earlier SYNC (a late TPDO whose cycle timed
-                # out): take them now as the latest known values, so that they cannot pass for
-                # this cycle's answer and delay the feedback by a cycle from then on.
-                port.drain()
-            for link in links:
-                link.begin_cycle()
-            port.send(self.sync_cob_id, sync_data)
+            try:
+                if realtime:
+                    self._wait_until(next_deadline)
+                sync_time = clock()
+                if realtime:
+                    stats.jitter.append(sync_time - next_deadline)
+                if before_sync is not None:
+                    before_sync(k)
+                if late_possible:
+                    # Frames still waiting answer an earlier SYNC (a late TPDO whose cycle
+                    # timed out): take them now as the latest known values, so that they
+                    # cannot pass for this cycle's answer and delay the feedback by a cycle
+                    # from then on.
+                    port.drain()
+                for link in links:
+                    link.begin_cycle()
+                port.send(self.sync_cob_id, sync_data)
+            except BaseException:  # the bus failed: the cycle that ran is observed all the same
+                if pending is not None and observer is not None:
+                    observer(pending)
+                raise
             if pending is not None and observer is not None:
                 observer(pending)  # the previous cycle, while the drives work on this one
             pending = None
