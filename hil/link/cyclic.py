@@ -199,10 +199,13 @@ class CyclicMaster:
         observer: Observer | None = None,
         before_sync: Callable[[int], None] | None = None,
         supervision: Supervision | None = None,
+        cycles_ended: Callable[[], None] | None = None,
     ) -> CycleStats:
         """Run up to ``cycles`` cycles (fewer if ``stop`` is set or a limit trips); return the
         statistics. ``before_sync(k)`` is told each cycle's index before its SYNC goes out;
-        ``supervision`` how many deadlines each cycle passed (real time)."""
+        ``supervision`` how many deadlines each cycle passed (real time); ``cycles_ended()``
+        is told when the last cycle is over, before a trip's quick stop (whose frames are
+        then no cycle's)."""
         stats = CycleStats(self.mode, self.period)
         realtime = self.mode is Mode.REALTIME
         collecting = gc.isenabled()
@@ -219,6 +222,8 @@ class CyclicMaster:
             stopping, reacting = self._loop(
                 controller, cycles, stats, stop, observer, before_sync, supervision
             )
+            if cycles_ended is not None:
+                cycles_ended()
             if stopping or reacting:
                 self._quick_stop(stopping, reacting)
         finally:
@@ -262,21 +267,27 @@ class CyclicMaster:
         for k in range(cycles):
             if stop is not None and stop.is_set():
                 break
-            if realtime:
-                self._wait_until(next_deadline)
-            sync_time = clock()
-            if realtime:
-                stats.jitter.append(sync_time - next_deadline)
-            if before_sync is not None:
-                before_sync(k)
-            if late_possible:
-                # Frames still waiting answer an earlier SYNC (a late TPDO whose cycle timed
-                # out): take them now as the latest known values, so that they cannot pass for
-                # this cycle's answer and delay the feedback by a cycle from then on.
-                port.drain()
-            for link in links:
-                link.begin_cycle()
-            port.send(self.sync_cob_id, sync_data)
+            try:
+                if realtime:
+                    self._wait_until(next_deadline)
+                sync_time = clock()
+                if realtime:
+                    stats.jitter.append(sync_time - next_deadline)
+                if before_sync is not None:
+                    before_sync(k)
+                if late_possible:
+                    # Frames still waiting answer an earlier SYNC (a late TPDO whose cycle
+                    # timed out): take them now as the latest known values, so that they
+                    # cannot pass for this cycle's answer and delay the feedback by a cycle
+                    # from then on.
+                    port.drain()
+                for link in links:
+                    link.begin_cycle()
+                port.send(self.sync_cob_id, sync_data)
+            except BaseException:  # the bus failed: the cycle that ran is observed all the same
+                if pending is not None and observer is not None:
+                    observer(pending)
+                raise
             if pending is not None and observer is not None:
                 observer(pending)  # the previous cycle, while the drives work on this one
             pending = None
