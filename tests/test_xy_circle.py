@@ -433,3 +433,17 @@ def test_the_circle_is_x_cosine_y_sine_whatever_order_the_file_gives_the_axes(
         theirs = {a.spec.node_id: a.reference.sample(t).position for a in shipped.axis_trials()}
         assert ours == theirs, t
     assert {a.spec.node_id: a.spec.axis for a in mirrored.axis_trials()} == {1: "x", 2: "y"}
+    # real drives without node ids take theirs from the file's order (y is node 1 here): the
+    # components still go by name
+    from dataclasses import replace
+
+    from hil.trial.spec import BusSpec
+
+    real = replace(
+        load_trial(str(swapped)), bus=BusSpec("udp_loopback", "239.0.0.1", 1_000_000, 43000),
+        rate=2000.0, limits={"velocity": 0.05, "following_error": 1e-3, "force_slew": 1e6},
+    )  # fmt: skip
+    on_the_bus = prepare_trial(real).axis_trials()
+    assert {a.spec.node_id: a.spec.axis for a in on_the_bus} == {1: "y", 2: "x"}
+    by_name = {a.spec.axis: a.reference.sample(3.0).position for a in on_the_bus}
+    assert by_name == {a.spec.axis: a.reference.sample(3.0).position for a in shipped.axis_trials()}

@@ -459,12 +459,17 @@ def _axis_node_ids(spec: TrialSpec) -> list[int]:
 
 def _with_axes(trial: PreparedTrial, h: float, base_dir: Path | None) -> PreparedTrial:
     """``trial`` with the trial of each ``[axes.NAME]``: its node id, its reference (its own
-    table, else the trial's, a circle's component by the axis' place in node-id order: the
-    lowest node id is X, the cosine, whatever order the file gives the tables in) and law."""
+    table, else the trial's, a circle's component: by name for axes named x and y, else by
+    the axis' place in node-id order, the lowest node id X, the cosine; never by the order the
+    file gives the tables in) and law."""
     spec = trial.spec
     axes = []
     node_ids = _axis_node_ids(spec)
-    places = {node: place for place, node in enumerate(sorted(node_ids))}
+    names = [a.name.lower() for a in spec.axes]
+    if sorted(names) == ["x", "y"]:
+        places = {node: ("x", "y").index(name) for node, name in zip(node_ids, names, strict=True)}
+    else:
+        places = {node: place for place, node in enumerate(sorted(node_ids))}
     for axis, node_id in zip(spec.axes, node_ids, strict=True):
         index = places[node_id]
         one = replace(
