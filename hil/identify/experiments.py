@@ -560,9 +560,14 @@ def _loop_window(record: Record) -> slice:
     return slice(max(first, w.start), w.stop)
 
 
-def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Identified:
+def fit_hysteresis_record(
+    record: Record, plant: str, elements: int = 4, level: float | None = None
+) -> Identified:
     """The presliding loop's fits, with the encoder's resolution when the recording gives it
-    (quantisation-aware, :mod:`hil.identify.presliding_branches`).
+    (quantisation-aware, :mod:`hil.identify.presliding_branches`). The file's GMS elements
+    slip together at ``level`` [N] (the break-away measured at the loop's rest), else just
+    above the loop's peak force: an element that does not slip in the loop is bounded only
+    from below by it (:func:`_cap_saturation`).
 
     :raises IdentificationError: the loop slid beyond the break-away displacement, clipped
         force, or a fit's refusal.
@@ -659,8 +664,20 @@ def fit_hysteresis_record(record: Record, plant: str, elements: int = 4) -> Iden
 
         return [plot_hysteresis(x, f, [construction, least], folder / f"hysteresis.{fmt}", fmt)]
 
-    return Identified("hysteresis", plant, values, intervals, residuals, {"kinds": kinds}, notes,
-                      plot, [record.path])  # fmt: skip
+    result = Identified("hysteresis", plant, values, intervals, residuals, {"kinds": kinds},
+                        notes, plot, [record.path])  # fmt: skip
+    peak = float(np.max(np.abs(f)))
+    if level is None or not math.isfinite(level):
+        _cap_saturation(result, LOOP_LEVEL * peak, f"the loop's peak {peak:.3g} N (no break-away "
+                        "measured; without --amplitude a probe measures it)")  # fmt: skip
+    else:
+        _cap_saturation(result, level, f"the break-away {level:.3g} N")
+    return result
+
+
+LOOP_LEVEL = 1.01
+"""Without a measured break-away, the file's GMS elements slip together at this multiple of
+the loop's peak force (the least level the loop allows: it did not slide)."""
 
 
 def _elements(fit: Any) -> dict[str, float]:
@@ -874,14 +891,18 @@ def identify(
             f"{float(spec.excitation['amplitude']):.3g} N with the feedback off (a presliding "
             "loop stays below break-away: lower --amplitude)",
         ) from err  # fmt: skip
-    result = fit_record(experiment, read_record(path), spec.plant)
+    record = read_record(path)
+    if experiment == "hysteresis":  # the probe's break-away is the elements' level
+        check_record(experiment, record)
+        result = fit_hysteresis_record(record, spec.plant, level=level)
+    else:
+        result = fit_record(experiment, record, spec.plant)
     if probe is not None:
         result.notes.append(
             f"amplitude {setup.options['amplitude']:.3g} N: {HYSTERESIS_FRACTION:g} x the lower "
             f"break-away force at {hysteresis_rest(setup):g} m ({probe})"
         )
         result.recordings.append(probe)
-        _cap_saturation(result, level)
     if experiment != "frf":
         return result
     presliding = experiment_trial("frf-presliding", setup)
@@ -917,10 +938,12 @@ def _hysteresis_amplitude(
     return replace(setup, options={**setup.options, "amplitude": amplitude}), path, mean
 
 
-def _cap_saturation(result: Identified, level: float) -> None:
+def _cap_saturation(result: Identified, level: float, what: str) -> None:
     """A loop below break-away bounds the last element's saturation force only from below;
-    the file's elements are made to slip together at the measured break-away ``level`` [N]
-    (sum W = level, the last element taking what is left), if the fit put them above it."""
+    the file's elements are made to slip together at ``level`` [N] (``what`` it is, for the
+    note; sum W = level, the last element taking what is left), if the fit put them above
+    it. (A compensator's GMS slips element i at W_i / sum W of the Stribeck curve: an element
+    left at hundreds of newtons takes most of the presliding and spoils it.)"""
     gms = result.sections.get("kinds", {}).get("gms", {}).get("gms")
     if gms is None or not math.isfinite(level):
         return
@@ -929,7 +952,7 @@ def _cap_saturation(result: Identified, level: float) -> None:
     if math.fsum(w) > level and rest > 0.0:
         result.notes.append(
             f"gms: the last element's W {w[-1]:.3g} N is beyond the loop (it does not slip in "
-            f"it): set to {rest:.3g} N so that all slip at the break-away {level:.3g} N"
+            f"it): set to {rest:.3g} N so that all slip at {what}"
         )
         w[-1] = rest
         gms["saturation_forces"] = w
