@@ -127,8 +127,9 @@ class PreslidingLoop(Excitation):
     the last motion and the settling left). ``wipe_cycles`` > 0 cycles of ``wipe_period``
     [s] from ``start`` first wipe the memory out: a triangle whose amplitude falls linearly
     from ``amplitude`` to 0 (each turn a smaller loop inside the last, as a decaying AC field
-    demagnetises a hysteretic material), which leaves every element within one decrement of
-    zero force; the loop follows."""
+    demagnetises a hysteretic material), which leaves every element that slips within the
+    amplitude within about one decrement (amplitude / wipe_cycles) of zero force (one that
+    never slips keeps its preload: a spring, it only shifts the loop); the loop follows."""
 
     def __init__(
         self, amplitude: float, period: float, cycles: int, start: float = 0.0,
