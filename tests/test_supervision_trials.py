@@ -327,6 +327,19 @@ def test_a_trip_puts_zero_torque_in_force_on_every_drive_before_any_quick_stop_s
     assert demand == 0
 
 
+def _enabled_realtime(bus: can.BusABC, rate: float) -> tuple[CiA402Link, CyclicMaster]:
+    """Node 1 on ``bus`` connected, configured at ``rate`` [Hz] and enabled (its SYNC watchdog
+    at 2000 periods: a loaded host may stall a drive longer than the real-time default), and a
+    real-time master of it."""
+    port = FramePort(bus)
+    link = CiA402Link(port, 1, sync_loss_cycles=2000)
+    master = CyclicMaster(port, [link], period=1.0 / rate, mode=Mode.REALTIME)
+    link.connect()
+    link.configure(1.0 / rate)
+    link.enable()
+    return link, master
+
+
 def test_the_quick_stops_first_sync_in_real_time_comes_a_period_after_the_trips() -> None:
     """Real time at 250 Hz (the drive in its own process, as the bench runs it): the quick
     stop's first cycle comes a period after the trip's zero-torque SYNC, however fast the
@@ -334,12 +347,7 @@ def test_the_quick_stops_first_sync_in_real_time_comes_a_period_after_the_trips(
     rate = 250.0
     config = BusConfig.for_trial()
     with drive_process(config), _SentLog(config.open()) as bus:
-        port = FramePort(bus)
-        link = CiA402Link(port, 1, sync_loss_cycles=2000)
-        master = CyclicMaster(port, [link], period=1.0 / rate, mode=Mode.REALTIME)
-        link.connect()
-        link.configure(1.0 / rate)
-        link.enable()
+        link, master = _enabled_realtime(bus, rate)
         start = len(bus.sent)
 
         def controller(k: int, feedback: object) -> list[float]:
@@ -403,12 +411,7 @@ def test_an_error_in_the_next_cycles_wait_still_observes_the_cycle_that_ran() ->
         drive_thread() as (channel, _),
         _FailingRecv(can.Bus(interface="virtual", channel=channel)) as bus,
     ):
-        port = FramePort(bus)
-        link = CiA402Link(port, 1, sync_loss_cycles=2000)
-        master = CyclicMaster(port, [link], period=1.0 / rate, mode=Mode.REALTIME)
-        link.connect()
-        link.configure(1.0 / rate)
-        link.enable()
+        link, master = _enabled_realtime(bus, rate)
         observed: list[int] = []
 
         def controller(k: int, feedback: object) -> list[float]:
