@@ -20,7 +20,7 @@ from hil.control.open_loop import GatedController
 from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
 from hil.identify.experiments import (
-    RAMP_FOLLOWING_ERROR,
+    RAMP_STOP_DISTANCE,
     Setup,
     encoder_resolution,
     experiment_trial,
@@ -289,7 +289,7 @@ def test_breakaway_on_the_bus_gives_both_directions_in_the_document_band(
     # each ramp slides 1 mm with the feedback off and coasts on: beyond the 1 mm following
     # error a trial resting at one position gets by default, which stopped it (and the
     # hysteresis probe) at the first cut; a break-away trial allows 3 mm
-    assert 1.0e-3 < float(np.max(np.abs(rec.cycles["error"]))) < RAMP_FOLLOWING_ERROR
+    assert 1.0e-3 < float(np.max(np.abs(rec.cycles["error"]))) < 3 * RAMP_STOP_DISTANCE
     picture = record.parent / "plots" / "breakaway.png"
     assert _variance(picture) > 1e-3
     # the resolution as a real drive gives it: its link's SDO uploads in the recorded frames
@@ -323,23 +323,29 @@ def test_fits_refuse_a_recording_they_cannot_identify_in_one_line(
 
 
 def test_break_away_trials_allow_the_ramps_slide_within_the_position_limits() -> None:
-    """3 mm of following error for the ramp's slide and coast, but no more than half the
-    margin from the rests to the position limits (the supervisor's rule: the other half is
-    for the stop), and a [limits] following_error of the trial file wins."""
+    """3 mm of following error for the ramp's slide and coast (the trial's default, from its
+    ramps' travel with the feedback off), but no more than half the margin from the rests to
+    the position limits (the supervisor's rule: the other half is for the stop), and a
+    [limits] following_error of the trial file wins."""
     base = {"name": "b", "plant": "hapticmaster-z", "reference": {"kind": "reversal"},
             "controller": {"kind": "hapticmaster-pd", "k": 3.16e5},
             "position_limits": [-0.05, 0.05]}  # fmt: skip
     spec = parse_trial(base, "base.toml")
+
+    def following(experiment: str, setup: Setup) -> float:
+        return float(
+            prepare_trial(experiment_trial(experiment, setup)).spec.limits["following_error"]
+        )
+
     setup = Setup(base=spec, options={"positions": [0.0]})
-    assert experiment_trial("breakaway", setup).limits["following_error"] == RAMP_FOLLOWING_ERROR
+    assert following("breakaway", setup) == pytest.approx(3 * RAMP_STOP_DISTANCE)
     near = Setup(base=spec, options={"positions": [0.046]})  # 4 mm from the limit
-    assert experiment_trial("breakaway", near).limits["following_error"] == pytest.approx(2e-3)
+    assert following("breakaway", near) == pytest.approx(2e-3)
     probe = Setup(base=spec, options={"positions": [-0.047]})  # the hysteresis probe's rest
-    limits = experiment_trial("hysteresis-probe", probe).limits
-    assert limits["following_error"] == pytest.approx(1.5e-3)
+    assert following("hysteresis-probe", probe) == pytest.approx(1.5e-3)
     given = parse_trial({**base, "limits": {"following_error": 5e-3}}, "base.toml")
     setup = Setup(base=given, options={"positions": [0.046]})
-    assert experiment_trial("breakaway", setup).limits["following_error"] == 5e-3
+    assert following("breakaway", setup) == 5e-3
 
 
 def test_the_loop_and_the_presliding_chirp_are_taken_with_the_axis_held_until_then() -> None:

@@ -43,6 +43,14 @@ def test_the_defaults_follow_their_rules_from_the_plant_and_the_reference() -> N
     hold = default_limits(h=H, peak_force=PEAK, mass=MASS, span=(0.0, 0.0), peak_velocity=0.0)
     assert hold.following_error == 1e-3  # the floor
     assert hold.velocity == pytest.approx(10 * H * PEAK / MASS)  # never 0: never off
+    # an excitation that slides the axis 1 mm with the feedback off (a break-away ramp): 3 mm,
+    # not the hold's 1 mm floor nor 10 % of a span; still at most half the margin
+    ramp = default_limits(h=H, peak_force=PEAK, mass=MASS, span=(0.0, 0.2), peak_velocity=0.0,
+                          free_travel=1e-3)  # fmt: skip
+    assert ramp.following_error == pytest.approx(3e-3)
+    near = default_limits(h=H, peak_force=PEAK, mass=MASS, span=(0.0, 0.0), peak_velocity=0.0,
+                          position_limits=(-0.004, 0.05), free_travel=1e-3)  # fmt: skip
+    assert near.following_error == pytest.approx(2e-3)
 
 
 def test_a_limit_is_refused_when_it_would_switch_supervision_off() -> None:

@@ -40,6 +40,9 @@ class Excitation:
     """An additive force term with the windows [(start, end), s] in which feedback is off."""
 
     open_windows: tuple[tuple[float, float], ...] = ()
+    free_travel: float = 0.0
+    """[m] how far the excitation means the axis to move with the feedback off (0: not by
+    design); the supervision's default following-error limit allows for it."""
 
     def force(self, t: float, position: float) -> float:
         """The force [N] at ``t`` [s] with the axis at ``position`` [m]."""
@@ -76,6 +79,7 @@ class ForceRamps(Excitation):
         self.rate = check_number(owner, "rate", rate, "N/s", above=0.0)
         self.level = check_number(owner, "level", level, "N", above=0.0)
         self.stop_distance = check_number(owner, "stop_distance", stop_distance, "m", above=0.0)
+        self.free_travel = self.stop_distance
         self.window = check_number(owner, "window", window, "s", above=self.level / self.rate)
         self.starts = tuple(float(s) for s in starts)
         if any(b < a + self.window for a, b in zip(self.starts, self.starts[1:], strict=False)):

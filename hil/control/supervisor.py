@@ -21,9 +21,11 @@ cycle h), the reference (its span of positions and its peak speed) and the trial
 limits; none is off:
 
 ================= =====================================================================
-following_error   10 % of the reference's span, at least 1 mm, and at most half the margin
-                  from the reference to the position limits (a trip leaves the other half
-                  for the stop)
+following_error   10 % of the reference's span, at least 1 mm (with an excitation that moves
+                  the axis a distance d with the feedback off by design, a break-away ramp's
+                  slide: 3 d instead, the slide and the coast after it), and at most half the
+                  margin from the reference to the position limits (a trip leaves the other
+                  half for the stop)
 velocity          1.25 x the reference's peak speed + the speed the peak force gives the
                   mass in 10 cycles (10 h F / m: a hold or a slow reference still moves),
                   at most 90 % of the fastest speed the velocity feedback can report (a
@@ -103,6 +105,9 @@ FOLLOWING_ERROR_SHARE = 0.1
 """The default following-error limit's share of the reference's span."""
 FOLLOWING_ERROR_FLOOR = 1e-3
 """[m] the default following-error limit's least value."""
+FREE_TRAVEL_FACTOR = 3.0
+"""The default following-error limit over an excitation's designed travel with the feedback
+off (a break-away ramp slides 1 mm and coasts 0.1-0.3 mm on the emulated HapticMaster)."""
 VELOCITY_FACTOR = 1.25
 """The default speed limit over the reference's peak speed."""
 VELOCITY_CYCLES = 10
@@ -120,14 +125,19 @@ def default_limits(
     peak_velocity: float,
     position_limits: tuple[float, float] | None = None,
     measurable_velocity: float = math.inf,
+    free_travel: float = 0.0,
 ) -> Limits:
     """The default limits (see the module's table) of an axis with ``peak_force`` [N] at the
     nut and a moving ``mass`` [kg], cycled every ``h`` [s], on a reference whose positions
     span ``span`` [m] (low, high) at up to ``peak_velocity`` [m/s]; ``position_limits`` [m]
     the drive's software limits, if any; ``measurable_velocity`` [m/s] the fastest speed its
-    velocity feedback reports (a saturating tacho's; inf: no bound)."""
+    velocity feedback reports (a saturating tacho's; inf: no bound); ``free_travel`` [m] how
+    far an excitation moves the axis with the feedback off by design (0: none)."""
     low, high = span
-    following = max(FOLLOWING_ERROR_FLOOR, FOLLOWING_ERROR_SHARE * (high - low))
+    if free_travel > 0.0:
+        following = FREE_TRAVEL_FACTOR * free_travel
+    else:
+        following = max(FOLLOWING_ERROR_FLOOR, FOLLOWING_ERROR_SHARE * (high - low))
     if position_limits is not None:
         margin = min(low - position_limits[0], position_limits[1] - high)
         if margin > 0.0:

@@ -189,31 +189,13 @@ def breakaway_trial(setup: Setup) -> dict[str, Any]:
         "kind": "ramps", "starts": ramp_starts, "directions": [1, -1] * len(positions),
         "level": level, "rate": rate, "window": window, "stop_distance": RAMP_STOP_DISTANCE,
     }  # fmt: skip
-    limits = data.setdefault("limits", {})
-    if "following_error" not in limits:
-        limits["following_error"] = ramp_following_error(positions, data.get("position_limits"))
     return data
 
 
-def ramp_following_error(positions: list[float], position_limits: list[float] | None) -> float:
-    """[m] A break-away trial's following-error limit when its base gives none:
-    :data:`RAMP_FOLLOWING_ERROR`, at most half the margin from the rests (and the start,
-    0 m) to the trial's ``position_limits`` [m], as the supervisor's default keeps it (a trip
-    leaves the other half for the stop)."""
-    if position_limits is None:
-        return RAMP_FOLLOWING_ERROR
-    low, high = position_limits
-    margin = min(min(0.0, *positions) - low, high - max(0.0, *positions))
-    return min(RAMP_FOLLOWING_ERROR, 0.5 * margin) if margin > 0.0 else RAMP_FOLLOWING_ERROR
-
-
 RAMP_STOP_DISTANCE = 1e-3
-"""m: a break-away ramp's force is cut once the axis has slid this far from where it began."""
-RAMP_FOLLOWING_ERROR = 3 * RAMP_STOP_DISTANCE
-"""m: the following-error limit of a break-away trial whose base gives none: with the
-feedback off the axis is meant to slide :data:`RAMP_STOP_DISTANCE` and then coast out (about
-0.1-0.3 mm on the emulated HapticMaster), from where it rested; the default limit of a
-trial that rests at one position (1 mm) would trip on the cut itself."""
+"""m: a break-away ramp's force is cut once the axis has slid this far from where it began
+(its ``free_travel``: the trial's default following-error limit allows for the slide and the
+coast after it, :func:`hil.control.supervisor.default_limits`)."""
 
 
 HYSTERESIS_FRACTION = 0.9

@@ -265,11 +265,13 @@ def _reference_bounds(reference: Reference, h: float) -> tuple[tuple[float, floa
 
 
 def _resolved_limits(
-    spec: TrialSpec, reference: Reference, h: float, description: DriveDescription | None
-) -> TrialSpec:
+    spec: TrialSpec, reference: Reference, h: float, description: DriveDescription | None,
+    law: ControlLaw,
+) -> TrialSpec:  # fmt: skip
     """The trial (one axis) with every key of its limits: the ``[limits]`` given, the others
     by :func:`~hil.control.supervisor.default_limits` of its plant (the preset, without the
-    overrides the controller side does not see) and its reference. A drive on a bus has no
+    overrides the controller side does not see), its reference and its law's excitation (the
+    travel it means with the feedback off). A drive on a bus has no
     plant here: its ``velocity`` and ``force_slew`` must be given, by the trial or by the
     drive's description (its ``[limits]``, the machine's).
 
@@ -294,9 +296,12 @@ def _resolved_limits(
                 "so no default can be derived from it",
             )  # fmt: skip
         peak_force, mass = given["force_slew"] * h, 1.0  # velocity and slew given: unused
+    travel = max([t.free_travel for t in law.extra_terms if isinstance(t, Excitation)],
+                 default=0.0)  # fmt: skip
     defaults = default_limits(
         h=h, peak_force=peak_force, mass=mass, span=span, peak_velocity=peak_velocity,
         position_limits=spec.position_limits, measurable_velocity=measurable,
+        free_travel=travel,
     )  # fmt: skip
     try:
         limits = replace(defaults, **given)
@@ -350,7 +355,7 @@ def prepare_trial(
     pdo = PLANS[spec.pdo]
     description, spec, pdo = _described(spec, pdo)
     if not spec.axes:
-        spec = _resolved_limits(spec, reference, h, description)
+        spec = _resolved_limits(spec, reference, h, description, law)
     emulated = spec.bus is None
     if bus_config is not None:
         config = bus_config
@@ -487,7 +492,7 @@ def _with_axes(trial: PreparedTrial, h: float, base_dir: Path | None) -> Prepare
             except ConfigError as err:
                 raise with_source(err, spec.source) from err
         law, one = _law(one, reference, h)
-        one = _resolved_limits(one, reference, h, None)  # a description is one drive
+        one = _resolved_limits(one, reference, h, None, law)  # a description is one drive
         axes.append(replace(trial, spec=one, reference=reference, law=law))
     # the parameters each compensator got (the identified ones, for a kind alone), recorded
     resolved = tuple(
