@@ -556,6 +556,7 @@ def fit_hysteresis_record(
     """
     from hil.identify.breakaway_fit import DEFAULT_THRESHOLD
     from hil.identify.presliding_fit import (
+        HOLD,
         fit_lugre_loop,
         fit_maxwell_slip,
         fit_sinc,
@@ -650,16 +651,11 @@ def fit_hysteresis_record(
                         notes, plot, [record.path])  # fmt: skip
     peak = float(np.max(np.abs(f)))
     if level is None or not math.isfinite(level):
-        _cap_saturation(result, LOOP_LEVEL * peak, f"the loop's peak {peak:.3g} N (no break-away "
+        _cap_saturation(result, HOLD * peak, f"the loop's peak {peak:.3g} N (no break-away "
                         "measured; without --amplitude a probe measures it)")  # fmt: skip
     else:
         _cap_saturation(result, level, f"the break-away {level:.3g} N")
     return result
-
-
-LOOP_LEVEL = 1.01
-"""Without a measured break-away, the file's GMS elements slip together at this multiple of
-the loop's peak force (the least level the loop allows: it did not slide)."""
 
 
 def _elements(fit: Any) -> dict[str, float]:

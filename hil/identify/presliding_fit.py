@@ -41,6 +41,7 @@ from hil.identify import presliding_branches as pb
 from hil.identify.errors import IdentificationError
 
 __all__ = [
+    "HOLD",
     "LuGreLoopFit",
     "MaxwellSlipFit",
     "SincFit",
@@ -581,8 +582,9 @@ def fit_sinc(
 
 _SAMPLES: Final = 2500
 """The quantised least squares see about this many samples (every n-th; the residual: all)."""
-_HOLD: Final = 1.01
-"""A model of a presliding loop holds its peak force: sum W >= this times the peak."""
+HOLD: Final = 1.01
+"""A model of a presliding loop holds its peak force: sum W >= this times the peak (a file's
+GMS elements without a measured break-away slip together there)."""
 
 
 def _resolution(quantisation: float, owner: str) -> float:
@@ -674,8 +676,8 @@ def _fit_quantised(
     peak = float(np.max(np.abs(f)))
     order = np.argsort(w / k)
     k, w = k[order], w[order]
-    if w.sum() < _HOLD * peak:  # the loop stays in presliding: the last element holds it
-        w[-1] += _HOLD * peak - w.sum()
+    if w.sum() < HOLD * peak:  # the loop stays in presliding: the last element holds it
+        w[-1] += HOLD * peak - w.sum()
     d = w / k
     phase = 0.5
     scale = float(np.ptp(f))
@@ -728,7 +730,7 @@ def _quantised_least_squares(
 
     def held(k: FloatArray, d: FloatArray, size: int) -> list[float]:
         """A model that would slide at the loop's peak force, penalised."""
-        return [max(_HOLD * peak - float(k.dot(d)), 0.0) * math.sqrt(size) / scale]
+        return [max(HOLD * peak - float(k.dot(d)), 0.0) * math.sqrt(size) / scale]
 
     def in_counts(p: FloatArray) -> FloatArray:
         k, d = np.exp(p[:n]), np.exp(p[n : 2 * n])
