@@ -89,6 +89,14 @@ def _wait_for(condition: object, proc: subprocess.Popen[str]) -> None:
         time.sleep(0.005)
 
 
+def _signal_twice(proc: subprocess.Popen[str], sig: int, gap: float) -> tuple[str, str]:
+    """``sig`` to ``proc``, again ``gap`` [s] later; then its stdout and stderr once it ended."""
+    proc.send_signal(sig)
+    time.sleep(gap)
+    proc.send_signal(sig)
+    return proc.communicate(timeout=60)
+
+
 def test_sigint_twice_in_the_start_up_stops_the_trial_before_a_cycle_and_exits_130(
     tmp_path: Path,
 ) -> None:
@@ -97,10 +105,7 @@ def test_sigint_twice_in_the_start_up_stops_the_trial_before_a_cycle_and_exits_1
     out = tmp_path / "start-up.mcap"
     proc = _start(out, "--duration", "2")
     _wait_for(out.exists, proc)
-    proc.send_signal(signal.SIGINT)
-    time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = _signal_twice(proc, signal.SIGINT, 0.02)
     assert proc.returncode == 130, stderr
     run = _run_metadata(out)
     assert (run["outcome"], run["stopped_by"], run["cycles"]) == ("stopped", "SIGINT", "0")
@@ -120,10 +125,7 @@ def test_sigterm_twice_in_the_cycles_disables_the_drive_and_exits_143(tmp_path: 
     out = tmp_path / "cycles.mcap"
     proc = _start(out, "--duration", "20")
     _wait_for(lambda: out.exists() and out.stat().st_size > 200_000, proc)  # in the cycles
-    proc.send_signal(signal.SIGTERM)
-    time.sleep(0.01)
-    proc.send_signal(signal.SIGTERM)
-    _, stderr = proc.communicate(timeout=60)
+    _, stderr = _signal_twice(proc, signal.SIGTERM, 0.01)
     assert proc.returncode == 143, stderr
     run = _run_metadata(out)
     assert (run["outcome"], run["stopped_by"]) == ("stopped", "SIGTERM")
