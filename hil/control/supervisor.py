@@ -107,7 +107,8 @@ FOLLOWING_ERROR_FLOOR = 1e-3
 """[m] the default following-error limit's least value."""
 FREE_TRAVEL_FACTOR = 3.0
 """The default following-error limit over an excitation's designed travel with the feedback
-off (a break-away ramp slides 1 mm and coasts 0.1-0.3 mm on the emulated HapticMaster)."""
+off (a break-away ramp slides 1 mm and coasts 0.07-0.32 mm after it on the emulated
+HapticMaster)."""
 VELOCITY_FACTOR = 1.25
 """The default speed limit over the reference's peak speed."""
 VELOCITY_CYCLES = 10
