@@ -13,6 +13,9 @@ import pytest
 from click.testing import CliRunner
 from matplotlib import image
 
+from drive_emulator.overrides import PlantOverrides
+from drive_emulator.presets import load_preset
+from drive_emulator.truth import build_friction_truth
 from hil.cli.main import cli
 from hil.compensation.presets import COMPENSATOR_PRESETS
 from hil.control.excitation import ForceRamps, PreslidingLoop
@@ -133,6 +136,39 @@ def test_the_wipe_out_leaves_the_elements_of_the_loop_without_memory() -> None:
         assert np.max(np.abs(forces)) < amplitude / wipe, start
     with pytest.raises(ConfigError, match="wipe_cycles"):
         PreslidingLoop(amplitude, 4.0, 3, wipe_cycles=-1)
+
+
+RATE_FREE = {
+    "friction.positive.stribeck_velocity": 0.25,
+    "friction.negative.stribeck_velocity": 0.3,
+}
+"""The HapticMaster's Stribeck velocities x100: g(v) stays Fs at the creep of a presliding loop
+(at 3e-4 m/s 002's curve is 2 N below it), so its GMS is a rate-independent Maxwell-slip."""
+
+
+def test_a_rate_independent_loop_is_reproduced_and_its_presliding_regime_measured(
+    tmp_path: Path,
+) -> None:
+    """The whole experiment (break-away probe, loop read in counts, drive, noise) on a plant
+    whose presliding is rate-independent: the Maxwell-slip least squares reproduce its loop
+    within 1 % of the force range (on the HapticMaster itself, seed 2: 13.7 %, its Stribeck
+    curve lowering the elements' levels while they slip); the presliding displacement is the
+    truth's, 2 alpha_4 g(0) s(0) / k_4 over both directions, within 15 % (below it: the loop
+    at 0.9 of break-away sees elements 3 and 4 as one spring)."""
+    seed = 2
+    result = identify("hysteresis", Setup(seed=seed, overrides=RATE_FREE), engine="direct",
+                      output=tmp_path / "loop.mcap")  # fmt: skip
+    assert result.residuals["maxwell_slip_least_squares"] < 0.01
+    friction = load_preset("hapticmaster-z", PlantOverrides(RATE_FREE)).axes["z"].friction
+    assert friction.gms is not None and friction.curve is not None
+    reach = max(
+        a / k for a, k in zip(friction.gms.fractions, friction.gms.stiffnesses, strict=True)
+    )
+    levels = friction.curve.positive.static + friction.curve.negative.static
+    truth = reach * levels * build_friction_truth(friction, seed).scale_at(0.0)
+    measured = result.values["presliding"]["presliding_displacement"]
+    assert measured == pytest.approx(truth, rel=0.15), (measured, truth)
+    assert result.values["presliding"]["loop_width"] < 0.7 * truth
 
 
 def test_stribeck_fit_recovers_table_5_1_with_intervals_that_cover_it() -> None:

@@ -584,15 +584,15 @@ def fit_hysteresis_record(
     values: dict[str, dict[str, float]] = {
         "maxwell_slip_construction": _elements(construction),
         "maxwell_slip_least_squares": _elements(least),
-        "presliding": {"presliding_displacement": loop_width,
+        "presliding": {"loop_width": loop_width,
                        "virgin_displacement": presliding_displacement(x, f, quantisation=q)},
     }  # fmt: skip
     residuals = {"maxwell_slip_construction": float(construction.residual),
                  "maxwell_slip_least_squares": float(least.residual)}  # fmt: skip
     notes = [
         "gms attraction C is not identified by a presliding loop: 002's 1e4 N/s is written",
-        f"presliding displacement: across the loop, reversal to reversal (002 5.3); force "
-        f"amplitude {float(np.max(np.abs(f))):.3g} N",
+        f"loop width: across the loop, reversal to reversal, at its force amplitude "
+        f"{float(np.max(np.abs(f))):.3g} N",
     ]
     if q is not None:
         lugre = fit_lugre_loop(x, f, q)
@@ -653,9 +653,32 @@ def fit_hysteresis_record(
     if level is None or not math.isfinite(level):
         _cap_saturation(result, HOLD * peak, f"the loop's peak {peak:.3g} N (no break-away "
                         "measured; without --amplitude a probe measures it)")  # fmt: skip
+        result.notes.append(
+            "presliding displacement (reversal to gross sliding) not given: it needs the "
+            "break-away at the loop's rest (without --amplitude a probe measures it)"
+        )
     else:
         _cap_saturation(result, level, f"the break-away {level:.3g} N")
+        _presliding_regime(result, level)
     return result
+
+
+def _presliding_regime(result: Identified, level: float) -> None:
+    """The presliding displacement [m] (002 5.3, "the displacement in the presliding regime"):
+    across a loop whose force reaches the break-away ``level`` [N] each way, from a reversal
+    to where the last of the file's elements slips (Masing: twice the virgin curve's
+    displacement at the level, 2 max W_i / k_i once the elements slip together at it). A loop
+    below break-away does not slip its softest elements: they are one spring to it, so the
+    figure is the identified model's, not a width measured at the level."""
+    gms = result.sections["kinds"]["gms"]["gms"]
+    k, w = gms["stiffnesses"], gms["saturation_forces"]
+    reach = max(wi / ki for ki, wi in zip(k, w, strict=True))
+    result.values["presliding"]["presliding_displacement"] = 2.0 * reach
+    result.intervals["presliding"]["presliding_displacement"] = math.nan
+    result.notes.append(
+        f"presliding displacement {2.0 * reach:.3g} m: reversal to gross sliding across a "
+        f"loop at the break-away {level:.3g} N, of the file's elements (002 5.3)"
+    )
 
 
 def _elements(fit: Any) -> dict[str, float]:
