@@ -249,6 +249,26 @@ def test_fit_presliding_frf_recovers_mass_damping_and_stiffness() -> None:
     assert fixed.stiffness == pytest.approx(k, rel=0.02)
 
 
+def test_fit_presliding_frf_fits_the_measurement_delay() -> None:
+    """A drive that applies the force two cycles late (and holds it, half a cycle more): the
+    fitted delay is those 2.5 cycles and m, c, k are the plant's; left in, the delay reads as
+    damping (more than a fifth off here)."""
+    m, c, k = 2.5, 4000.0, 1.3e6
+    b, a = _msd(m, c, k)
+    rng = np.random.default_rng(11)
+    force = rng.normal(0.0, 1.0, int(24 * RATE))
+    late = np.concatenate([np.zeros(2), force[:-2]])
+    position = signal.lfilter(b, a, late) + rng.normal(0.0, 1e-10, force.size)
+    frf = estimate_frf(force, position, RATE)
+    fit = fit_presliding_frf(frf, band=(1.0, 300.0), delay=None)
+    assert fit.delay == pytest.approx(2.5 * DT, rel=0.02)
+    assert fit.mass == pytest.approx(m, rel=0.04)  # the hold's droop (-2.4 % at 300 Hz) in it
+    assert fit.damping == pytest.approx(c, rel=0.02)
+    assert fit.stiffness == pytest.approx(k, rel=0.02)
+    ignored = fit_presliding_frf(frf, band=(1.0, 300.0))
+    assert abs(ignored.damping / c - 1.0) > 0.2
+
+
 MASS, VISCOUS, COULOMB, OFFSET = 22.0, 150.0, 33.0, 2.0  # kg, N s/m, N, N
 COUNT = 0.0102 / 2000  # m, the HapticMaster's encoder count (002): quantised position
 

@@ -712,15 +712,21 @@ def fit_frf_record(record: Record, plant: str) -> Identified:
     if record.controller == "open-loop" or record.excitation_params.get("open_loop") is True:
         w = _window(record)
         frf = estimate_frf(record.u_sent[w], record.position[w], record.rate)
-        fit = fit_presliding_frf(frf)
+        params = record.excitation_params
+        band = None
+        if "f_start" in params and "f_end" in params:
+            band = (float(params["f_start"]), float(params["f_end"]))
+        fit = fit_presliding_frf(frf, band=band, delay=None)
         values["presliding_frf"] = {"mass": fit.mass, "damping": fit.damping,
-                                    "stiffness": fit.stiffness}  # fmt: skip
+                                    "stiffness": fit.stiffness, "delay": fit.delay}  # fmt: skip
         residuals = {"presliding_frf": float(fit.residual)}
         sections = {"kinds": {"lugre": {"lugre": {"sigma0": float(fit.stiffness),
                                                   "sigma1": float(fit.damping)}}}}  # fmt: skip
         shown, model, title = frf, fit, "presliding FRF x / F (open loop, at rest)"
         notes = ["sigma1 is written as the fitted damping sigma1 + sigma2 (at rest the viscous "
-                 "sigma2 v is part of it)"]  # fmt: skip
+                 "sigma2 v is part of it)",
+                 f"over the chirp's band with the measurement's delay fitted: "
+                 f"{fit.delay * 1e3:.3g} ms"]  # fmt: skip
     else:
         w = _longest_part(record)
         loop = closed_loop_plant(record.u_extra[w], record.u_sent[w], record.error[w], record.rate)

@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
+from scipy import optimize, signal
 
 from hil.identify.errors import IdentificationError
 
 __all__ = [
+    "MAX_DELAY",
     "ClosedLoopFrf",
     "Frf",
     "PreslidingFrfFit",
@@ -224,18 +225,25 @@ def _vertex(frequency: FloatArray, level: FloatArray, peak: int) -> float:
 class PreslidingFrfFit:
     """1/(m s^2 + c s + k) fitted to an open-loop presliding FRF: mass m [kg], damping
     c = sigma1 + sigma2 [N s/m], stiffness k = sigma0 [N/m], residual: RMS relative complex
-    error |H_model - H| / |H| over the frequencies used [-], frequencies_used."""
+    error |H_model - H| / |H| over the frequencies used [-], frequencies_used, delay: the pure
+    delay [s] taken out of the measurement first (given or fitted)."""
 
     mass: float
     damping: float
     stiffness: float
     residual: float
     frequencies_used: int
+    delay: float = 0.0
 
     def response(self, frequency: ArrayLike) -> ComplexArray:
-        """The model's H(j 2 pi f) [m/N] at ``frequency`` [Hz]."""
+        """The model's H(j 2 pi f) [m/N] at ``frequency`` [Hz] (without the delay)."""
         s = 2j * np.pi * np.asarray(frequency, dtype=float)
         return np.asarray(1.0 / (self.mass * s**2 + self.damping * s + self.stiffness))
+
+
+MAX_DELAY = 4e-3
+"""s: the longest measurement delay :func:`fit_presliding_frf` looks for (10 cycles at 2500 Hz:
+a drive's hold, its current loop and a PDO cycle or two)."""
 
 
 def fit_presliding_frf(
@@ -244,21 +252,22 @@ def fit_presliding_frf(
     band: tuple[float, float] | None = None,
     mass: float | None = None,
     min_coherence: float = 0.8,
-    delay: float = 0.0,
+    delay: float | None = 0.0,
 ) -> PreslidingFrfFit:
     """Fit 1/(m s^2 + c s + k) to a force -> position FRF (002 section 6.3).
 
-        Over the frequencies in ``band`` [Hz] (default: all) with coherence >= ``min_coherence``.
-        Levy's linear method with the measured |H| as weight: 1/H is linear in (m, c, k), and
-        minimising sum |1 - H (k - m w^2 + j c w)|^2 is the least-squares fit of the *relative*
-        error of H (about the error in log-magnitude and phase), so the stiffness line, the mass
-        line and the resonance weigh alike. ``mass`` [kg] fixes m (then c and k are fitted).
-    ``delay`` [s]: a known pure delay of the measurement taken out first (H e^(j w delay)): a
-    sampled record of a force held over each period (zero-order hold) lags half a period, 1/(2
-    rate), which otherwise reads as extra damping below the resonance.
+    Over the frequencies in ``band`` [Hz] (default: all) with coherence >= ``min_coherence``.
+    Levy's linear method with the measured |H| as weight: 1/H is linear in (m, c, k), and
+    minimising sum |1 - H (k - m w^2 + j c w)|^2 is the least-squares fit of the *relative*
+    error of H (about the error in log-magnitude and phase), so the stiffness line, the mass
+    line and the resonance weigh alike. ``mass`` [kg] fixes m (then c and k are fitted).
+    ``delay`` [s]: a pure delay of the measurement taken out first (H e^(j w delay)); None
+    fits it, within 0..:data:`MAX_DELAY`, as the one with the smallest residual. A delay left
+    in reads as extra damping below the resonance: a sampled record of a force held over each
+    period (zero-order hold) lags half a period, 1/(2 rate), and a drive adds its own.
 
-        :raises IdentificationError: too few coherent frequencies in the band, or a fit with a
-            parameter <= 0 (the FRF is not a mass-spring-damper).
+    :raises IdentificationError: too few coherent frequencies in the band, or a fit with a
+        parameter <= 0 (the FRF is not a mass-spring-damper).
     """
     owner = "fit_presliding_frf"
     f = frf.frequency
@@ -276,8 +285,24 @@ def fit_presliding_frf(
             f"{min_coherence:g}",
             f"expected at least {needed}",
         )
-    omega = 2.0 * np.pi * f[use]
-    h = frf.response[use] * np.exp(1j * omega * delay)
+    fu, hu = f[use], frf.response[use]
+    if delay is None:
+        delay = _best_delay(fu, hu, mass)
+    m, damping, stiffness, residual = _levy(fu, hu, mass, delay)
+    if not (stiffness > 0.0 and damping > 0.0 and m > 0.0):
+        raise IdentificationError(
+            f"{owner}: fit m = {m:.4g} kg, c = {damping:.4g} N s/m, k = {stiffness:.4g} N/m",
+            "expected all > 0: the FRF does not look like 1/(m s^2 + c s + k) in this band",
+        )
+    return PreslidingFrfFit(m, damping, stiffness, residual, int(fu.size), float(delay))
+
+
+def _levy(
+    f: FloatArray, response: ComplexArray, mass: float | None, delay: float
+) -> tuple[float, float, float, float]:
+    """Levy's fit at one ``delay`` [s]: m, c, k and the RMS relative complex error."""
+    omega = 2.0 * np.pi * f
+    h = response * np.exp(1j * omega * delay)
     # H (k - m w^2 + j c w) = 1: columns for k, c, m (H times d(1/H)/dparameter)
     columns = [h, 1j * omega * h]
     rhs = np.ones_like(h)
@@ -293,12 +318,22 @@ def fit_presliding_frf(
     solution = solution / scale
     stiffness, damping = float(solution[0]), float(solution[1])
     m = float(solution[2]) if mass is None else float(mass)
-    if not (stiffness > 0.0 and damping > 0.0 and m > 0.0):
-        raise IdentificationError(
-            f"{owner}: fit m = {m:.4g} kg, c = {damping:.4g} N s/m, k = {stiffness:.4g} N/m",
-            "expected all > 0: the FRF does not look like 1/(m s^2 + c s + k) in this band",
-        )
-    fit = PreslidingFrfFit(m, damping, stiffness, 0.0, int(np.count_nonzero(use)))
-    model = fit.response(f[use])
+    model = 1.0 / (m * (1j * omega) ** 2 + damping * 1j * omega + stiffness)
     residual = float(np.sqrt(np.mean(np.abs(model - h) ** 2 / np.abs(h) ** 2)))
-    return PreslidingFrfFit(m, damping, stiffness, residual, fit.frequencies_used)
+    return m, damping, stiffness, residual
+
+
+def _best_delay(f: FloatArray, response: ComplexArray, mass: float | None) -> float:
+    """The delay [s] in 0..:data:`MAX_DELAY` whose Levy fit has the smallest residual: the best
+    of a grid of 81, refined by a bounded scalar search between its neighbours."""
+    grid = np.linspace(0.0, MAX_DELAY, 81)
+
+    def cost(d: float) -> float:
+        return _levy(f, response, mass, d)[3]
+
+    best = int(np.argmin([cost(float(d)) for d in grid]))
+    lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
+    found = optimize.minimize_scalar(
+        cost, bounds=(float(lo), float(hi)), method="bounded", options={"xatol": 1e-8}
+    )
+    return float(found.x) if found.fun <= cost(float(grid[best])) else float(grid[best])
