@@ -24,7 +24,10 @@ from hil.control.pid import PD
 from hil.identify.errors import IdentificationError
 from hil.identify.experiments import (
     RAMP_STOP_DISTANCE,
+    Identified,
     Setup,
+    _cap_saturation,
+    _presliding_regime,
     encoder_resolution,
     experiment_trial,
     fit_record,
@@ -169,6 +172,30 @@ def test_a_rate_independent_loop_is_reproduced_and_its_presliding_regime_measure
     measured = result.values["presliding"]["presliding_displacement"]
     assert measured == pytest.approx(truth, rel=0.15), (measured, truth)
     assert result.values["presliding"]["loop_width"] < 0.7 * truth
+
+
+def test_the_presliding_regime_is_at_the_break_away_whichever_fit_the_file_gets() -> None:
+    """The same loop's two Maxwell-slip fits (seed 2 of the rate-independent plant): the least
+    squares leave the last element at 233 N (lowered to the break-away), the construction ends
+    it at the loop's top, 37.2 N in all (raised to it); both files' elements slip together at
+    the break-away and give one presliding displacement, 2 (level - W1 - W2) / k3."""
+    level = 43.176
+    fits = {
+        "least-squares": ([15.62e6, 805390.0, 207866.0], [16.86, 8.956, 233.2]),
+        "construction": ([12.72e6, 818070.0, 210482.0], [16.45, 9.198, 11.52]),
+    }
+    for name, (k, w) in fits.items():
+        result = Identified(
+            "hysteresis", "p", {"presliding": {}}, {"presliding": {}}, {},
+            {"kinds": {"gms": {"gms": {"stiffnesses": k, "saturation_forces": w}}}}, [], None, [],
+        )  # fmt: skip
+        _cap_saturation(result, level, "the break-away", both_ways=True)
+        _presliding_regime(result, level)
+        gms = result.sections["kinds"]["gms"]["gms"]
+        assert math.fsum(gms["saturation_forces"]) == pytest.approx(level), name
+        expected = 2.0 * (level - w[0] - w[1]) / k[2]
+        measured = result.values["presliding"]["presliding_displacement"]
+        assert measured == pytest.approx(expected, rel=1e-9), name
 
 
 def test_stribeck_fit_recovers_table_5_1_with_intervals_that_cover_it() -> None:

@@ -658,7 +658,7 @@ def fit_hysteresis_record(
             "break-away at the loop's rest (without --amplitude a probe measures it)"
         )
     else:
-        _cap_saturation(result, level, f"the break-away {level:.3g} N")
+        _cap_saturation(result, level, f"the break-away {level:.3g} N", both_ways=True)
         _presliding_regime(result, level)
     return result
 
@@ -672,7 +672,9 @@ def _presliding_regime(result: Identified, level: float) -> None:
     figure is the identified model's, not a width measured at the level."""
     gms = result.sections["kinds"]["gms"]["gms"]
     k, w = gms["stiffnesses"], gms["saturation_forces"]
-    reach = max(wi / ki for ki, wi in zip(k, w, strict=True))
+    # a compensator slips element i at W_i / sum W of the Stribeck curve: at the level
+    scale = level / math.fsum(w)
+    reach = scale * max(wi / ki for ki, wi in zip(k, w, strict=True))
     result.values["presliding"]["presliding_displacement"] = 2.0 * reach
     result.intervals["presliding"]["presliding_displacement"] = math.nan
     result.notes.append(
@@ -945,21 +947,31 @@ def _hysteresis_amplitude(
     return replace(setup, options={**setup.options, "amplitude": amplitude}), path, mean
 
 
-def _cap_saturation(result: Identified, level: float, what: str) -> None:
+def _cap_saturation(
+    result: Identified, level: float, what: str, *, both_ways: bool = False
+) -> None:
     """A loop below break-away bounds the last element's saturation force only from below;
     the file's elements are made to slip together at ``level`` [N] (``what`` it is, for the
     note; sum W = level, the last element taking what is left), if the fit put them above
-    it. (A compensator's GMS slips element i at W_i / sum W of the Stribeck curve: an element
-    left at hundreds of newtons takes most of the presliding and spoils it.)"""
+    it, or (``both_ways``: ``level`` is a measured break-away) below it: a last element that
+    saturates at the loop's top (the construction's) is then raised, which leaves the loop
+    unchanged. (A compensator's GMS slips element i at W_i / sum W of the Stribeck curve: an
+    element left at hundreds of newtons takes most of the presliding and spoils it.)"""
     gms = result.sections.get("kinds", {}).get("gms", {}).get("gms")
     if gms is None or not math.isfinite(level):
         return
     w = list(gms["saturation_forces"])
     rest = level - math.fsum(w[:-1])
-    if math.fsum(w) > level and rest > 0.0:
+    total = math.fsum(w)
+    if (total > level or (both_ways and total < level)) and rest > 0.0:
+        where = (
+            "beyond the loop (it does not slip in it)"
+            if total > level
+            else "short of it (the elements slipped together below it)"
+        )
         result.notes.append(
-            f"gms: the last element's W {w[-1]:.3g} N is beyond the loop (it does not slip in "
-            f"it): set to {rest:.3g} N so that all slip at {what}"
+            f"gms: the last element's W {w[-1]:.3g} N is {where}: set to {rest:.3g} N so "
+            f"that all slip at {what}"
         )
         w[-1] = rest
         gms["saturation_forces"] = w
