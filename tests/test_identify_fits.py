@@ -267,6 +267,15 @@ def test_fit_presliding_frf_fits_the_measurement_delay() -> None:
     assert fit.stiffness == pytest.approx(k, rel=0.02)
     ignored = fit_presliding_frf(frf, band=(1.0, 300.0))
     assert abs(ignored.damping / c - 1.0) > 0.2
+    more = 0.37e-3  # s: 2.5 cycles and this lie between the search grid's points (50 us apart)
+    late = np.exp(-2j * np.pi * frf.frequency * more)
+    shifted = Frf(frf.frequency, frf.response * late, frf.coherence)
+    refined = fit_presliding_frf(shifted, band=(1.0, 300.0), delay=None)
+    assert refined.delay == pytest.approx(fit.delay + more, abs=1e-6)
+    assert refined.damping == pytest.approx(fit.damping, rel=0.005)
+    band = (shifted.frequency >= 1.0) & (shifted.frequency <= 300.0)
+    ratio = refined.measured_response(shifted.frequency[band]) / shifted.response[band]
+    assert np.allclose(ratio, 1.0, atol=0.05)  # the model drawn over the measurement, delayed
 
 
 MASS, VISCOUS, COULOMB, OFFSET = 22.0, 150.0, 33.0, 2.0  # kg, N s/m, N, N

@@ -707,7 +707,13 @@ def _longest_part(record: Record) -> slice:
 def fit_frf_record(record: Record, plant: str) -> Identified:
     """The closed-loop FRF (a chirp added to a closed loop) or the presliding FRF (a chirp with
     the feedback off: the excitation's ``open_loop``, or an open-loop controller)."""
-    from hil.identify.frf_fit import closed_loop_plant, estimate_frf, fit_presliding_frf, resonances
+    from hil.identify.frf_fit import (
+        MAX_DELAY,
+        closed_loop_plant,
+        estimate_frf,
+        fit_presliding_frf,
+        resonances,
+    )
 
     values: dict[str, dict[str, float]] = {}
     sections: dict[str, Any] = {}
@@ -729,6 +735,9 @@ def fit_frf_record(record: Record, plant: str) -> Identified:
                  "sigma2 v is part of it)",
                  f"over the chirp's band with the measurement's delay fitted: "
                  f"{fit.delay * 1e3:.3g} ms"]  # fmt: skip
+        if not 0.0 < fit.delay < MAX_DELAY:
+            notes.append(f"the fitted delay is at the search's bound (0-{MAX_DELAY * 1e3:g} "
+                         "ms): the delay may lie beyond it, the damping with it")  # fmt: skip
     else:
         w = _longest_part(record)
         loop = closed_loop_plant(record.u_extra[w], record.u_sent[w], record.error[w], record.rate)

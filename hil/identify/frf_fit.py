@@ -240,6 +240,12 @@ class PreslidingFrfFit:
         s = 2j * np.pi * np.asarray(frequency, dtype=float)
         return np.asarray(1.0 / (self.mass * s**2 + self.damping * s + self.stiffness))
 
+    def measured_response(self, frequency: ArrayLike) -> ComplexArray:
+        """The model as the measurement sees it, with the delay: H(j 2 pi f) e^(-j 2 pi f delay)
+        [m/N] at ``frequency`` [Hz]."""
+        f = np.asarray(frequency, dtype=float)
+        return np.asarray(self.response(f) * np.exp(-2j * np.pi * f * self.delay))
+
 
 MAX_DELAY = 4e-3
 """s: the longest measurement delay :func:`fit_presliding_frf` looks for (10 cycles at 2500 Hz:
@@ -291,7 +297,8 @@ def fit_presliding_frf(
     m, damping, stiffness, residual = _levy(fu, hu, mass, delay)
     if not (stiffness > 0.0 and damping > 0.0 and m > 0.0):
         raise IdentificationError(
-            f"{owner}: fit m = {m:.4g} kg, c = {damping:.4g} N s/m, k = {stiffness:.4g} N/m",
+            f"{owner}: fit m = {m:.4g} kg, c = {damping:.4g} N s/m, k = {stiffness:.4g} N/m, "
+            f"delay {delay * 1e3:.3g} ms",
             "expected all > 0: the FRF does not look like 1/(m s^2 + c s + k) in this band",
         )
     return PreslidingFrfFit(m, damping, stiffness, residual, int(fu.size), float(delay))

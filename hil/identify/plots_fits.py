@@ -64,10 +64,10 @@ def plot_frf(
     phase.semilogx(f, frf.phase_deg(), color=style.colour(0), lw=1.0)
     coherence.semilogx(f, frf.coherence, color=style.colour(0), lw=1.0)
     if model is not None:
-        h = model.response(f)
+        h = model.measured_response(f)
         label = (
             f"1/(m s² + c s + k): m {model.mass:.3g} kg, c {model.damping:.3g} N s/m, "
-            f"k {model.stiffness:.3g} N/m"
+            f"k {model.stiffness:.3g} N/m, delay {model.delay * 1e3:.3g} ms"
         )
         magnitude.semilogx(f, 20 * np.log10(np.abs(h)), color=style.colour(1), lw=1.2, label=label)
         phase.semilogx(f, np.degrees(np.unwrap(np.angle(h))), color=style.colour(1), lw=1.2)
