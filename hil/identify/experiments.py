@@ -735,7 +735,7 @@ def fit_frf_record(record: Record, plant: str) -> Identified:
                  "sigma2 v is part of it)",
                  f"over the chirp's band with the measurement's delay fitted: "
                  f"{fit.delay * 1e3:.3g} ms"]  # fmt: skip
-        if not 0.0 < fit.delay < MAX_DELAY:
+        if not 1e-6 < fit.delay < MAX_DELAY - 1e-6:  # s: within 1 us of a bound
             notes.append(f"the fitted delay is at the search's bound (0-{MAX_DELAY * 1e3:g} "
                          "ms): the delay may lie beyond it, the damping with it")  # fmt: skip
     else:
