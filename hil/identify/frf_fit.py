@@ -268,9 +268,11 @@ def fit_presliding_frf(
     error of H (about the error in log-magnitude and phase), so the stiffness line, the mass
     line and the resonance weigh alike. ``mass`` [kg] fixes m (then c and k are fitted).
     ``delay`` [s]: a pure delay of the measurement taken out first (H e^(j w delay)); None
-    fits it, within 0..:data:`MAX_DELAY`, as the one with the smallest residual. A delay left
-    in reads as extra damping below the resonance: a sampled record of a force held over each
-    period (zero-order hold) lags half a period, 1/(2 rate), and a drive adds its own.
+    fits it, within 0..:data:`MAX_DELAY`, as the one with the smallest residual (identifiable
+    when the band spans the resonance and above it; below it a delay and the damping look
+    alike). A delay left in biases the damping (low over the resonance, high below it): a
+    sampled record of a force held over each period (zero-order hold) lags half a period,
+    1/(2 rate), and a drive adds its own.
 
     :raises IdentificationError: too few coherent frequencies in the band, or a fit with a
         parameter <= 0 (the FRF is not a mass-spring-damper).
