@@ -32,6 +32,7 @@ from hil.identify.experiments import (
     experiment_trial,
     fit_record,
     identify,
+    read_record,
     record_of,
     resolution_from_frames,
 )
@@ -172,6 +173,10 @@ def test_a_rate_independent_loop_is_reproduced_and_its_presliding_regime_measure
     measured = result.values["presliding"]["presliding_displacement"]
     assert measured == pytest.approx(truth, rel=0.15), (measured, truth)
     assert result.values["presliding"]["loop_width"] < 0.7 * truth
+    # fitted again from the recording, the probe's recording beside it gives the level
+    again = fit_record("hysteresis", read_record(tmp_path / "loop.mcap"), "hapticmaster-z")
+    assert again.values["presliding"]["presliding_displacement"] == measured
+    assert tmp_path / "loop-breakaway.mcap" in again.recordings
 
 
 def test_the_presliding_regime_is_at_the_break_away_whichever_fit_the_file_gets() -> None:

@@ -828,7 +828,7 @@ def fit_record(experiment: str, record: Record, plant: str) -> Identified:
     if experiment == "breakaway":
         return fit_breakaway_record(record, plant)
     if experiment == "hysteresis":
-        return fit_hysteresis_record(record, plant)
+        return _fit_hysteresis_with_probe(record, plant)
     if experiment == "frf":
         return fit_frf_record(record, plant)
     if experiment == "rigid-body":
@@ -936,21 +936,51 @@ def identify(
     return merge_results(result, second_fit)
 
 
+def probe_beside(loop: Path) -> Path:
+    """Where a presliding loop's break-away probe is recorded: beside it, ``-breakaway``."""
+    return loop.with_name(f"{loop.stem}-breakaway{loop.suffix}")
+
+
+def _probe_forces(path: Path) -> list[float]:
+    """The break-away forces [N, absolute] of a probe's recording, each ramp's.
+
+    :raises IdentificationError: naming the file, if it is no break-away recording.
+    """
+    from hil.identify.breakaway_fit import fit_breakaway
+
+    record = read_record(path)
+    check_record("breakaway", record)
+    try:
+        fit = fit_breakaway(record.t, record.position, record.u_sent, record.u_extra)
+    except IdentificationError as err:
+        raise IdentificationError(f"{path}: {err.what}", err.expected) from None
+    return [abs(r.force) for r in fit.ramps]
+
+
+def _fit_hysteresis_with_probe(record: Record, plant: str) -> Identified:
+    """A recorded loop's fits, its elements' level the break-away of the probe recorded
+    beside it (:func:`probe_beside`, as :func:`identify` writes it), if there is one."""
+    probe = probe_beside(record.path)
+    if not probe.is_file():
+        return fit_hysteresis_record(record, plant)
+    level = float(np.mean(_probe_forces(probe)))
+    result = fit_hysteresis_record(record, plant, level=level)
+    result.notes.append(f"the break-away {level:.3g} N: the probe's recording beside it ({probe})")
+    result.recordings.append(probe)
+    return result
+
+
 def _hysteresis_amplitude(
     setup: Setup, engine: str, output: Path | None, overwrite: bool, bus_config: Any,
     stop: StopSignal | None,
 ) -> tuple[Setup, Path, float]:  # fmt: skip
     """The setup with the loop's amplitude by the rule of :data:`HYSTERESIS_FRACTION`, the
     break-away probe's recording and its mean break-away force [N]."""
-    from hil.identify.breakaway_fit import fit_breakaway
-
     spec = experiment_trial("hysteresis-probe", setup)
-    target = None if output is None else output.with_name(f"{output.stem}-breakaway{output.suffix}")
+    target = None if output is None else probe_beside(output)
     path = run_trial_recorded(spec, target, engine=engine, overwrite=overwrite,
                               bus_config=bus_config, stop=stop)  # fmt: skip
-    record = read_record(path)
-    fit = fit_breakaway(record.t, record.position, record.u_sent, record.u_extra)
-    forces = [abs(r.force) for r in fit.ramps]
+    forces = _probe_forces(path)
     amplitude = HYSTERESIS_FRACTION * min(forces)
     mean = float(np.mean(forces))
     return replace(setup, options={**setup.options, "amplitude": amplitude}), path, mean
