@@ -8,7 +8,10 @@
   the next SYNC) and 254/255 (applied on reception) for RPDOs. TPDOs answer a remote request
   only when bit 30 of their COB-ID is clear.
 
-Mapping is byte-granular: each entry maps one whole object (its own bit length).
+Mapping is byte-granular: each entry maps one whole object (its own bit length), or is a dummy
+(CiA 301: a static data type 0x0002-0x0007, sub-index 0, its length) that the EDS's
+[DummyUsage] allows: bytes an RPDO's decoding skips and a TPDO sends as zeros. A dummy the EDS
+does not allow cannot be mapped (0x06040041).
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ from protocols.abort_codes import AbortCode
 from protocols.codec import (
     MappedObject,
     PdoMapping,
+    carried,
+    dummy_object,
+    is_dummy_index,
     mapping_length,
     pack_pdo,
     pdo_struct,
@@ -100,9 +106,10 @@ def pdo_of_index(index: int) -> tuple[Direction, int, bool] | None:
 class PdoConfig:
     """One PDO as its communication and mapping objects configure it.
 
-    ``length`` [bytes], ``synchronous``, ``keys`` (the mapped (index, subindex) pairs) and
-    ``layout`` (their ``struct`` format, None unless all are fixed-size integers) follow from
-    the rest and are worked out once: they are the hot path of every cycle.
+    ``length`` [bytes], ``synchronous``, ``keys`` (the mapped (index, subindex) pairs that
+    carry a value: no dummy) and ``layout`` (the mapping's ``struct`` format, dummies as pad
+    bytes, None unless all are fixed-size integers) follow from the rest and are worked out
+    once: they are the hot path of every cycle.
     """
 
     direction: Direction
@@ -123,7 +130,7 @@ class PdoConfig:
         derived = {
             "length": mapping_length(self.mapping),
             "synchronous": self.transmission_type <= 240,
-            "keys": tuple((obj.index, obj.subindex) for obj in self.mapping),
+            "keys": tuple((obj.index, obj.subindex) for obj in carried(self.mapping)),
             "layout": _layout(self.mapping),
         }
         for name, value in derived.items():
@@ -131,8 +138,12 @@ class PdoConfig:
 
 
 def decode_entry(store: ObjectStore, value: int) -> MappedObject | None:
-    """The mapped object a mapping entry value names, or None if it cannot be resolved."""
+    """The mapped object a mapping entry value names (a dummy: if [DummyUsage] allows it), or
+    None if it cannot be resolved."""
     index, subindex, bits = value >> 16, (value >> 8) & 0xFF, value & 0xFF
+    if is_dummy_index(index):
+        allowed = subindex == 0 and store.od.allows_dummy(index)
+        return dummy_object(index, bits) if allowed else None
     if (index, subindex) not in store.od:
         return None
     entry = store.od.entry(index, subindex)
@@ -221,6 +232,8 @@ def _check_mappable(store: ObjectStore, direction: Direction, at: ObjectEntry, v
     obj = decode_entry(store, value)
     if obj is None:
         raise SdoAbortError(AbortCode.OBJECT_CANNOT_BE_MAPPED, at.index, at.subindex)
+    if obj.is_dummy:
+        return  # mappable either way: nothing is read or written
     target = store.od.entry(obj.index, obj.subindex)
     usable = target.access.writable if direction is Direction.RECEIVE else target.access.readable
     if not (target.pdo_mappable and usable):

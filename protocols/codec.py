@@ -480,9 +480,22 @@ def decode_sdo_response(data: bytes) -> SdoResponse:
 # -- PDO --------------------------------------------------------------------------------------
 
 
+DUMMY_INDICES = range(0x0001, 0x0008)
+"""CiA 301: the static data types BOOLEAN 0x0001 ... UNSIGNED32 0x0007 may be mapped (sub-index
+0, the type's length) as dummy entries: bytes of a PDO that the receiver ignores, where the EDS's
+[DummyUsage] allows them (``DummyNNNN=1``)."""
+
+
+def is_dummy_index(index: int) -> bool:
+    """True if a mapping entry of ``index`` is a dummy (a static data type 0x0001-0x0007)."""
+    return index in DUMMY_INDICES
+
+
 @dataclass(frozen=True)
 class MappedObject:
-    """One PDO mapping entry: the object, its bit length (a whole number of bytes) and type."""
+    """One PDO mapping entry: the object, its bit length (a whole number of bytes) and type;
+    a dummy entry (:func:`dummy_object`) carries no value, its bytes are zeros when sent and
+    skipped when received."""
 
     index: int
     subindex: int
@@ -494,22 +507,49 @@ class MappedObject:
         """The UNSIGNED32 mapping-entry value: index << 16 | subindex << 8 | bit length."""
         return (self.index << 16) | (self.subindex << 8) | self.bit_length
 
+    @property
+    def is_dummy(self) -> bool:
+        """True for a dummy entry (a static data type's index): bytes that carry no value."""
+        return is_dummy_index(self.index)
+
 
 PdoMapping = tuple[MappedObject, ...]
 
 
+def dummy_object(index: int, bit_length: int) -> MappedObject | None:
+    """The dummy entry ``index`` (a static data type 0x0002-0x0007) of ``bit_length`` as a
+    mapped object, None if it is none the bench can map: another index, a length other than
+    its data type's, or BOOLEAN 0x0001 (1 bit: no whole byte)."""
+    if not is_dummy_index(index) or index == DataType.BOOLEAN:
+        return None
+    data_type = DataType(index)
+    if data_type.bits != bit_length:
+        return None
+    return MappedObject(index, 0, bit_length, data_type)
+
+
 def mapping_length(mapping: PdoMapping) -> int:
-    """Data length [bytes] of a PDO with this mapping."""
+    """Data length [bytes] of a PDO with this mapping (its dummy entries included)."""
     return sum(obj.bit_length for obj in mapping) // 8
 
 
+def carried(mapping: PdoMapping) -> PdoMapping:
+    """The entries of ``mapping`` that carry a value (all but the dummies), in order: what
+    :func:`pack_pdo` takes and :func:`unpack_pdo` gives one value for."""
+    return tuple(obj for obj in mapping if not obj.is_dummy)
+
+
 def pack_pdo(mapping: PdoMapping, values: Sequence[Value]) -> bytes:
-    """PDO data for ``values``, one per mapped object, in mapping order (each must suit its
-    object's data type: EncodeError otherwise)."""
-    if len(values) != len(mapping):
-        raise EncodeError(f"mapping has {len(mapping)} objects, got {len(values)} values")
+    """PDO data for ``values``, one per object that carries a value (:func:`carried`), in
+    mapping order (each must suit its object's data type: EncodeError otherwise); zeros in the
+    dummy entries."""
+    objects = carried(mapping)
+    if len(values) != len(objects):
+        raise EncodeError(f"mapping has {len(objects)} objects, got {len(values)} values")
+    given = iter(values)
     data = b"".join(
-        encode_value(obj.data_type, value) for obj, value in zip(mapping, values, strict=True)
+        bytes(obj.bit_length // 8) if obj.is_dummy else encode_value(obj.data_type, next(given))
+        for obj in mapping
     )
     if len(data) > 8:
         raise EncodeError(f"PDO data is {len(data)} bytes, more than 8")
@@ -517,7 +557,8 @@ def pack_pdo(mapping: PdoMapping, values: Sequence[Value]) -> bytes:
 
 
 def unpack_pdo(mapping: PdoMapping, data: bytes) -> tuple[int, ...]:
-    """Integer values of the mapped objects; the data length must match the mapping exactly."""
+    """Integer values of the mapped objects that carry one (dummy entries skipped); the data
+    length must match the mapping exactly."""
     expected = mapping_length(mapping)
     if len(data) != expected:
         raise DecodeError(f"PDO needs {expected} bytes, got {len(data)}")
@@ -525,9 +566,10 @@ def unpack_pdo(mapping: PdoMapping, data: bytes) -> tuple[int, ...]:
     offset = 0
     for obj in mapping:
         size = obj.bit_length // 8
-        value = decode_value(obj.data_type, data[offset : offset + size])
-        assert isinstance(value, int)
-        values.append(value)
+        if not obj.is_dummy:
+            value = decode_value(obj.data_type, data[offset : offset + size])
+            assert isinstance(value, int)
+            values.append(value)
         offset += size
     return tuple(values)
 
@@ -540,9 +582,13 @@ _STRUCT_CODES = {
 
 def pdo_struct(mapping: PdoMapping) -> struct.Struct:
     """A little-endian struct for a mapping of 1, 2, 4 or 8-byte integers (a fast path of
-    :func:`unpack_pdo` for fixed mappings); EncodeError for other sizes."""
+    :func:`pack_pdo` and :func:`unpack_pdo` for fixed mappings: a dummy entry is pad bytes,
+    zeros when packed, no value when unpacked); EncodeError for other sizes."""
     codes = []
     for obj in mapping:
+        if obj.is_dummy:
+            codes.append(f"{obj.bit_length // 8}x")
+            continue
         code = _STRUCT_CODES.get((obj.bit_length // 8, obj.data_type.is_signed))
         if code is None or not obj.data_type.is_integral or obj.data_type is DataType.BOOLEAN:
             raise EncodeError(f"0x{obj.index:04X}:{obj.subindex:02X} has no fixed struct layout")

@@ -27,7 +27,7 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from kernel.errors import ConfigError
-from protocols.codec import check_node_id
+from protocols.codec import check_node_id, is_dummy_index
 from protocols.datatypes import DataType, Value
 from protocols.errors import DecodeError
 
@@ -143,11 +143,13 @@ class ObjectEntry:
 @dataclass(frozen=True)
 class ObjectDictionary:
     """All entries of an EDS for one node id, keyed by (index, subindex); ``unsupported``: the
-    entries of a foreign EDS left out for their data type (``0xIIII:SS``)."""
+    entries of a foreign EDS left out for their data type (``0xIIII:SS``); ``dummies``: the
+    static data types (0x0001-0x0007) its [DummyUsage] allows as dummy PDO mapping entries."""
 
     node_id: int
     entries: Mapping[tuple[int, int], ObjectEntry]
     unsupported: tuple[str, ...] = ()
+    dummies: frozenset[int] = frozenset()
 
     def __contains__(self, key: object) -> bool:
         return key in self.entries
@@ -163,6 +165,10 @@ class ObjectDictionary:
     def indices(self) -> frozenset[int]:
         """Every index present."""
         return frozenset(index for index, _ in self.entries)
+
+    def allows_dummy(self, index: int) -> bool:
+        """True if the EDS's [DummyUsage] lets a PDO map data type ``index`` as a dummy."""
+        return index in self.dummies
 
     def entry(self, index: int, subindex: int) -> ObjectEntry:
         """The entry at ``index:subindex``; KeyError if absent."""
@@ -232,7 +238,12 @@ def load(node_id: int, eds: Path | None = None) -> ObjectDictionary:
     source = EDS_NAME if eds is None else eds.name
     entries: dict[tuple[int, int], ObjectEntry] = {}
     unsupported: list[str] = []
+    # canopen's parser makes each data type [DummyUsage] allows (DummyNNNN=1) an object at its
+    # index: a dummy for PDO mappings, no value to serve
+    dummies = frozenset(index for index in parsed if is_dummy_index(index))
     for index in parsed:
+        if index in dummies:
+            continue
         for var in _variables(parsed[index]):
             try:
                 entry = _entry(var, source)
@@ -242,7 +253,7 @@ def load(node_id: int, eds: Path | None = None) -> ObjectDictionary:
                 unsupported.append(f"0x{var.index:04X}:{var.subindex:02X}")
                 continue
             entries[(entry.index, entry.subindex)] = entry
-    return ObjectDictionary(node_id, MappingProxyType(entries), tuple(unsupported))
+    return ObjectDictionary(node_id, MappingProxyType(entries), tuple(unsupported), dummies)
 
 
 def _variables(

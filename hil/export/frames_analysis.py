@@ -30,7 +30,7 @@ from hil.recording.pdo_decoder import FrameDecoder
 from hil.recording.reader import LOG_TIME
 from hil.recording.schemas import FRAMES_TOPIC, PDO_TOPIC, Record
 from protocols import codec, od
-from protocols.codec import MappedObject, PdoMapping
+from protocols.codec import MappedObject, PdoMapping, dummy_object
 from protocols.od import Index
 
 __all__ = ["NOT_FROM_FRAMES", "FeedbackSummary", "FramesReport", "analyze_can_log", "format_frames"]
@@ -97,8 +97,8 @@ class FramesReport:
 
 def mappings_from_sdo(values: dict[tuple[int, int], int], node_id: int) -> dict[int, PdoMapping]:
     """The PDOs the SDO downloads of a log configured (the last value written to each entry,
-    as a master leaves them), typed by the shipped dictionary; COB-ID -> mapping, the valid
-    PDOs only."""
+    as a master leaves them), typed by the shipped dictionary (a dummy entry as the bytes it
+    skips); COB-ID -> mapping, the valid PDOs only."""
     dictionary = od.load(node_id)
     found: dict[int, PdoMapping] = {}
     for _kind, com_base, map_base in _PDO_BASES:
@@ -114,6 +114,10 @@ def mappings_from_sdo(values: dict[tuple[int, int], int], node_id: int) -> dict[
             for entry in entries:
                 assert entry is not None
                 index, sub, bits = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
+                dummy = dummy_object(index, bits) if sub == 0 else None
+                if dummy is not None:  # bytes that carry nothing: skipped when decoded
+                    mapping.append(dummy)
+                    continue
                 if (index, sub) not in dictionary:
                     break
                 mapping.append(

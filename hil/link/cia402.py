@@ -136,13 +136,14 @@ class CiA402Link(DriveLink):
             if description is None:
                 raise
             raise ConfigError(str(description.eds), err.key, err.expected) from None
-        # per cyclic RPDO: COB-ID, mapping, what each object carries (_TORQUE, _MODE or the
-        # controlword) and the struct of the mapping (the hot path of send_force)
+        # per cyclic RPDO: COB-ID, mapping, what each object that carries a value carries
+        # (_TORQUE, _MODE or the controlword) and the struct of the mapping, its dummy entries
+        # pad bytes (the hot path of send_force)
         self._rpdo_layouts = [
             (
                 codec.cob_id(_RPDO_FUNCTIONS[spec.number], self.node_id),
                 self._mappings[spec],
-                tuple(_rpdo_value_kind(obj) for obj in spec.objects),
+                tuple(_rpdo_value_kind(obj) for obj in codec.carried(self._mappings[spec])),
                 codec.pdo_struct(self._mappings[spec]),
             )
             for spec in plan.rpdos
@@ -560,13 +561,16 @@ class CiA402Link(DriveLink):
 
     # -- received frames ------------------------------------------------------------------
     def _decoder(self, spec: PdoSpec) -> Callable[[bytes], None]:
-        """A decoder for one TPDO of the plan: one struct unpack, then each value scaled to SI
-        by the factors of :class:`DriveScaling` (the hot path of every cycle)."""
+        """A decoder for one TPDO of the plan: one struct unpack (dummy entries skipped as pad
+        bytes), then each value scaled to SI by the factors of :class:`DriveScaling` (the hot
+        path of every cycle)."""
         scaling = self._require_connected()
-        layout = codec.pdo_struct(self._mappings[spec])
+        mapping = self._mappings[spec]
+        layout = codec.pdo_struct(mapping)
         to_metres, to_metres_per_s, to_newtons = scaling.feedback_factors()
         setters: list[Callable[[int], None]] = []
-        for obj in spec.objects:
+        for mapped in codec.carried(mapping):
+            obj = PdoObject(mapped.index, mapped.subindex)
             if obj == POSITION_ACTUAL:
                 setters.append(lambda v: setattr(self, "_position", v * to_metres))
             elif obj == VELOCITY_ACTUAL:
@@ -630,11 +634,12 @@ _TORQUE, _MODE, _CONTROLWORD = "torque", "mode", "controlword"
 _CST = int(OperationMode.CYCLIC_SYNCHRONOUS_TORQUE)
 
 
-def _rpdo_value_kind(obj: PdoObject) -> str:
+def _rpdo_value_kind(obj: codec.MappedObject) -> str:
     """What the link puts into an RPDO's object every cycle."""
-    if obj == TARGET_TORQUE:
+    address = PdoObject(obj.index, obj.subindex)
+    if address == TARGET_TORQUE:
         return _TORQUE
-    if obj == MODES_OF_OPERATION:
+    if address == MODES_OF_OPERATION:
         return _MODE
     return _CONTROLWORD
 

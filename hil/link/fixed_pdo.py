@@ -6,6 +6,11 @@ STANDARD` or ``COMPACT``. The link then uses the PDOs the drive has (those valid
 with their mapping) if they carry what the bench needs (:data:`NEEDED_TPDO`, :data:`NEEDED_RPDO`)
 and the RPDOs nothing the link cannot fill; it refuses with what is missing otherwise. A PDO's
 transmission type becomes synchronous (1) where the EDS lets it be written.
+
+A fixed mapping may pad with dummy entries (CiA 301: a static data type 0x0002-0x0007,
+sub-index 0, its length, e.g. 0x00060010 for 16 bits) where the EDS's [DummyUsage] allows
+them: the link sends zeros there in an RPDO and skips them in a TPDO. Every entry's length must
+be its object's (or data type's).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from hil.link.pdo_plan import (
     PdoSpec,
 )
 from kernel.errors import ConfigError
+from protocols.codec import dummy_object, is_dummy_index
 from protocols.od import Index, ObjectDictionary
 
 __all__ = [
@@ -73,8 +79,11 @@ def mapping_is_fixed(dictionary: ObjectDictionary) -> bool:
     return bool(counts) and not any(dictionary.entry(*key).access.writable for key in counts)
 
 
-def _specs(dictionary: ObjectDictionary, com_base: int, map_base: int) -> list[PdoSpec]:
-    """The valid PDOs of one direction as the EDS defines them."""
+def _specs(
+    dictionary: ObjectDictionary, direction: str, com_base: int, map_base: int, source: str
+) -> list[PdoSpec]:
+    """The valid PDOs of one direction as the EDS defines them, each entry checked
+    (:func:`_mapped`)."""
     specs = []
     for n in range(1, 5):
         com, mapping = com_base + n - 1, map_base + n - 1
@@ -85,7 +94,9 @@ def _specs(dictionary: ObjectDictionary, com_base: int, map_base: int) -> list[P
         objects = []
         for sub in range(1, count + 1):
             entry = _default(dictionary, mapping, sub) or 0
-            objects.append(PdoObject(entry >> 16, (entry >> 8) & 0xFF))
+            objects.append(
+                _mapped(dictionary, entry, source, f"{direction}{n} mapping entry {sub}")
+            )
         kind = _default(dictionary, com, 2)
         writable = (com, 2) in dictionary and dictionary.entry(com, 2).access.writable
         transmission = SYNCHRONOUS if writable or kind is None else kind
@@ -93,13 +104,40 @@ def _specs(dictionary: ObjectDictionary, com_base: int, map_base: int) -> list[P
     return specs
 
 
+def _mapped(dictionary: ObjectDictionary, entry: int, source: str, key: str) -> PdoObject:
+    """The object a mapping entry names, its length the one its data type has; a dummy entry
+    (a static data type, CiA 301) only where the EDS's [DummyUsage] allows it.
+
+    :raises ConfigError: naming ``source`` (the EDS), ``key`` (the PDO and entry) and why."""
+    index, sub, bits = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
+    shown = f"0x{entry:08X}"
+    if is_dummy_index(index):
+        if dummy_object(index, bits) is None or sub != 0:
+            raise ConfigError(
+                source, key, f"a dummy of a whole-byte data type 0x0002-0x0007, sub-index 0 and "
+                f"its length (0x00060010: 16 bits); it maps {shown}",
+            )  # fmt: skip
+        if not dictionary.allows_dummy(index):
+            raise ConfigError(
+                source, key, f"a dummy the EDS's [DummyUsage] allows; it maps {shown} and "
+                f"Dummy{index:04X} is not 1",
+            )  # fmt: skip
+    elif (index, sub) in dictionary:
+        length = dictionary.entry(index, sub).data_type.bits
+        if length != bits:
+            raise ConfigError(
+                source, key, f"the object's own length ({length} bits); it maps {shown}"
+            )
+    return PdoObject(index, sub)
+
+
 def fixed_plan(dictionary: ObjectDictionary, source: str) -> PdoPlan:
     """The drive's own PDOs as a plan, checked to carry what the bench needs.
 
     :raises ConfigError: naming ``source`` (the EDS) and what the fixed mapping lacks.
     """
-    rpdos = _specs(dictionary, Index.RPDO1_COMMUNICATION, Index.RPDO1_MAPPING)
-    tpdos = _specs(dictionary, Index.TPDO1_COMMUNICATION, Index.TPDO1_MAPPING)
+    rpdos = _specs(dictionary, "RPDO", Index.RPDO1_COMMUNICATION, Index.RPDO1_MAPPING, source)
+    tpdos = _specs(dictionary, "TPDO", Index.TPDO1_COMMUNICATION, Index.TPDO1_MAPPING, source)
     plan = PdoPlan("fixed", tuple(rpdos), tuple(tpdos))
     sent = {obj for p in tpdos for obj in p.objects}
     received = {obj for p in rpdos for obj in p.objects}
@@ -112,12 +150,15 @@ def fixed_plan(dictionary: ObjectDictionary, source: str) -> PdoPlan:
             + ", ".join(missing),
         )  # fmt: skip
     for spec in rpdos:
-        foreign = [o for o in spec.objects if o not in RPDO_FILLABLE]
+        foreign = [
+            o for o in spec.objects if o not in RPDO_FILLABLE and not is_dummy_index(o.index)
+        ]
         if foreign:
             where = ", ".join(f"0x{o.index:04X}:{o.subindex:02X}" for o in foreign)
             raise ConfigError(
                 source, f"RPDO{spec.number} mapping",
-                f"objects the bench can fill (controlword, target torque, mode); it maps {where}",
+                f"objects the bench can fill (controlword, target torque, mode, dummies); it "
+                f"maps {where}",
             )  # fmt: skip
     for spec in tpdos:
         carries = [o for o in (POSITION_ACTUAL, VELOCITY_ACTUAL) if o in spec.objects]

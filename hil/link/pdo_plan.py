@@ -21,6 +21,7 @@ from hil.bus.load import BusLoad, FrameSpec, check_bus_load, cycle_load
 from kernel.errors import ConfigError
 from protocols import codec, od
 from protocols.codec import MappedObject, PdoMapping, mapping_length
+from protocols.datatypes import DataType
 from protocols.od import Index, ObjectDictionary
 
 SYNCHRONOUS = 1  # transmission type: every SYNC
@@ -48,11 +49,21 @@ ERROR_CODE = PdoObject(Index.ERROR_CODE)
 
 
 def mapped_object(dictionary: ObjectDictionary, obj: PdoObject) -> MappedObject:
-    """``obj`` as a mapping entry: bit length and data type from its dictionary entry.
+    """``obj`` as a mapping entry: bit length and data type from its dictionary entry (of a
+    dummy, a static data type's index: its data type's, if the EDS's [DummyUsage] allows it).
 
     ConfigError if the dictionary lacks it, or it is not PDO-mappable or of variable length."""
     where = f"0x{obj.index:04X}:{obj.subindex:02X}"
     source = f"node {dictionary.node_id} object dictionary"
+    if codec.is_dummy_index(obj.index):
+        dummy = codec.dummy_object(obj.index, DataType(obj.index).bits or 0)
+        if dummy is None or obj.subindex != 0:
+            raise ConfigError(source, where, "a dummy of whole bytes (0x0002-0x0007, sub 0)")
+        if not dictionary.allows_dummy(obj.index):
+            raise ConfigError(
+                source, where, f"a dummy the EDS's [DummyUsage] allows (Dummy{obj.index:04X}=0)"
+            )
+        return dummy
     if (obj.index, obj.subindex) not in dictionary:
         raise ConfigError(source, where, "an object to map into a PDO; there is none")
     entry = dictionary.entry(obj.index, obj.subindex)

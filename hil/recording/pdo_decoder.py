@@ -204,9 +204,10 @@ class FrameDecoder:
 
 
 def _layout(mapping: PdoMapping) -> tuple[struct.Struct, tuple[str, ...], int]:
-    """A PDO's unpacking: its struct, the signal of each mapped object ("" for none) and where
-    the statusword is (-1 if it is not mapped)."""
-    names = tuple(_SIGNALS.get(o.index, "") for o in mapping)
+    """A PDO's unpacking: its struct (dummy entries skipped as pad bytes), the signal of each
+    mapped object that carries a value ("" for none) and where the statusword is (-1 if it is
+    not mapped)."""
+    names = tuple(_SIGNALS.get(o.index, "") for o in codec.carried(mapping))
     at_statusword = names.index("statusword") if "statusword" in names else -1
     return codec.pdo_struct(mapping), names, at_statusword
 
