@@ -229,7 +229,8 @@ def load(node_id: int, eds: Path | None = None) -> ObjectDictionary:
     """An EDS as typed entries, defaults resolved for ``node_id`` (1..127): the shipped one,
     or the file ``eds``, a real drive's own. The shipped EDS uses only the data types of
     :class:`~protocols.datatypes.DataType`; of another, the entries of other types (REAL32,
-    say) are left out and listed in :attr:`ObjectDictionary.unsupported`.
+    say) are left out and listed in :attr:`ObjectDictionary.unsupported`. The data types its
+    [DummyUsage] allows as PDO dummy entries are :attr:`ObjectDictionary.dummies`.
 
     :raises ConfigError: if ``eds`` cannot be read or parsed; DecodeError: for an entry of the
         shipped EDS this bench cannot type.

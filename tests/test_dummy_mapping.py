@@ -17,8 +17,10 @@ import can
 import canopen
 import numpy as np
 import pytest
+from click.testing import CliRunner
 from test_drive_node_support import NODE_ID, Harness
 
+from hil.cli.main import cli
 from hil.link.cia402 import CiA402Link
 from hil.link.description import DriveDescription
 from hil.link.fixed_pdo import fixed_plan
@@ -133,6 +135,28 @@ def test_the_link_refuses_a_dummy_the_eds_does_not_allow_naming_the_file(
     message = str(err.value)
     assert "\n" not in message and message.startswith(f"vendor.eds: '{entry}': {words}")
     assert fixed_plan(od.load(NODE_ID, DUMMY_EDS), DUMMY_EDS.name).rpdos[0].number == 1
+
+
+def test_hil_run_on_a_drive_whose_eds_disallows_its_dummy_says_so_in_one_line(
+    tmp_path: Path,
+) -> None:
+    """The trial's plant served by that drive: ``hil run`` exits 1 with the one line naming
+    the EDS before any process starts, and writes no recording."""
+    eds = tmp_path / "vendor.eds"
+    text = DUMMY_EDS.read_text(encoding="ascii")
+    eds.write_text(_with(text, "Dummy0005=1", "Dummy0005=0"), encoding="ascii")
+    plant = tmp_path / "plant.toml"
+    plant.write_text(
+        _with(DUMMY_PLANT.read_text(encoding="utf-8"), "dummy-map-drive.eds", "vendor.eds"),
+        encoding="utf-8",
+    )
+    out = tmp_path / "x.mcap"
+    args = ["run", "hapticmaster-pd-none", "--plant", str(plant), "--out", str(out)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1, result.output
+    (line,) = result.output.strip().splitlines()
+    assert "vendor.eds: 'TPDO1 mapping entry 2': a dummy the EDS's [DummyUsage] allows" in line
+    assert not out.exists()
 
 
 def _rpdo2_mapping(h: Harness, entry: int) -> list[tuple[int, str]]:

@@ -263,3 +263,25 @@ def test_pdo_is_strict() -> None:
         codec.unpack_pdo(STATUS_POSITION, bytes(5))
     with pytest.raises(DecodeError):
         codec.unpack_pdo(STATUS_POSITION, bytes(7))
+
+
+def test_a_dummy_entry_is_zeros_when_packed_and_skipped_when_unpacked() -> None:
+    """CiA 301 dummy mapping: 0x00060010 (UNSIGNED16, 16 bits) between the statusword and the
+    position takes two bytes that carry no value; the struct fast path agrees byte for byte."""
+    dummy = codec.dummy_object(0x0006, 16)
+    assert dummy is not None and dummy.is_dummy and dummy.entry == 0x00060010
+    padded = (STATUS_POSITION[0], dummy, STATUS_POSITION[1])
+    assert codec.mapping_length(padded) == 8 and codec.carried(padded) == STATUS_POSITION
+    raw = codec.pack_pdo(padded, [0x1237, -2])
+    assert raw.hex(" ") == "37 12 00 00 fe ff ff ff"
+    assert codec.unpack_pdo(padded, bytes.fromhex("37 12 ab cd fe ff ff ff")) == (0x1237, -2)
+    layout = codec.pdo_struct(padded)
+    assert layout.size == 8 and layout.pack(0x1237, -2) == raw
+    assert layout.unpack(bytes.fromhex("37 12 ab cd fe ff ff ff")) == (0x1237, -2)
+    with pytest.raises(EncodeError):
+        codec.pack_pdo(padded, [0x1237, 0, -2])  # no value for the dummy
+    # a length other than the data type's, BOOLEAN's single bit, an object index: no dummy
+    assert codec.dummy_object(0x0006, 8) is None
+    assert codec.dummy_object(0x0001, 1) is None
+    assert codec.dummy_object(0x6040, 16) is None
+    assert codec.dummy_object(0x0005, 8) == MappedObject(0x0005, 0, 8, DataType.UNSIGNED8)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import canopen
 import pytest
 
@@ -92,3 +94,16 @@ def test_node_id_is_checked() -> None:
         od.load(0)
     with pytest.raises(ValueError):
         od.load(128)
+
+
+def test_dummy_usage_is_read_as_the_dummies_a_mapping_may_carry(tmp_path: Path) -> None:
+    """[DummyUsage] Dummy0006=1: data type 0x0006 may pad a PDO; it is no object to serve
+    (canopen's parser makes it one at index 0x0006, which is left out of the entries)."""
+    assert od.load(1).dummies == frozenset() and not od.load(1).allows_dummy(0x0006)
+    eds = tmp_path / "padded.eds"
+    text = od.eds_text()
+    assert "Dummy0006=0" in text
+    eds.write_text(text.replace("Dummy0006=0", "Dummy0006=1"), encoding="ascii")
+    dictionary = od.load(1, eds)
+    assert dictionary.dummies == frozenset({0x0006}) and dictionary.allows_dummy(0x0006)
+    assert not dictionary.has_index(0x0006) and dictionary.unsupported == ()

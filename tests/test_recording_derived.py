@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from hil.export.frames_analysis import mappings_from_sdo
 from hil.link.pdo_plan import STANDARD
 from hil.recording import FRAMES_TOPIC, CanFrame, Direction, Recorder, read_recording
 from hil.recording.log_topic import LOG_TOPIC, LogEntry, LogLevel
@@ -173,3 +174,29 @@ def test_a_warning_is_logged_when_it_is_issued_and_shown_at_once() -> None:
         "warnings",
     )
     assert entry.file == __file__ and entry.line > 0
+
+
+def test_dummy_entries_are_skipped_with_no_signal() -> None:
+    """A mapping padded with CiA 301 dummies, as a CAN log's SDO downloads configured it: RPDO1
+    controlword, 16-bit dummy 0x00060010, target torque; TPDO1 statusword, 8-bit dummy
+    0x00050008, position. The dummy bytes (0xFFFF, 0xAB: whatever a sender put there) give
+    no signal and shift nothing."""
+    configured = {
+        (0x1400, 1): 0x205, (0x1600, 0): 3,
+        (0x1600, 1): 0x60400010, (0x1600, 2): 0x00060010, (0x1600, 3): 0x60710010,
+        (0x1800, 1): 0x185, (0x1A00, 0): 3,
+        (0x1A00, 1): 0x60410010, (0x1A00, 2): 0x00050008, (0x1A00, 3): 0x60640020,
+    }  # fmt: skip
+    mappings = mappings_from_sdo(configured, NODE)
+    assert [len(m) for m in mappings.values()] == [3, 3]
+    decoder = FrameDecoder(NODE, mappings)
+    frames = [
+        _frame(0x080, "", 0),
+        _frame(0x185, "3712AB00080000", 0),
+        _frame(0x205, "0F00FFFF6400", 0),
+    ]
+    derived = [d for k, f in enumerate(frames) for d in decoder.frame(k, f) or []]
+    (signals,) = [r for topic, _, r in derived + decoder.finish() if topic == PDO_TOPIC]
+    assert isinstance(signals, PdoSignals)
+    assert (signals.statusword, signals.controlword) == (0x1237, 0x000F)
+    assert (signals.position_raw, signals.target_torque_raw) == (2048, 100)

@@ -11,7 +11,8 @@ The link writes only objects the dictionary has, and manufacturer-specific ones 
 only where it was told what they mean: the shipped EDS's SYNC-loss limit 0x2000, or what a
 drive description (:mod:`hil.link.description`) names. With a description it takes the units
 the drive lacks from it and checks those the drive reports against it; with a fixed PDO mapping
-(:mod:`hil.link.fixed_pdo`) it uses the drive's own PDOs.
+(:mod:`hil.link.fixed_pdo`) it uses the drive's own PDOs, zeros in an RPDO's dummy entries and
+a TPDO's skipped.
 """
 
 from __future__ import annotations
