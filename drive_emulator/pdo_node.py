@@ -10,8 +10,9 @@
 
 Mapping is byte-granular: each entry maps one whole object (its own bit length), or is a dummy
 (CiA 301: a static data type 0x0002-0x0007, sub-index 0, its length) that the EDS's
-[DummyUsage] allows: bytes an RPDO's decoding skips and a TPDO sends as zeros. A dummy the EDS
-does not allow cannot be mapped (0x06040041).
+[DummyUsage] allows: bytes an RPDO's decoding skips and a TPDO sends as zeros (CiA 301 defines
+dummies for RPDOs; in a TPDO they are an extension some stacks share). A dummy the EDS does not
+allow cannot be mapped (0x06040041).
 """
 
 from __future__ import annotations

@@ -118,9 +118,16 @@ def _with(text: str, old: str, new: str) -> str:
          "a dummy of a whole-byte data type 0x0002-0x0007, sub-index 0 and its length"),
         (("DefaultValue=0x00060010", "DefaultValue=0x00010001"), "RPDO1 mapping entry 2",
          "a dummy of a whole-byte data type"),
+        (("DefaultValue=0x00060010", "DefaultValue=0x00060110"), "RPDO1 mapping entry 2",
+         "a dummy of a whole-byte data type 0x0002-0x0007, sub-index 0 and its length "
+         "(0x00060010: 16 bits); it maps 0x00060110"),
+        (("DefaultValue=0x60640020", "DefaultValue=0x60640010"), "TPDO1 mapping entry 3",
+         "the object's own length (32 bits); it maps 0x60640010"),
+        (("DefaultValue=0x60610008", "DefaultValue=0x10080040"), "TPDO1 mapping 0x1008:00",
+         "PDO-mappable; Manufacturer device name is not"),
     ],
 )  # fmt: skip
-def test_the_link_refuses_a_dummy_the_eds_does_not_allow_naming_the_file(
+def test_the_link_refuses_a_mapping_entry_it_cannot_take_naming_the_file(
     tmp_path: Path, change: tuple[str, str], entry: str, words: str
 ) -> None:
     eds = tmp_path / "vendor.eds"
@@ -191,6 +198,8 @@ def test_the_drive_refuses_a_dummy_its_dummy_usage_does_not_allow_and_keeps_runn
     assert h.write(0x1601, 0, 2, 1)[0][1].startswith("60")
     refused = _rpdo2_mapping(h, 0x00050008)  # Dummy0005 is still 0
     assert refused[0][1].startswith("80 01 16 01 41 00 04 06")
+    for other in (0x00060110, 0x00060008):  # an allowed dummy at sub-index 1, of 8 bits
+        assert _rpdo2_mapping(h, other)[0][1].startswith("80 01 16 01 41 00 04 06")
     assert _rpdo2_mapping(h, 0x00060010)[0][1].startswith("60")
     h.write(0x1601, 2, 0x60710010, 4)
     h.write(0x1601, 0, 2, 1)

@@ -9,8 +9,9 @@ transmission type becomes synchronous (1) where the EDS lets it be written.
 
 A fixed mapping may pad with dummy entries (CiA 301: a static data type 0x0002-0x0007,
 sub-index 0, its length, e.g. 0x00060010 for 16 bits) where the EDS's [DummyUsage] allows
-them: the link sends zeros there in an RPDO and skips them in a TPDO. Every entry's length must
-be its object's (or data type's).
+them: the link sends zeros there in an RPDO and skips them in a TPDO (CiA 301 defines dummies
+for RPDOs; a TPDO's, which some stacks allow, is taken too). Every entry's length must be its
+object's (or data type's).
 """
 
 from __future__ import annotations
@@ -124,7 +125,7 @@ def _mapped(dictionary: ObjectDictionary, entry: int, source: str, key: str) -> 
             )  # fmt: skip
     elif (index, sub) in dictionary:
         length = dictionary.entry(index, sub).data_type.bits
-        if length != bits:
+        if length is not None and length != bits:  # variable length: mapped_object refuses it
             raise ConfigError(
                 source, key, f"the object's own length ({length} bits); it maps {shown}"
             )
@@ -168,6 +169,12 @@ def fixed_plan(dictionary: ObjectDictionary, source: str) -> PdoPlan:
                 f"synchronous (1-240) for the position and velocity it carries; it is "
                 f"{spec.transmission_type} and not writable",
             )  # fmt: skip
-    for spec in (*rpdos, *tpdos):
-        spec.mapping(dictionary)  # every object mappable and typed (ConfigError otherwise)
+    for kind, specs in (("RPDO", rpdos), ("TPDO", tpdos)):
+        for spec in specs:
+            try:  # every object mappable and typed
+                spec.mapping(dictionary)
+            except ConfigError as err:  # named by the EDS and the PDO, not the dictionary
+                raise ConfigError(
+                    source, f"{kind}{spec.number} mapping {err.key}", err.expected
+                ) from None
     return plan
