@@ -74,6 +74,7 @@ from drive_emulator.pdo_node import (
     PdoConfig,
     PdoEngine,
     check_cob_id_change,
+    check_eds_mappings,
     pdo_of_index,
     validate_pdo_write,
 )
@@ -101,7 +102,7 @@ from protocols.codec import (
 from protocols.datatypes import Value
 from protocols.error_codes import EmcyCode, ErrorRegister, ManufacturerCode
 from protocols.errors import DecodeError, SdoAbortError
-from protocols.od import Index, ObjectEntry, load
+from protocols.od import EDS_NAME, Index, ObjectEntry, load
 
 logger = logging.getLogger(__name__)
 
@@ -149,6 +150,7 @@ class DriveNode:
         self._nmt = NmtSlave(node_id)
         self._power = PowerStateMachine()
         self._sdo = SdoServer(self._store, timeout=sdo_timeout)
+        check_eds_mappings(self._store, EDS_NAME if eds is None else str(eds))
         self._pdo = PdoEngine(self._store)
         self._connection = ConnectionMonitor(self._store)
         self._cycle = DriveCycle(

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 from drive_emulator.od_node import ObjectStore
+from kernel.errors import ConfigError
 from protocols.abort_codes import AbortCode
 from protocols.codec import (
     MappedObject,
@@ -250,6 +251,32 @@ def _check_mapping_count(store: ObjectStore, direction: Direction, index: int, c
         bits += value & 0xFF
     if bits > MAX_PDO_BITS:
         raise SdoAbortError(AbortCode.PDO_LENGTH_EXCEEDED, index, 0)
+
+
+def check_eds_mappings(store: ObjectStore, source: str) -> None:
+    """Refuse an EDS whose valid PDOs' default mappings hold an entry the drive cannot map (a
+    dummy its [DummyUsage] does not allow, an object it lacks or not mappable that way, or one
+    of another length): :func:`read_config` would leave it out and send a PDO shorter than the
+    EDS says. (An SDO write is checked as it is made: :func:`validate_pdo_write`.)
+
+    :raises ConfigError: naming ``source`` (the EDS) and the mapping entry.
+    """
+    for direction in Direction:
+        for number in _numbers():
+            com = direction.communication_base + number - 1
+            if store.get_int(com, 1) & COB_ID_NOT_VALID:
+                continue
+            index = direction.mapping_base + number - 1
+            for sub in range(1, store.get_int(index, 0) + 1):
+                value = store.get_int(index, sub)
+                try:
+                    _check_mappable(store, direction, store.od.entry(index, sub), value)
+                except SdoAbortError:
+                    raise ConfigError(
+                        source, f"0x{index:04X}:{sub:02X}",
+                        f"a mapping entry this drive can map ({direction.value.upper()}{number}); "
+                        f"it maps 0x{value:08X}",
+                    ) from None  # fmt: skip
 
 
 # -- runtime --------------------------------------------------------------------------------

@@ -226,3 +226,22 @@ def test_the_emulated_drive_skips_and_zeroes_the_dummies_of_its_fixed_mapping() 
     assert int.from_bytes(tpdo1[:2], "little") == h.node.statusword
     assert int.from_bytes(tpdo1[3:7], "little", signed=True) == h.node.value(0x6064)
     assert tpdo1[7] == 10  # modes of operation display: cyclic synchronous torque
+
+
+def test_the_emulated_drive_refuses_an_eds_whose_default_mapping_it_cannot_map(
+    tmp_path: Path,
+) -> None:
+    """An EDS whose valid TPDO1 maps a dummy its [DummyUsage] does not allow: the drive does
+    not start (before, it left the entry out and sent a 7-byte TPDO1 for the EDS's 8), the one
+    line naming the EDS, the entry and what it maps; the same EDS allowing it starts."""
+    eds = tmp_path / "vendor.eds"
+    eds.write_text(
+        _with(DUMMY_EDS.read_text(encoding="ascii"), "Dummy0005=1", "Dummy0005=0"),
+        encoding="ascii",
+    )
+    with pytest.raises(ConfigError) as err:
+        Harness(eds=eds)
+    message = str(err.value)
+    assert "\n" not in message and message.startswith(f"{eds}: '0x1A00:02': ")
+    assert "TPDO1" in message and "0x00050008" in message
+    assert Harness(eds=DUMMY_EDS).node.power_state is PowerState.SWITCH_ON_DISABLED
