@@ -222,31 +222,25 @@ def _peak_force(spec: TrialSpec) -> float:
     return axis.motor.max_torque * 2.0 * math.pi / axis.transmission.lead
 
 
-def _preset_force_and_mass(spec: TrialSpec) -> tuple[float, float]:
-    """The emulated plant's peak force [N] and moving mass [kg] at the nut, from its untouched
-    preset (the controller side does not see the overrides): the amplifier's torque through
-    the lead; every rotating inertia reflected through the lead (J (2 pi / p)^2) plus the
-    load, as :mod:`drive_emulator.mechanics` reflects them."""
+def _preset_bounds(spec: TrialSpec) -> tuple[float, float, float]:
+    """The emulated plant's peak force [N], moving mass [kg] and the fastest speed [m/s] its
+    velocity feedback reports, all at the nut, from its untouched preset (the controller side
+    does not see the overrides), read once: the amplifier's torque through the lead; every
+    rotating inertia reflected through the lead (J (2 pi / p)^2) plus the load, as
+    :mod:`drive_emulator.mechanics` reflects them; a tacho's ADC range (less its offset)
+    through the lead, inf for a velocity from the encoder."""
     from drive_emulator.presets import load_preset
 
     axis = load_preset(spec.plant).axis(spec.axis or first_axis(spec))
-    radius = axis.transmission.lead / (2.0 * math.pi)
+    lead = axis.transmission.lead
+    radius = lead / (2.0 * math.pi)
     inertia = axis.motor.rotor_inertia + axis.transmission.screw_inertia
-    return axis.motor.max_torque / radius, inertia / radius**2 + axis.transmission.load_mass
-
-
-def _preset_measurable_velocity(spec: TrialSpec) -> float:
-    """The fastest speed [m/s at the nut] the emulated drive's velocity feedback reports, from
-    its untouched preset: a tacho's ADC range (less its offset) through the lead; inf for a
-    velocity from the encoder."""
-    from drive_emulator.presets import load_preset
-
-    axis = load_preset(spec.plant).axis(spec.axis or first_axis(spec))
+    force, mass = axis.motor.max_torque / radius, inertia / radius**2 + axis.transmission.load_mass
     tacho = axis.tacho
     if axis.velocity_source != "tacho" or tacho is None:
-        return math.inf
+        return force, mass, math.inf
     rad_per_s = (tacho.adc_range - abs(tacho.offset)) / tacho.gain
-    return rad_per_s * axis.transmission.lead / (2.0 * math.pi)
+    return force, mass, rad_per_s * lead / (2.0 * math.pi)
 
 
 REFERENCE_SAMPLES = 20_000
@@ -281,8 +275,7 @@ def _resolved_limits(
     span, peak_velocity = _reference_bounds(reference, h)
     measurable = math.inf
     if spec.bus is None:
-        peak_force, mass = _preset_force_and_mass(spec)
-        measurable = _preset_measurable_velocity(spec)
+        peak_force, mass, measurable = _preset_bounds(spec)
     else:
         if description is not None and spec.drive is not None:
             described = {"velocity": description.velocity_limit,
