@@ -85,17 +85,12 @@ class DirectDrive:
 
     def enable(self) -> None:
         """Controlwords 0x0006 then 0x000F: OPERATION ENABLED in the mode 0x6060 holds."""
-        option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
-        for command in (ControlCommand.SHUTDOWN, ControlCommand.ENABLE_OPERATION):
-            self._store.put(Index.CONTROLWORD, 0, int(command))
-            self._power.controlword(int(command), option)
+        self._controlwords(ControlCommand.SHUTDOWN, ControlCommand.ENABLE_OPERATION)
 
     def quick_stop(self) -> None:
         """Controlword 0x0002 (quick stop, from OPERATION ENABLED): the drive brakes along its
         0x605A option's ramp on the cycles that follow (:meth:`sync`), as on the bus."""
-        option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
-        self._store.put(Index.CONTROLWORD, 0, int(ControlCommand.QUICK_STOP))
-        self._power.controlword(int(ControlCommand.QUICK_STOP), option)
+        self._controlwords(ControlCommand.QUICK_STOP)
 
     def disable(self) -> None:
         """Controlword 0x0006 (shutdown): torque off, after 0x0000 (disable voltage) when
@@ -110,10 +105,15 @@ class DirectDrive:
         if self._power.state is PowerState.FAULT_REACTION_ACTIVE:  # never came to rest
             self._cycle.remove_torque()
             self._power.fault_reaction_complete()
-        option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
-        commands = [ControlCommand.SHUTDOWN]
         if holds_quick_stop(self.statusword):  # holding after its stop (5-8): 12 leaves it
-            commands.insert(0, ControlCommand.DISABLE_VOLTAGE)
+            self._controlwords(ControlCommand.DISABLE_VOLTAGE, ControlCommand.SHUTDOWN)
+        else:
+            self._controlwords(ControlCommand.SHUTDOWN)
+
+    def _controlwords(self, *commands: ControlCommand) -> None:
+        """Each of ``commands`` written to 0x6040 in turn, as the node takes a controlword
+        (the quick stop option 0x605A in force)."""
+        option = QuickStopOption(self._store.get_int(Index.QUICK_STOP_OPTION_CODE))
         for command in commands:
             self._store.put(Index.CONTROLWORD, 0, int(command))
             self._power.controlword(int(command), option)
