@@ -882,10 +882,10 @@ def identify(
     if output is not None and not overwrite:
         from hil.recording.errors import RecordingExistsError
 
-        beside = {"frf": "-presliding", "hysteresis": "-breakaway"}.get(experiment)
+        beside = {"frf": presliding_beside, "hysteresis": probe_beside}.get(experiment)
         targets = [output]
         if beside and not (experiment == "hysteresis" and setup.options.get("amplitude")):
-            targets.append(output.with_name(f"{output.stem}{beside}{output.suffix}"))
+            targets.append(beside(output))
         for target in targets:
             if target.exists():
                 raise RecordingExistsError(target, "exists; use --force to overwrite it")
@@ -924,7 +924,7 @@ def identify(
     if experiment != "frf":
         return result
     presliding = experiment_trial("frf-presliding", setup)
-    second = path.with_name(f"{path.stem}-presliding{path.suffix}")
+    second = presliding_beside(path)
     path2 = run_trial_recorded(presliding, second, engine=engine, overwrite=overwrite,
                                bus_config=bus_config, stop=stop)  # fmt: skip
     try:
@@ -939,6 +939,12 @@ def identify(
 def probe_beside(loop: Path) -> Path:
     """Where a presliding loop's break-away probe is recorded: beside it, ``-breakaway``."""
     return loop.with_name(f"{loop.stem}-breakaway{loop.suffix}")
+
+
+def presliding_beside(closed_loop: Path) -> Path:
+    """Where the presliding FRF of an ``frf`` identification is recorded: beside the
+    closed-loop one, ``-presliding``."""
+    return closed_loop.with_name(f"{closed_loop.stem}-presliding{closed_loop.suffix}")
 
 
 def _probe_forces(path: Path) -> list[float]:
