@@ -316,10 +316,7 @@ def _log_final_states(records: _Records, drives: list[DirectDrive]) -> None:
     """The state each drive ended in once stopped (a fault reaction runs to FAULT then)."""
     now = time.time_ns()
     for drive in drives:
-        _, state = records.states.get(drive.node_id, (-1, None))
-        entry = state_change_entry(now, drive.node_id, state, drive.statusword)
-        if entry is not None:
-            records.log.append(entry)
+        _log_state(records, now, drive.node_id, drive.statusword)
 
 
 def _log_fault(log: list[LogEntry], now: int, drive: DirectDrive) -> None:
