@@ -343,9 +343,7 @@ class CyclicMaster:
             observer(pending)
         return tripped, reacting
 
-    def _quick_stop(
-        self, links: tuple[DriveLink, ...], reacting: tuple[DriveLink, ...] = ()
-    ) -> None:
+    def _quick_stop(self, links: tuple[DriveLink, ...], reacting: tuple[DriveLink, ...]) -> None:
         """After a trip: each of ``links`` zero torque (in force by one SYNC), then its quick
         stop; then cycles (SYNC, zero torque with the quick-stop controlword, paced as the run
         was) until none of them nor of ``reacting`` (a faulted drive, braking in its fault
