@@ -531,14 +531,16 @@ def _window(record: Record) -> slice:
 
 def _loop_window(record: Record) -> slice:
     """The presliding loop's samples: the excitation's, from where its loop starts (after the
-    wipe-out, if the recording's excitation had one)."""
+    wipe-out, if the recording's excitation had one: its :attr:`PreslidingLoop.loop_start`)."""
+    from hil.control.excitation import PreslidingLoop, build_excitation
+
     w = _window(record)
     params = record.excitation_params
-    wipe = int(params.get("wipe_cycles", 0) or 0)
-    if not wipe:
+    if not params.get("wipe_cycles"):
         return w
-    start = float(params.get("start", 0.0)) + wipe * float(params.get("wipe_period", 0.25))
-    first = int(np.searchsorted(record.t, start - 0.5 / record.rate))
+    loop = build_excitation("presliding", params, str(record.path))
+    assert isinstance(loop, PreslidingLoop)
+    first = int(np.searchsorted(record.t, loop.loop_start - 0.5 / record.rate))
     return slice(max(first, w.start), w.stop)
 
 
