@@ -70,25 +70,25 @@ def merge_parameters(old: Mapping[str, Any], new: Mapping[str, Any]) -> dict[str
     return deep_merge(old, new)
 
 
-def check_target(path: Path, plant: str, *, overwrite: bool = False) -> tuple[dict[str, Any], str]:
-    """What writing ``plant``'s parameters to ``path`` would do: the file's tables to merge
-    into and "merged into", or nothing and "wrote" / "replaced". Called before an experiment
-    runs too, so that a refused ``--out`` is said at once, not after the trials.
+def check_target(path: Path, plant: str, *, overwrite: bool = False) -> str:
+    """What writing ``plant``'s parameters to ``path`` would do: "merged into" (the file is
+    one of ``plant``'s), "wrote" or "replaced". Called before an experiment runs too, so that
+    a refused ``--out`` is said at once, not after the trials.
 
     :raises ConfigError: naming the file: not a compensator-parameter file of ``plant`` and no
         ``overwrite``.
     """
     if not path.exists():
-        return {}, "wrote"
+        return "wrote"
     try:
         old = tomllib.loads(path.read_text(encoding="utf-8"))
         kind = "other" if old.get("plant") != plant or "kinds" not in old else "ours"
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         old, kind = {}, "not"
     if kind == "ours":
-        return old, "merged into"
+        return "merged into"
     if overwrite:
-        return {}, "replaced"
+        return "replaced"
     what = (
         f"a compensator-parameter file of plant {old.get('plant')!r}"
         if kind == "other" and "kinds" in old
@@ -106,7 +106,7 @@ def write_parameters(
     :raises ConfigError: naming the file: not a compensator-parameter file of ``plant`` and no
         ``overwrite`` (:func:`check_target`).
     """
-    _, action = check_target(path, plant, overwrite=overwrite)
+    action = check_target(path, plant, overwrite=overwrite)
     new = {"plant": plant, **sections}
     if action == "merged into":
         text = _merged_text(path.read_text(encoding="utf-8"), new)
