@@ -28,7 +28,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from hil.analysis.compare import comparison_row
 from hil.identify.experiments import Setup, identify
 from hil.identify.params_file import write_parameters
-from hil.recording import read_recording
 from hil.trial.direct import run_direct
 from hil.trial.prepare import prepare_trial
 from hil.trial.spec import load_trial
@@ -62,8 +61,7 @@ def peak_and_rms(trial: str, plant: str, parameters: Path, output: Path) -> tupl
     with warnings.catch_warnings():  # 002's parameters on the worn plant: meant, not a mistake
         warnings.filterwarnings("ignore", message=".*parameters identified on plant")
         prepared = prepare_trial(spec, output=output)
-    run_direct(prepared, record=True)
-    row = comparison_row(read_recording(output))
+    row = comparison_row(run_direct(prepared, record=True).recording)  # the file's, in memory
     return row.peak_position_error_m, row.rms_position_error_m
 
 
