@@ -152,7 +152,7 @@ class LeadScrewAxis:
 
     @property
     def inertia(self) -> float:
-        return sum(self.chain.masses) * self.radius**2
+        return self.chain.total_mass * self.radius**2
 
     def command_torque(self, torque: float) -> None:
         self._command = float(torque)
