@@ -340,9 +340,10 @@ def _best_delay(f: FloatArray, response: ComplexArray, mass: float | None) -> fl
     def cost(d: float) -> float:
         return _levy(f, response, mass, d)[3]
 
-    best = int(np.argmin([cost(float(d)) for d in grid]))
+    costs = [cost(float(d)) for d in grid]
+    best = int(np.argmin(costs))
     lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
     found = optimize.minimize_scalar(
         cost, bounds=(float(lo), float(hi)), method="bounded", options={"xatol": 1e-8}
     )
-    return float(found.x) if found.fun <= cost(float(grid[best])) else float(grid[best])
+    return float(found.x) if found.fun <= costs[best] else float(grid[best])
