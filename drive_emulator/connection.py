@@ -34,6 +34,19 @@ class Loss:
     rpdo: int = 0
 
 
+@dataclass(frozen=True)
+class SyncAnswer:
+    """A SYNC's arrival and the node's answer to it (its TPDOs sent) [s, the node's clock]."""
+
+    arrived: float
+    sent: float
+
+    @property
+    def delay(self) -> float:
+        """How long the answer took [s]."""
+        return self.sent - self.arrived
+
+
 class ConnectionMonitor:
     """The heartbeat consumer and the RPDO deadlines of the drive whose objects are ``store``."""
 
@@ -91,8 +104,14 @@ class ConnectionMonitor:
             self._rpdo_seen[number] = received
 
     # -- supervision ----------------------------------------------------------------------
-    def lost(self, now: float) -> list[Loss]:
-        """The connections lost by ``now``, each reported once (disarmed until heard again)."""
+    def lost(self, now: float, answer: SyncAnswer | None = None) -> list[Loss]:
+        """The connections lost by ``now``, each reported once (disarmed until heard again).
+
+        ``answer``: the node's answer to its last SYNC. A master in lockstep sends its next
+        RPDO once it has the drive's TPDOs, so a drive late to answer (an emulator descheduled
+        between a SYNC's arrival and its answer; a real drive answers at once) delays it: an
+        RPDO that arrived before that SYNC has its deadline moved by the answer's delay, once
+        the answer is sent by ``now`` (a SYNC queued behind it is judged by arrivals alone)."""
         losses: list[Loss] = []
         for key, last in list(self._heard.items()):
             node_id, allowed = self._producers[key]
@@ -101,6 +120,8 @@ class ConnectionMonitor:
                 losses.append(Loss(round(allowed * 1000), node_id=node_id))
         for number, last in list(self._rpdo_seen.items()):
             allowed = self._rpdo_times[number]
+            if answer is not None and answer.sent <= now and last <= answer.arrived:
+                last += answer.delay
             if now - last > allowed:
                 del self._rpdo_seen[number]
                 losses.append(Loss(round(allowed * 1000), rpdo=number))

@@ -64,7 +64,7 @@ from pathlib import Path
 import can
 
 from drive_emulator.axis import EmulatedAxis
-from drive_emulator.connection import ConnectionMonitor
+from drive_emulator.connection import ConnectionMonitor, SyncAnswer
 from drive_emulator.cycle_node import STANDSTILL_VELOCITY, DriveCycle
 from drive_emulator.emcy_node import ErrorState, Fault, detail_uint16, manufacturer_bytes
 from drive_emulator.nmt import NmtAction, NmtSlave
@@ -161,6 +161,7 @@ class DriveNode:
         self._now = clock()
         self._next_heartbeat: float | None = None
         self._last_sync: float | None = None
+        self._answer: SyncAnswer | None = None  # to the last SYNC
         self._load_application()
         self._reload_pdos()
 
@@ -296,7 +297,7 @@ class DriveNode:
             if abort is not None:
                 self._emit(cob_id(Function.SDO_TX, self.node_id), abort)
         self._watchdog(self._now)
-        self._supervise_connection()
+        self._supervise_connection(self._now)
         self._heartbeat()
 
     # -- initialisation and NMT -----------------------------------------------------------
@@ -364,7 +365,7 @@ class DriveNode:
         self._watchdog(received)  # the gap before this SYNC, counted from arrivals
         self._last_sync = received if self._last_sync is None else max(received, self._last_sync)
         self._complete_fault_reaction()
-        self._supervise_connection()
+        self._supervise_connection(received)  # at its arrival, as the watchdog
         if self._nmt.pdo_allowed:
             for config, pending in self._pdo.take_pending():
                 self._apply_rpdo(config, pending)
@@ -375,6 +376,7 @@ class DriveNode:
         if self._nmt.pdo_allowed:
             for can_id, tpdo in self._pdo.on_sync(self._now):
                 self._emit(can_id, tpdo)
+        self._answer = SyncAnswer(received, self._now)
         self._status_fresh = True
 
     def _watchdog(self, now: float) -> None:
@@ -542,9 +544,10 @@ class DriveNode:
         self._pdo.reload()
         self._connection.reload_rpdos(self._pdo.rpdos)
 
-    def _supervise_connection(self) -> None:
-        """Heartbeats and RPDOs not received in time: EMCY, the RPDO's torque to zero, 0x6007."""
-        for loss in self._connection.lost(self._now):
+    def _supervise_connection(self, now: float) -> None:
+        """Heartbeats and RPDOs not received in time by ``now`` [s] (the RPDOs allowing for the
+        node's own delay in answering its last SYNC): EMCY, the RPDO's torque to zero, 0x6007."""
+        for loss in self._connection.lost(now, self._answer):
             if loss.rpdo:
                 self._store.put(Index.TARGET_TORQUE, 0, 0)  # the stale command is dropped
                 detail = bytes((loss.rpdo,)) + detail_uint16(loss.time_ms)

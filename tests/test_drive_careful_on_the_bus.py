@@ -166,7 +166,7 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
        goes quiet; 0.5 s later it runs on (SIGCONT) with those SYNCs queued in its socket. Its
        watchdog (0x2000 = 300 periods: 0.3 s) counts from their arrival (the kernel's stamps):
        the SYNC-loss EMCY 0x8100 comes at once; before, the queued SYNCs restarted it.
-    3. Reset and enabled again, RPDO1's deadline 0x1400:5 = 20 ms: 700 per mille for 0.2 s,
+    3. Reset and enabled again, RPDO1's deadline 0x1400:5 = 100 ms: 700 per mille for 0.2 s,
        then SYNC alone: EMCY 0x8250 reaches the link and the drive brakes to FAULT; before,
        it kept the 700 per mille with SYNC arriving."""
     rate = 1000.0
@@ -198,16 +198,17 @@ def test_our_master_against_the_drive_process_when_it_stalls_or_dies() -> None:
         assert late < 0.15  # at once, not 0.3 s after the queue was drained
 
         link.sdo.write(0x2000, 0, 10_000)  # the watchdog out of the way (10 s)
-        link.sdo.write(0x1400, 5, 20)
+        link.sdo.write(0x1400, 5, 100)  # a loaded host's master may be 20 ms late
         link.enable()  # fault reset, then enabled
         info = link.info
         assert info is not None
         push = 0.7 * info.rated_torque * 2.0 * math.pi / info.lead  # 700 per mille, at the nut
         assert master.run(lambda k, fb: [push], 200).aborted == ""
-        for _ in range(300):  # SYNC alone, 1 ms apart
+        deadline = time.monotonic() + 3.0
+        while 0x8250 not in [e.error_code for e in link.emergencies]:  # SYNC alone, 1 ms apart
             link.port.send(0x080, b"")
             link.port.wait_for(lambda: False, 0.001)
-        assert 0x8250 in [e.error_code for e in link.emergencies]
+            assert time.monotonic() < deadline, "no EMCY 0x8250"
         deadline = time.monotonic() + 5.0
         while link.power_state() is not PowerState.FAULT:
             link.port.send(0x080, b"")

@@ -139,6 +139,36 @@ def test_a_dead_master_with_sync_still_arriving_does_not_drive_the_axis_on() -> 
     assert 0.0 < h.position() - start < 5e-3
 
 
+def test_an_emulated_drive_late_to_its_own_sync_does_not_blame_its_master() -> None:
+    """RPDO1's deadline 10 ms, a master in lockstep (its next RPDO1 answers the drive's TPDO).
+    The drive process is descheduled for 30 ms just after RPDO1 and SYNC arrived: it handles
+    them 30 ms late (their arrival kept), answers, ticks, and the master's next RPDO1 comes a
+    millisecond after that answer. No RPDO was late: no EMCY, still enabled. Before, the SYNC
+    counted the deadline to its handling (EMCY 0x8250 on a loaded host's test run), and a tick
+    right after the late answer blamed the master for waiting on it. A master that goes
+    silent behind such a late answer (SYNC going on) is still found out within 10 ms of it."""
+    h = PlantHarness()
+    h.write(0x1400, 5, 10, 2)
+    for _ in range(100):
+        h.cycle(0x0F, 100)
+    h.clock.advance(0.030)
+    late = h.node.handle(frame(RPDO1, rpdo1(0x0F, 100)), age=0.030)
+    late += h.node.handle(frame(0x080), age=0.0299)
+    late += h.node.tick()
+    assert EMCY not in [cob for cob, _ in trace(late)]
+    h.clock.advance(0.001)
+    for _ in range(100):
+        assert all(cob != EMCY for cob, _ in h.cycle(0x0F, 100))
+    assert h.node.power_state is S.OPERATION_ENABLED
+    h.clock.advance(0.030)  # descheduled again, and the master died meanwhile
+    h.node.handle(frame(RPDO1, rpdo1(0x0F, 100)), age=0.030)
+    h.node.handle(frame(0x080), age=0.0299)
+    assert EMCY not in [cob for cob, _ in trace(h.node.tick())]
+    emcy = [(k, data) for k in range(40) for cob, data in h.cycle(None) if cob == EMCY]
+    assert [data for _, data in emcy] == ["50 82 11 09 01 0a 00 00"]
+    assert emcy[0][0] * h.period <= 0.010
+
+
 def test_the_sync_watchdog_counts_from_the_arrival_of_queued_syncs() -> None:
     """The master sent SYNC every millisecond and stopped; the drive was busy and handles the
     last 20 of them 150 ms after the first of those arrived. The watchdog (100 periods) counts
