@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from drive_emulator.direct_drive import DirectDrive
 from hil.analysis.report import analyze
 from hil.cli.main import cli
 from hil.link.mode import Mode
 from hil.recording import read_recording
 from hil.recording.reader import LOG_TIME, Recording, Table
+from hil.trial import direct as direct_engine
 from hil.trial.direct import run_direct
-from hil.trial.prepare import prepare_trial
+from hil.trial.prepare import PreparedTrial, prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import load_trial
 from kernel.errors import ConfigError
@@ -139,6 +141,41 @@ def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: 
     assert "-> FAULT_REACTION_ACTIVE" in states[-2] and "-> FAULT (" in states[-1]
     for name in ("position", "error", "u_sent"):
         np.testing.assert_array_equal(on_bus.cycles[name][:cycles], direct.recording.cycles[name])
+
+
+def test_two_drives_faulting_in_one_cycle_both_have_their_emcy_on_the_log(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """001's circle from 45 deg: X runs towards -, Y towards +. 1.2 s in (at feed), each drive's
+    software position limit 0x607D on the side it runs to is written (as an SDO would) 50 counts
+    behind where it is: both are beyond a limit, running outwards, and fault (EMCY 0x8612) in
+    the next cycle. The log has both EMCY, as a bus carries both frames.
+    Before, the direct engine logged the first drive's only."""
+    kept: list[list[DirectDrive]] = []
+    drives_of = direct_engine._drives
+
+    def keep(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
+        drives, others = drives_of(trial)
+        kept.append(drives)
+        return drives, others
+
+    monkeypatch.setattr(direct_engine, "_drives", keep)
+
+    def progress(done: int, cycles: int) -> None:
+        if done >= 2400 and not fenced:
+            x, y = kept[0]
+            x.write(0x607D, 1, x.value(0x6064) + 50)  # X's min limit above it
+            y.write(0x607D, 2, y.value(0x6064) - 50)  # Y's max limit below it
+            fenced.append(done)
+
+    fenced: list[int] = []
+    spec = load_trial("xy-circle-2mmps-none").with_overrides(duration=1.5)
+    run = run_direct(prepare_trial(spec, output=tmp_path / "xy.mcap"), progress=progress)
+    assert fenced and run.result.cycles == fenced[0]  # the cycle after the writes
+    assert [drive.fault_code for drive in kept[0]] == [0x8612, 0x8612]
+    emcy = [(e.name, e.time_ns) for e in run.recording.log if e.message.startswith("EMCY 0x8612")]
+    assert sorted(name for name, _ in emcy) == ["node 1", "node 2"]
+    assert emcy[0][1] == emcy[1][1]  # the same cycle
 
 
 def test_the_direct_engine_refuses_what_it_cannot_run(tmp_path: Path) -> None:

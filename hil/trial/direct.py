@@ -237,12 +237,15 @@ def _loop(
         if truth:
             _truth_cycle(truth_list, now, pairs, others)
         feedback = tuple([link.feedback() for link in links])
+        faults = []  # every drive that faulted this cycle has its EMCY on the log, as on a bus
         for (drive, link), seen in zip(pairs, feedback, strict=True):
             _log_state(records, now, link.node_id, seen.statusword)
             fault = link.fault()
             if fault is not None:
                 _log_fault(records.log, now, drive)
-                return k, fault
+                faults.append(fault)
+        if faults:
+            return k, faults[0]
         try:  # the supervision: a trip stops every drive quickly, the reason ends the run
             forces = control(k, feedback)
         except TripError as trip:
