@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import click
 import pytest
 from click.testing import CliRunner
 
@@ -178,3 +179,16 @@ def test_another_kind_on_the_command_line_drops_the_files_table_for_the_old_kind
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1 and "with --controller pd" in result.output
     assert "'k'" not in result.output and "kp" in result.output
+
+
+def test_an_existing_output_is_refused_with_the_flag_of_the_command_that_met_it() -> None:
+    """The library says a recording exists; the command names its own flag to replace it:
+    --force for run, reproduce and export, --overwrite for identify (whose --force names a
+    CSV column); a command that never replaces an output names none."""
+    from hil.cli.common import overwrite_hint
+
+    ctx = click.Context(cli)
+    hints = {name: overwrite_hint(cli.get_command(ctx, name)) for name in COMMANDS}
+    assert hints["run"] == hints["reproduce"] == hints["export"] == "; use --force to overwrite it"
+    assert hints["identify"] == "; use --overwrite to overwrite it"
+    assert hints["analyze"] == hints["sweep"] == ""

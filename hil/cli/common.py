@@ -25,6 +25,22 @@ def friendly_errors(func: F) -> F:
         except BenchError as err:
             if debug:
                 raise
-            raise click.ClickException(str(err)) from err
+            message = str(err)
+            if isinstance(err, FileExistsError):
+                message += overwrite_hint(ctx.command)
+            raise click.ClickException(message) from err
 
     return wrapper  # type: ignore[return-value]
+
+
+def overwrite_hint(command: click.Command) -> str:
+    """How ``command`` is told to replace an output that exists ("; use --force to overwrite
+    it"): its flag named ``force`` or ``overwrite``; empty for a command without one."""
+    for param in command.params:
+        if isinstance(param, click.Option) and param.is_flag and param.name in OVERWRITE_FLAGS:
+            return f"; use {param.opts[0]} to overwrite it"
+    return ""
+
+
+OVERWRITE_FLAGS = ("force", "overwrite")
+"""The names of the flags with which a command replaces its outputs."""

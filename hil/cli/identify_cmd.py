@@ -195,7 +195,6 @@ def _run(
 
     from hil.bus import BusConfig
     from hil.identify.experiments import identify
-    from hil.recording.errors import RecordingExistsError
     from hil.trial.spec import BusSpec
 
     if engine == "direct" and real_drive:
@@ -215,11 +214,8 @@ def _run(
         setup = replace(setup, base=replace(base, bus=spec_bus))
     elif bus.explicit:
         config = bus.resolve()
-    try:
-        return identify(experiment, setup, engine=engine, output=record, overwrite=overwrite,
-                        bus_config=config, stop=stop.flag)  # fmt: skip
-    except RecordingExistsError as err:  # the trial's hint names hil run's --force
-        raise RecordingExistsError(err.path, "exists; use --overwrite to replace it") from err
+    return identify(experiment, setup, engine=engine, output=record, overwrite=overwrite,
+                    bus_config=config, stop=stop.flag)  # fmt: skip
 
 
 def _from_csv(

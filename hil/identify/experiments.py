@@ -890,7 +890,7 @@ def identify(
             targets.append(beside(output))
         for target in targets:
             if target.exists():
-                raise RecordingExistsError(target, "exists; use --force to overwrite it")
+                raise RecordingExistsError(target, "exists")
     probe: Path | None = None
     level = math.nan
     if experiment == "hysteresis" and setup.options.get("amplitude") is None:

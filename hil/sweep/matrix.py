@@ -136,7 +136,7 @@ def run_matrix(
     if not force:
         for path in outputs.values():
             if path.exists():
-                raise RecordingExistsError(path, "exists; use --force to overwrite it")
+                raise RecordingExistsError(path, "exists")
     workers = default_workers(engine) if jobs is None else jobs
     # lockstep trials beyond a pair of cores each share the cores: their waits sleep
     shared = engine == "lockstep" and 2 * workers > available_cores()

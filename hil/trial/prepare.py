@@ -340,7 +340,7 @@ def prepare_trial(
     plan = plan_trial(spec, reference, output)
     check_plant_overrides(spec)
     if plan.output.exists() and not force:
-        raise RecordingExistsError(plan.output, "exists; use --force to overwrite it")
+        raise RecordingExistsError(plan.output, "exists")
     h = 1.0 / plan.rate
     if spec.axes:
         check_stand_in(spec)
