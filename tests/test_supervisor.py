@@ -10,7 +10,13 @@ from dataclasses import replace
 
 import pytest
 
-from hil.control.supervisor import AxisSupervisor, DeadlineMonitor, Limits, default_limits
+from hil.control.supervisor import (
+    AxisSupervisor,
+    DeadlineMonitor,
+    Limits,
+    default_limits,
+    tripped_on,
+)
 from kernel.errors import ConfigError
 
 H = 1.0 / 2500.0
@@ -172,3 +178,17 @@ def test_missed_deadlines_trip_beyond_their_share_of_the_windows_periods() -> No
 def test_limits_hold_whole_numbers_of_cycles() -> None:
     with pytest.raises(ConfigError, match="stale_cycles"):
         Limits(**{**LIMITS.__dict__, "stale_cycles": 2.5})
+
+
+def test_a_trip_is_known_by_the_limit_it_names_and_only_by_it() -> None:
+    """tripped_on reads a trip's reason, also quoted in another message, by its [limits] key:
+    a following-error trip is one, a velocity trip is not, the drive's own fault text is not."""
+    supervisor = AxisSupervisor(replace(LIMITS, following_error=1e-3), 1e-3, 100.0, 1)
+    following = supervisor.check(7, 0.0, 2e-3, 0.0, True, 0.0)
+    assert tripped_on(following, "following_error")
+    assert tripped_on(f"a completed run, got aborted ({following})", "following_error")
+    assert not tripped_on(following, "velocity") and not tripped_on(following, "following")
+    stale = AxisSupervisor(replace(LIMITS, stale_cycles=2), 1e-3, 100.0, 1)
+    reasons = [stale.check(k, 0.0, 0.0, 0.0, False, 0.0) for k in range(3)]
+    assert reasons[:2] == ["", ""] and tripped_on(reasons[2], "stale_cycles")
+    assert not tripped_on("node 1: drive faulted (limits.following_error)", "following_error")

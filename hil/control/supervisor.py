@@ -58,10 +58,28 @@ __all__ = [
     "DeadlineMonitor",
     "Limits",
     "default_limits",
+    "limit_tag",
+    "tripped_on",
 ]
 
 TRIP = "supervision"
 """How every trip's reason begins (the controller side tripped, not the drive)."""
+
+
+def limit_tag(key: str, value: str = "") -> str:
+    """How a trip's reason names the limit it tripped on: ``(limits.KEY)``, or with the
+    limit's value as shown, ``(limits.KEY VALUE)``."""
+    return f"{_TAG_START}{key} {value})" if value else f"{_TAG_START}{key})"
+
+
+def tripped_on(reason: str, key: str) -> bool:
+    """True if ``reason`` (a run's, or a text quoting it) holds a trip of the supervision on
+    the limit ``key`` (a ``[limits]`` key), as :func:`limit_tag` names it."""
+    tag = f"{_TAG_START}{key}"
+    return f"{TRIP}: " in reason and (f"{tag})" in reason or f"{tag} " in reason)
+
+
+_TAG_START = "(limits."
 
 
 @dataclass(frozen=True)
@@ -207,26 +225,26 @@ class AxisSupervisor:
         self._stale_run = 0 if fresh else self._stale_run + 1
         if self._stale_run > limits.stale_cycles:
             return self._trip(
-                k, f"no fresh feedback for {self._stale_run} cycles in a row (limits."
-                f"stale_cycles {limits.stale_cycles})",
+                k, f"no fresh feedback for {self._stale_run} cycles in a row "
+                + limit_tag("stale_cycles", str(limits.stale_cycles)),
             )  # fmt: skip
         if len(window) == window.maxlen:
             share = self._stale_in_window / len(window)
             if share > limits.stale_fraction:
                 return self._trip(
                     k, f"{share:.0%} of the last {len(window)} cycles without fresh feedback "
-                    f"(limits.stale_fraction {limits.stale_fraction:.0%})",
+                    + limit_tag("stale_fraction", f"{limits.stale_fraction:.0%}"),
                 )  # fmt: skip
         error = ref_position - position
         if not abs(error) <= limits.following_error:  # NaN trips too
             return self._trip(
                 k, f"following error {error * 1e6:.2f} µm beyond "
-                f"{limits.following_error * 1e6:.2f} µm (limits.following_error)",
+                f"{limits.following_error * 1e6:.2f} µm " + limit_tag("following_error"),
             )  # fmt: skip
         if not abs(velocity) <= limits.velocity:
             return self._trip(
                 k, f"velocity {velocity * 1e3:.2f} mm/s beyond {limits.velocity * 1e3:.2f} "
-                "mm/s (limits.velocity)",
+                "mm/s " + limit_tag("velocity"),
             )  # fmt: skip
         if not math.isfinite(force):
             return self._trip(k, f"the control law gave a non-finite force ({force!r} N)")
@@ -267,8 +285,8 @@ class DeadlineMonitor:
         self._run = self._run + missed if missed else 0
         if self._run > limits.missed_deadlines:
             return (
-                f"{TRIP}: {self._run} deadlines missed in a row (limits.missed_deadlines "
-                f"{limits.missed_deadlines}) at cycle {k}"
+                f"{TRIP}: {self._run} deadlines missed in a row "
+                f"{limit_tag('missed_deadlines', str(limits.missed_deadlines))} at cycle {k}"
             )
         window = self._window
         window.append(missed)
@@ -283,6 +301,7 @@ class DeadlineMonitor:
             if share > limits.missed_fraction:
                 return (
                     f"{TRIP}: {share:.0%} of the last {self._spanned} periods missed their "
-                    f"deadline (limits.missed_fraction {limits.missed_fraction:.0%}) at cycle {k}"
+                    f"deadline {limit_tag('missed_fraction', f'{limits.missed_fraction:.0%}')} "
+                    f"at cycle {k}"
                 )
         return ""

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hil.control.supervisor import tripped_on
 from hil.identify.errors import IdentificationError
 from hil.link.cyclic import StopSignal
 from hil.trial.spec import TrialSpec, parse_trial
@@ -902,7 +903,7 @@ def identify(
         path = run_trial_recorded(spec, output, engine=engine, overwrite=overwrite,
                                   bus_config=bus_config, stop=stop)  # fmt: skip
     except IdentificationError as err:
-        if experiment != "hysteresis" or "(limits.following_error)" not in err.expected:
+        if experiment != "hysteresis" or not tripped_on(err.expected, "following_error"):
             raise
         # the feedback is off over the wipe-out and the loop: a trip on the following error
         # is the axis sliding under the loop's force, not a limit to raise
