@@ -144,8 +144,8 @@ def decode_entry(store: ObjectStore, value: int) -> MappedObject | None:
     None if it cannot be resolved."""
     index, subindex, bits = value >> 16, (value >> 8) & 0xFF, value & 0xFF
     if is_dummy_index(index):
-        allowed = subindex == 0 and store.od.allows_dummy(index)
-        return dummy_object(index, bits) if allowed else None
+        refused = store.od.dummy_refusal(index, subindex, bits)
+        return None if refused else dummy_object(index, bits)
     if (index, subindex) not in store.od:
         return None
     entry = store.od.entry(index, subindex)

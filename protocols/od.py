@@ -27,7 +27,7 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from kernel.errors import ConfigError
-from protocols.codec import check_node_id, is_dummy_index
+from protocols.codec import check_node_id, dummy_object, is_dummy_index
 from protocols.datatypes import DataType, Value
 from protocols.errors import DecodeError
 
@@ -169,6 +169,20 @@ class ObjectDictionary:
     def allows_dummy(self, index: int) -> bool:
         """True if the EDS's [DummyUsage] lets a PDO map data type ``index`` as a dummy."""
         return index in self.dummies
+
+    def dummy_refusal(self, index: int, subindex: int, bit_length: int) -> str:
+        """Why a PDO mapping entry of the dummy ``index`` (a static data type, CiA 301) at
+        ``subindex`` of ``bit_length`` cannot be mapped, as what was expected; empty if it
+        can: a whole-byte data type 0x0002-0x0007 at sub-index 0 of its own length, which
+        the EDS's [DummyUsage] allows."""
+        if subindex != 0 or dummy_object(index, bit_length) is None:
+            return (
+                "a dummy of a whole-byte data type 0x0002-0x0007, sub-index 0 and its length "
+                "(0x00060010: 16 bits)"
+            )
+        if not self.allows_dummy(index):
+            return f"a dummy the EDS's [DummyUsage] allows (Dummy{index:04X} is not 1)"
+        return ""
 
     def entry(self, index: int, subindex: int) -> ObjectEntry:
         """The entry at ``index:subindex``; KeyError if absent."""

@@ -24,6 +24,7 @@ from hil.cli.main import cli
 from hil.link.cia402 import CiA402Link
 from hil.link.description import DriveDescription
 from hil.link.fixed_pdo import fixed_plan
+from hil.link.pdo_plan import PdoObject, mapped_object
 from hil.link.port import FramePort
 from hil.recording.reader import Recording, read_recording
 from hil.trial.runner import run_trial
@@ -113,7 +114,7 @@ def _with(text: str, old: str, new: str) -> str:
     ("change", "entry", "words"),
     [
         (("Dummy0006=1", "Dummy0006=0"), "RPDO1 mapping entry 2",
-         "a dummy the EDS's [DummyUsage] allows; it maps 0x00060010 and Dummy0006 is not 1"),
+         "a dummy the EDS's [DummyUsage] allows (Dummy0006 is not 1); it maps 0x00060010"),
         (("DefaultValue=0x00050008", "DefaultValue=0x00050010"), "TPDO1 mapping entry 2",
          "a dummy of a whole-byte data type 0x0002-0x0007, sub-index 0 and its length"),
         (("DefaultValue=0x00060010", "DefaultValue=0x00010001"), "RPDO1 mapping entry 2",
@@ -245,3 +246,22 @@ def test_the_emulated_drive_refuses_an_eds_whose_default_mapping_it_cannot_map(
     assert "\n" not in message and message.startswith(f"{eds}: '0x1A00:02': ")
     assert "TPDO1" in message and "0x00050008" in message
     assert Harness(eds=DUMMY_EDS).node.power_state is PowerState.SWITCH_ON_DISABLED
+
+
+def test_one_rule_decides_a_dummy_for_the_link_the_plan_and_the_drive() -> None:
+    """ObjectDictionary.dummy_refusal is the CiA 301 rule all three ends apply: the test EDS
+    allows 0x0005 and 0x0006 (8 and 16 bits at sub-index 0), the shipped one none; BOOLEAN
+    (1 bit), another length and another sub-index are no dummy the bench maps."""
+    allowing, shipped = od.load(NODE_ID, DUMMY_EDS), od.load(NODE_ID)
+    assert allowing.dummy_refusal(0x0006, 0, 16) == allowing.dummy_refusal(0x0005, 0, 8) == ""
+    assert shipped.dummy_refusal(0x0006, 0, 16) == (
+        "a dummy the EDS's [DummyUsage] allows (Dummy0006 is not 1)"
+    )
+    for index, subindex, bits in ((0x0001, 0, 1), (0x0006, 0, 8), (0x0006, 1, 16)):
+        assert allowing.dummy_refusal(index, subindex, bits).startswith("a dummy of a whole-byte")
+    plan_entry = mapped_object(allowing, PdoObject(0x0006))
+    assert (plan_entry.bit_length, plan_entry.is_dummy) == (16, True)
+    with pytest.raises(ConfigError, match=r"Dummy0006 is not 1"):
+        mapped_object(shipped, PdoObject(0x0006))
+    with pytest.raises(ConfigError, match="a dummy of a whole-byte data type"):
+        mapped_object(allowing, PdoObject(0x0001))

@@ -28,7 +28,7 @@ from hil.link.pdo_plan import (
     PdoSpec,
 )
 from kernel.errors import ConfigError
-from protocols.codec import dummy_object, is_dummy_index
+from protocols.codec import is_dummy_index
 from protocols.od import Index, ObjectDictionary
 
 __all__ = [
@@ -113,16 +113,9 @@ def _mapped(dictionary: ObjectDictionary, entry: int, source: str, key: str) -> 
     index, sub, bits = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
     shown = f"0x{entry:08X}"
     if is_dummy_index(index):
-        if dummy_object(index, bits) is None or sub != 0:
-            raise ConfigError(
-                source, key, f"a dummy of a whole-byte data type 0x0002-0x0007, sub-index 0 and "
-                f"its length (0x00060010: 16 bits); it maps {shown}",
-            )  # fmt: skip
-        if not dictionary.allows_dummy(index):
-            raise ConfigError(
-                source, key, f"a dummy the EDS's [DummyUsage] allows; it maps {shown} and "
-                f"Dummy{index:04X} is not 1",
-            )  # fmt: skip
+        refused = dictionary.dummy_refusal(index, sub, bits)
+        if refused:
+            raise ConfigError(source, key, f"{refused}; it maps {shown}")
     elif (index, sub) in dictionary:
         length = dictionary.entry(index, sub).data_type.bits
         if length is not None and length != bits:  # variable length: mapped_object refuses it

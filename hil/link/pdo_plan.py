@@ -56,13 +56,11 @@ def mapped_object(dictionary: ObjectDictionary, obj: PdoObject) -> MappedObject:
     where = f"0x{obj.index:04X}:{obj.subindex:02X}"
     source = f"node {dictionary.node_id} object dictionary"
     if codec.is_dummy_index(obj.index):
-        dummy = codec.dummy_object(obj.index, DataType(obj.index).bits or 0)
-        if dummy is None or obj.subindex != 0:
-            raise ConfigError(source, where, "a dummy of whole bytes (0x0002-0x0007, sub 0)")
-        if not dictionary.allows_dummy(obj.index):
-            raise ConfigError(
-                source, where, f"a dummy the EDS's [DummyUsage] allows (Dummy{obj.index:04X}=0)"
-            )
+        length = DataType(obj.index).bits or 0
+        refused = dictionary.dummy_refusal(obj.index, obj.subindex, length)
+        dummy = codec.dummy_object(obj.index, length)
+        if refused or dummy is None:
+            raise ConfigError(source, where, refused)
         return dummy
     if (obj.index, obj.subindex) not in dictionary:
         raise ConfigError(source, where, "an object to map into a PDO; there is none")
