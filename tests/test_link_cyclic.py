@@ -154,6 +154,25 @@ def _arm_sync_watchdog(link: CiA402Link, cycles: int) -> None:
     link.sdo.write(Index.SYNC_LOSS_LIMIT, 0, cycles)
 
 
+def test_enabling_a_drive_still_in_its_fault_reaction_waits_for_fault_before_the_reset() -> None:
+    """NMT stop with 0x6007 = 1 faults the drive; without SYNC its braking reaction lasts
+    0x2000 = 1000 periods (0.4 s). The link enables it meanwhile: it waits for FAULT, then
+    resets. Before, its fault reset came in FAULT REACTION ACTIVE, where CiA 402 takes none,
+    and the drive stayed in FAULT (the bus test of the stalled drive failed so, now and then)."""
+    with drive_thread() as (channel, nodes), _virtual(channel) as bus:
+        port = FramePort(bus)
+        link = _enabled_link(port, sync_loss_cycles=0)
+        link.sdo.write(Index.SYNC_LOSS_LIMIT, 0, 1000)  # the silent reaction's length
+        link.sdo.write(0x6007, 0, 1)
+        port.send(0x000, bytes((0x02, 1)))  # NMT stop
+        assert _until(port, lambda: nodes[0].power_state is not PowerState.OPERATION_ENABLED, 1.0)
+        assert nodes[0].power_state is PowerState.FAULT_REACTION_ACTIVE
+        link.enable()
+        assert nodes[0].power_state is PowerState.OPERATION_ENABLED
+        assert link.emergencies[-1].error_code == 0  # the fault reset's "error reset" EMCY
+        stop_drives([link])
+
+
 def test_sync_watchdog_removes_torque_when_the_master_stops() -> None:
     with drive_thread() as (channel, nodes), _virtual(channel) as bus:
         port = FramePort(bus)

@@ -431,10 +431,13 @@ class CiA402Link(DriveLink):
         self.sdo.write(com, 1, can_id)
 
     def enable(self) -> None:
-        """NMT start, then fault reset (if faulted), shutdown, switch on, enable operation."""
+        """NMT start, then fault reset (if faulted, once its fault reaction is over: CiA 402 takes
+        none before), shutdown, switch on, enable operation."""
         self._require_connected()
         self._nmt(codec.NmtCommand.START)
         state = self.power_state()
+        if state is PowerState.FAULT_REACTION_ACTIVE:
+            self._await(PowerState.FAULT)  # a fault reset is taken in FAULT only (CiA 402)
         if state in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
             self._command(0)
             self._command(ControlCommand.FAULT_RESET)
