@@ -10,7 +10,9 @@ does (EMCY, the abort connection option 0x6007) is the node's job.
   reported once, until the producer is heard again.
 * RPDO deadline monitoring (CiA 301, event timer 0x1400+n-1:5 of an RPDO [ms], 0 = off): starts
   with the first reception of that RPDO; an event-timer period without one is a loss, reported
-  once, until the RPDO is received again.
+  once, until the RPDO is received again. An emulated drive may be late to answer a SYNC
+  (descheduled, :meth:`ConnectionMonitor.sync_answered`), which delays a lockstep master's
+  next RPDO: an RPDO last received before that SYNC has its deadline moved by the delay.
 """
 
 from __future__ import annotations
@@ -56,6 +58,8 @@ class ConnectionMonitor:
         self._heard: dict[int, float] = {}  # COB-ID -> last arrival [s], armed producers
         self._rpdo_times: dict[int, float] = {}  # RPDO number -> event timer [s]
         self._rpdo_seen: dict[int, float] = {}  # RPDO number -> last arrival [s], armed
+        self._answer: SyncAnswer | None = None  # to the last SYNC
+        self._answered: set[int] = set()  # RPDOs not received since that SYNC
         self.reload_heartbeat()
 
     # -- heartbeat consumer ---------------------------------------------------------------
@@ -90,6 +94,7 @@ class ConnectionMonitor:
             if c.valid and c.event_timer > 0
         }
         self._rpdo_seen = {}
+        self._answered = set()
 
     def restart_rpdos(self) -> None:
         """Forget the RPDOs' arrivals (NMT state change): their deadlines start with the next
@@ -97,21 +102,37 @@ class ConnectionMonitor:
         first heartbeat and only a reset, or a write of 0x1016, starts it anew), so a master
         that dies after its NMT start is still found out."""
         self._rpdo_seen = {}
+        self._answered = set()
 
     def rpdo(self, number: int, received: float) -> None:
         """RPDO ``number`` (of the right length) arrived at ``received``."""
         if number in self._rpdo_times:
             self._rpdo_seen[number] = received
+            self._answered.discard(number)
+
+    def sync_answered(self, arrived: float, sent: float) -> None:
+        """The SYNC that arrived at ``arrived`` was answered (its TPDOs sent) at ``sent`` [s].
+
+        A master in lockstep sends its next RPDO once it has the drive's TPDOs, so a drive late
+        to answer (an emulator descheduled between a SYNC's arrival and its answer; a real
+        drive answers at once) delays it: an RPDO last received before this SYNC (in the order
+        frames are handled, which arrival stamps need not keep) has its deadline moved by the
+        answer's delay, once the answer is sent (a SYNC queued behind it is judged by arrivals
+        alone)."""
+        self._answer = SyncAnswer(arrived, sent)
+        self._answered = set(self._rpdo_seen)
+
+    def answer_sent(self, sent: float) -> None:
+        """The answer to the last SYNC is known to be out only at ``sent`` [s] (with the other
+        answers a master in lockstep waits for as well: the nodes sharing a host)."""
+        if self._answer is not None and sent > self._answer.sent:
+            self._answer = SyncAnswer(self._answer.arrived, sent)
 
     # -- supervision ----------------------------------------------------------------------
-    def lost(self, now: float, answer: SyncAnswer | None = None) -> list[Loss]:
-        """The connections lost by ``now``, each reported once (disarmed until heard again).
-
-        ``answer``: the node's answer to its last SYNC. A master in lockstep sends its next
-        RPDO once it has the drive's TPDOs, so a drive late to answer (an emulator descheduled
-        between a SYNC's arrival and its answer; a real drive answers at once) delays it: an
-        RPDO that arrived before that SYNC has its deadline moved by the answer's delay, once
-        the answer is sent by ``now`` (a SYNC queued behind it is judged by arrivals alone)."""
+    def lost(self, now: float) -> list[Loss]:
+        """The connections lost by ``now``, each reported once (disarmed until heard again);
+        the RPDOs allowing for the delay of the answer to the last SYNC (:meth:`sync_answered`)."""
+        answer = self._answer
         losses: list[Loss] = []
         for key, last in list(self._heard.items()):
             node_id, allowed = self._producers[key]
@@ -120,7 +141,7 @@ class ConnectionMonitor:
                 losses.append(Loss(round(allowed * 1000), node_id=node_id))
         for number, last in list(self._rpdo_seen.items()):
             allowed = self._rpdo_times[number]
-            if answer is not None and answer.sent <= now and last <= answer.arrived:
+            if answer is not None and answer.sent <= now and number in self._answered:
                 last += answer.delay
             if now - last > allowed:
                 del self._rpdo_seen[number]

@@ -71,14 +71,16 @@ def _handle(
     msg: can.Message,
     after_sync: Callable[[], None] | None,
 ) -> None:
-    """Every node handles ``msg`` (with the time it has waited since it arrived) and its answers
-    go out; after a SYNC, then the truth hook, then each node prepares its coming cycle (off the
-    SYNC-to-feedback path)."""
-    age = frame_age(msg)
+    """Every node handles ``msg`` (with the time it has waited since it arrived, up to its own
+    turn) and its answers go out; after a SYNC, once every node's answer is out, each node is
+    told so (its RPDO deadlines allow for that), then the truth hook, then each node prepares
+    its coming cycle (off the SYNC-to-feedback path)."""
     for node in nodes:
-        _send(bus, node.handle(msg, age))
+        _send(bus, node.handle(msg, frame_age(msg)))
     synced = [node for node in nodes if node.is_sync(msg)]  # each node's own SYNC (0x1005)
     if synced:
+        for node in synced:
+            node.sync_answered()
         if after_sync is not None:
             after_sync()
         for node in synced:

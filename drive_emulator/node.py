@@ -64,7 +64,7 @@ from pathlib import Path
 import can
 
 from drive_emulator.axis import EmulatedAxis
-from drive_emulator.connection import ConnectionMonitor, SyncAnswer
+from drive_emulator.connection import ConnectionMonitor
 from drive_emulator.cycle_node import STANDSTILL_VELOCITY, DriveCycle
 from drive_emulator.emcy_node import ErrorState, Fault, detail_uint16, manufacturer_bytes
 from drive_emulator.nmt import NmtAction, NmtSlave
@@ -161,7 +161,6 @@ class DriveNode:
         self._now = clock()
         self._next_heartbeat: float | None = None
         self._last_sync: float | None = None
-        self._answer: SyncAnswer | None = None  # to the last SYNC
         self._load_application()
         self._reload_pdos()
 
@@ -229,6 +228,13 @@ class DriveNode:
             and not msg.is_remote_frame
             and not msg.is_error_frame
         )
+
+    def sync_answered(self) -> None:
+        """The answers to the SYNC just handled are on the bus: this node's TPDOs and those of
+        the nodes it shares a host with, which a master in lockstep waits for as well (call it
+        once they are sent). The RPDO deadlines then allow for the delay up to now instead of
+        up to the end of :meth:`handle`."""
+        self._connection.answer_sent(self._clock())
 
     def prepare_cycle(self) -> None:
         """Let the axis advance what of the coming cycle it can before the next command (call
@@ -376,7 +382,7 @@ class DriveNode:
         if self._nmt.pdo_allowed:
             for can_id, tpdo in self._pdo.on_sync(self._now):
                 self._emit(can_id, tpdo)
-        self._answer = SyncAnswer(received, self._now)
+        self._connection.sync_answered(received, self._clock())  # the TPDOs made (not _now)
         self._status_fresh = True
 
     def _watchdog(self, now: float) -> None:
@@ -547,7 +553,7 @@ class DriveNode:
     def _supervise_connection(self, now: float) -> None:
         """Heartbeats and RPDOs not received in time by ``now`` [s] (the RPDOs allowing for the
         node's own delay in answering its last SYNC): EMCY, the RPDO's torque to zero, 0x6007."""
-        for loss in self._connection.lost(now, self._answer):
+        for loss in self._connection.lost(now):
             if loss.rpdo:
                 self._store.put(Index.TARGET_TORQUE, 0, 0)  # the stale command is dropped
                 detail = bytes((loss.rpdo,)) + detail_uint16(loss.time_ms)

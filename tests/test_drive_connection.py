@@ -169,6 +169,100 @@ def test_an_emulated_drive_late_to_its_own_sync_does_not_blame_its_master() -> N
     assert emcy[0][0] * h.period <= 0.010
 
 
+def _lockstep(h: PlantHarness) -> None:
+    """RPDO1's deadline 10 ms (the SYNC watchdog off), then 50 lockstep cycles."""
+    h.write(0x1400, 5, 10, 2)
+    h.write(0x2000, 0, 0, 2)
+    for _ in range(50):
+        h.cycle(0x0F, 100)
+
+
+def _late_answer(h: PlantHarness, rpdo_age: float, sync_age: float) -> list[tuple[int, str]]:
+    """:func:`_lockstep`, then RPDO1 and SYNC handled 30 ms late, with the ages given [s]; what
+    the drive sent then."""
+    _lockstep(h)
+    h.clock.advance(0.030)
+    out = h.node.handle(frame(RPDO1, rpdo1(0x0F, 100)), age=rpdo_age)
+    return trace(out + h.node.handle(frame(0x080), age=sync_age))
+
+
+def _first_rpdo_loss(h: PlantHarness, step: float = 0.0005) -> float:
+    """Ticks ``step`` [s] apart, nothing received: the time [s] to the EMCY 0x8250."""
+    for k in range(1, 200):
+        h.clock.advance(step)
+        emcy = [data for cob, data in trace(h.node.tick()) if cob == EMCY]
+        if emcy:
+            assert emcy == ["50 82 11 09 01 0a 00 00"]
+            return k * step
+    raise AssertionError("no EMCY 0x8250")
+
+
+def test_a_drive_descheduled_while_it_works_on_a_sync_does_not_blame_its_master() -> None:
+    """The SYNC handled at once, but the plant step takes 30 ms (descheduled in it): the TPDOs
+    leave 30 ms after the SYNC came and the lockstep master's RPDO1 a millisecond later. The
+    deadline allows for the answer's delay to when the TPDOs were made; before, to when the
+    SYNC's handling began (EMCY 0x8250 at the tick after it)."""
+    h = PlantHarness()
+    _lockstep(h)
+    advance = h.axis.advance
+
+    def descheduled(period: float) -> None:
+        h.clock.advance(0.030)
+        advance(period)
+
+    h.axis.advance = descheduled  # type: ignore[method-assign]
+    out = h.node.handle(frame(RPDO1, rpdo1(0x0F, 100))) + h.node.handle(frame(0x080))
+    h.axis.advance = advance  # type: ignore[method-assign]
+    assert EMCY not in [cob for cob, _ in trace(out + h.node.tick())]
+    h.clock.advance(0.001)
+    assert all(cob != EMCY for cob, _ in h.cycle(0x0F, 100))
+
+
+def test_a_master_silent_behind_a_late_answer_gets_the_answers_delay_and_no_more() -> None:
+    """The answer 30 ms late, then nothing (no RPDO, no SYNC): the EMCY comes the deadline after
+    the answer (RPDO and SYNC arrived together), not later. Had the master's RPDO1 answered
+    that SYNC, the deadline counts from it: the drive's lateness is no excuse for it."""
+    h = PlantHarness()
+    assert EMCY not in [cob for cob, _ in _late_answer(h, rpdo_age=0.030, sync_age=0.030)]
+    assert _first_rpdo_loss(h) == pytest.approx(0.010, abs=0.001)
+    h = PlantHarness()
+    _late_answer(h, rpdo_age=0.030, sync_age=0.030)
+    h.clock.advance(0.001)
+    h.node.handle(frame(RPDO1, rpdo1(0x0F, 100)))  # the master's answer, its last frame
+    assert _first_rpdo_loss(h) == pytest.approx(0.010, abs=0.001)
+
+
+def test_an_rpdo_read_before_its_sync_counts_as_before_it_whatever_its_stamp() -> None:
+    """Arrival stamps need not rise in the order frames are read (the kernel's, converted to
+    the node's clock): RPDO1 read before the SYNC but stamped 0.1 ms after it still gets the
+    late answer's allowance."""
+    h = PlantHarness()
+    assert EMCY not in [cob for cob, _ in _late_answer(h, rpdo_age=0.0299, sync_age=0.030)]
+    assert EMCY not in [cob for cob, _ in trace(h.node.tick())]
+    assert _first_rpdo_loss(h) == pytest.approx(0.010, abs=0.001)
+
+
+def test_the_queued_syncs_of_a_dead_real_time_master_are_judged_by_their_arrivals() -> None:
+    """A real-time master's RPDO1 stops, its SYNC goes on every millisecond; the drive stalls
+    from 5 ms to 40 ms after the last RPDO1, then handles the queued SYNCs: the EMCY comes at
+    the one that arrived just after the 10 ms deadline (each queued SYNC's predecessor was
+    answered after it arrived: no allowance), not cycles of stale torque later."""
+    h = PlantHarness()
+    _lockstep(h)
+    h.node.handle(frame(RPDO1, rpdo1(0x0F, 100)))
+    last_rpdo = h.clock()
+    for _ in range(5):
+        h.node.handle(frame(0x080))
+        h.clock.advance(0.001)
+        h.node.tick()
+    h.clock.advance(0.035)
+    for j in range(5, 41):
+        age = h.clock() - (last_rpdo + j * 0.001)
+        if EMCY in [cob for cob, _ in trace(h.node.handle(frame(0x080), age=age))]:
+            break
+    assert j in (10, 11)  # 10 ms to the SYNC that came at 10 ms, rounded either way
+
+
 def test_the_sync_watchdog_counts_from_the_arrival_of_queued_syncs() -> None:
     """The master sent SYNC every millisecond and stopped; the drive was busy and handles the
     last 20 of them 150 ms after the first of those arrived. The watchdog (100 periods) counts
