@@ -110,8 +110,9 @@ def serve(
 
     The receive wait is bounded by ``poll_interval`` [s] and the nodes tick (watchdogs,
     heartbeats, SDO timeouts) whenever ``poll_interval`` has passed since their last tick, also
-    under a flood of frames, which therefore cannot starve them. ``after_sync`` is called once
-    every node has handled a SYNC (the truth stream's hook).
+    under a flood of frames, which therefore cannot starve them: after at most
+    :data:`MAX_BACKLOG` queued frames, the watchdogs judging as of the last one's arrival.
+    ``after_sync`` is called once every node has handled a SYNC (the truth stream's hook).
     """
     for node in nodes:
         _send(bus, node.boot())
@@ -124,15 +125,19 @@ def serve(
         if msg is None or now >= next_tick:
             # Frames that queued up while this process was not scheduled (an emulator can be
             # descheduled, a real drive cannot) are handled before the watchdog looks at the
-            # time since the last SYNC; the bound keeps a flood from starving the tick.
+            # time since the last SYNC; the bound keeps a flood from starving the tick, which
+            # then judges as of the last frame handled (those after it are still unread).
+            last: can.Message | None = None
             for _ in range(MAX_BACKLOG):
                 pending = bus.recv(timeout=0.0)
                 if pending is None:
+                    last = None
                     break
                 _handle(bus, nodes, pending, after_sync)
+                last = pending
             next_tick = time.monotonic() + poll_interval
             for node in nodes:
-                _send(bus, node.tick())
+                _send(bus, node.tick(0.0 if last is None else frame_age(last)))
 
 
 def make_nodes(axes: Sequence[HostedAxis], eds: Path | None = None) -> list[DriveNode]:

@@ -214,11 +214,14 @@ class DriveNode:
         heartbeat consumer, RPDO deadlines) counts from the arrival."""
         return self._step(lambda: self._dispatch(msg, self._now - age), skip_if_unchanged=True)
 
-    def tick(self) -> list[can.Message]:
+    def tick(self, behind: float = 0.0) -> list[can.Message]:
         """Time-driven work at ``clock()``: fault reaction, SDO timeout, SYNC watchdog,
         heartbeat and event-timer TPDOs. Call it often (:func:`~drive_emulator.host.serve`
-        does, every poll interval)."""
-        return self._step(self._timed)
+        does, every poll interval). ``behind`` [s]: frames are still queued, the last one
+        handled arrived that long ago; the watchdogs (SYNC, heartbeat, RPDO deadlines, the
+        end of a braking reaction) judge as of its arrival, not of a time whose frames are
+        still unread."""
+        return self._step(lambda: self._timed(self._now - behind))
 
     def is_sync(self, msg: can.Message) -> bool:
         """True if ``msg`` is this node's SYNC (the COB-ID of 0x1005, 0x080 by default)."""
@@ -293,17 +296,18 @@ class DriveNode:
             if config is not None:
                 self._on_rpdo(config, data, received)
 
-    def _timed(self) -> None:
+    def _timed(self, judged: float) -> None:
+        """The tick's work; the watchdogs judge at ``judged`` [s, the node's clock]."""
         if not self._nmt.booted:
             return
-        self._end_silent_reaction()
+        self._end_silent_reaction(judged)
         self._complete_fault_reaction()
         if self._nmt.sdo_allowed:
             abort = self._sdo.tick(self._now)
             if abort is not None:
                 self._emit(cob_id(Function.SDO_TX, self.node_id), abort)
-        self._watchdog(self._now)
-        self._supervise_connection(self._now)
+        self._watchdog(judged)
+        self._supervise_connection(judged)
         self._heartbeat()
 
     # -- initialisation and NMT -----------------------------------------------------------
@@ -394,9 +398,10 @@ class DriveNode:
             self._last_sync = None
             self._fault(fault)
 
-    def _end_silent_reaction(self) -> None:
+    def _end_silent_reaction(self, now: float) -> None:
         """A braking fault reaction ends once the SYNC that steps the axis has been silent for
-        max(0x2000, SILENT_REACTION_CYCLES) periods (or never came): torque off."""
+        max(0x2000, SILENT_REACTION_CYCLES) periods by ``now`` [s] (or never came): torque
+        off."""
         if self._power.state is not PowerState.FAULT_REACTION_ACTIVE:
             return
         if self._cycle.fault_reaction_done:
@@ -406,7 +411,7 @@ class DriveNode:
             configured = self._store.get_int(Index.SYNC_LOSS_LIMIT)
         limit = max(configured, SILENT_REACTION_CYCLES)
         last = self._last_sync
-        if last is None or self._now - last > (limit + 0.5) * self._cycle.period:
+        if last is None or now - last > (limit + 0.5) * self._cycle.period:
             self._cycle.remove_torque()
 
     def _complete_fault_reaction(self) -> None:

@@ -2,16 +2,19 @@
 them slow over a SYNC (an emulator descheduled, a slow plant step): the other's watchdogs go
 by when frames arrived and when the host's answers went out, not by its neighbour's work.
 
-The master is scripted on a small python-can bus of this module: its frames carry the times a
-master on the wire would have sent them (a real-time master's 1 ms grid; a lockstep master's
-answer a millisecond after the drives' last TPDO), so that a loaded host running this test
-delays when they are read, never when they arrived. The nodes and their loop are the real ones.
+Real python-can virtual buses: the drives' loop in a thread, the master in this one. The
+master's bus keeps the stamps it gives its frames (``preserve_timestamps``): the times a master
+on the wire sends them (a real-time master's 1 ms grid; a lockstep master's answer when it
+sends it), so that a loaded host running this test delays when they are read, not when they
+arrived. The margins (a 200 ms stall against 50 ms watchdogs) leave a loaded host's thread
+scheduling far inside them.
 """
 
 from __future__ import annotations
 
+import threading
 import time
-from collections import deque
+import uuid
 
 import can
 from test_drive_node_support import RigidInertia, frame
@@ -21,7 +24,9 @@ from drive_emulator.node import DriveNode
 from protocols.cia402 import PowerState
 
 PERIOD = 0.001  # [s] 0x1006
-SLOW = 0.08  # [s] node 1's (or 2's) work over one SYNC
+SLOW = 0.2  # [s] node 1's (or 2's) work over one SYNC
+TPDO1 = (0x181, 0x182)
+EMCY = (0x81, 0x82)
 
 
 class SlowAxis(RigidInertia):
@@ -64,81 +69,73 @@ def _drives(slow: int, sync_loss_cycles: int, rpdo_deadline_ms: int) -> list[Dri
     return nodes
 
 
-class ScriptedMaster(can.BusABC):
-    """The drives' bus with a master behind it: ``lockstep`` (RPDO1 to each drive, then SYNC,
-    a millisecond after both drives' TPDO1 came) or real time (RPDO1s and SYNC every
-    millisecond on the wall clock), for ``cycles`` cycles; a frame is received once its
-    arrival time has come, stamped with it. ``sent``: every frame the drives sent."""
+def _master(nodes: list[DriveNode], cycles: int, *, lockstep: bool) -> list[can.Message]:
+    """The drives served by host.serve in a thread; this thread their master for ``cycles``
+    cycles: ``lockstep`` (RPDO1 to each drive, then SYNC, a millisecond after both drives'
+    TPDO1 came) or real time (RPDO1s and SYNC stamped on a 1 ms grid). Every frame the drives
+    sent, in order."""
+    channel = f"host-arrivals-{uuid.uuid4().hex}"
+    drives_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    master = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+    stop = threading.Event()
+    serving = threading.Thread(target=host.serve, args=(drives_bus, nodes, stop), name="drives")
+    received: list[can.Message] = []
+    serving.start()
+    try:
+        due = time.time() + PERIOD
+        for _ in range(cycles):
+            while (late := due - time.time()) > 0:
+                time.sleep(late)
+            stamp = time.time() if lockstep else due
+            for msg in (_rpdo1(1), _rpdo1(2), frame(0x080)):
+                msg.timestamp = stamp
+                master.send(msg)
+            due += PERIOD
+            answered: set[int] = set()
+            give_up = time.monotonic() + 5.0
+            while lockstep and len(answered) < 2:
+                msg = master.recv(timeout=0.01)
+                assert time.monotonic() < give_up, "no TPDO1 from both drives"
+                if msg is not None:
+                    received.append(msg)
+                    answered |= {msg.arbitration_id} & set(TPDO1)
+                    due = time.time() + PERIOD
+        time.sleep(0.02)  # the last answers
+        while (msg := master.recv(timeout=0.0)) is not None:
+            received.append(msg)
+    finally:
+        stop.set()
+        serving.join(timeout=5.0)
+        master.shutdown()
+        drives_bus.shutdown()
+    assert not serving.is_alive()
+    return received
 
-    def __init__(self, cycles: int, *, lockstep: bool) -> None:
-        super().__init__(channel="scripted")
-        self.cycles, self.lockstep = cycles, lockstep
-        self.sent: list[can.Message] = []
-        self._queue: deque[can.Message] = deque()
-        self._cycle = 0
-        self._next = time.time() + PERIOD  # [s, epoch] the next cycle's frames go out
-        self._answered = 0  # TPDO1s of this cycle
 
-    @property
-    def done(self) -> bool:
-        return self._cycle >= self.cycles and not self._queue
-
-    def is_set(self) -> bool:
-        """The stop signal of the loop: the script is over."""
-        return self.done
-
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        self.sent.append(msg)
-        if self.lockstep and msg.arbitration_id in (0x181, 0x182):
-            self._answered += 1
-            if self._answered == 2:
-                self._next = time.time() + PERIOD
-
-    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        deadline = time.monotonic() + (timeout or 0.0)
-        while True:
-            now = time.time()
-            if not self._queue and self._cycle < self.cycles and now >= self._next:
-                stamp = self._next
-                for msg in (_rpdo1(1), _rpdo1(2), frame(0x080)):
-                    msg.timestamp = stamp
-                    self._queue.append(msg)
-                self._cycle += 1
-                self._answered = 0
-                self._next = float("inf") if self.lockstep else stamp + PERIOD
-            if self._queue:
-                return self._queue.popleft(), True
-            if time.monotonic() >= deadline:
-                return None, True
-            time.sleep(0.0002)
-
-    def emergencies(self) -> list[tuple[int, str]]:
-        """The drives' EMCYs (COB-ID, data)."""
-        emcy = (0x81, 0x82)
-        return [(m.arbitration_id, m.data.hex(" ")) for m in self.sent if m.arbitration_id in emcy]
+def _emergencies(frames: list[can.Message]) -> list[tuple[int, str]]:
+    return [(m.arbitration_id, m.data.hex(" ")) for m in frames if m.arbitration_id in EMCY]
 
 
 def test_a_drive_slow_over_a_sync_delays_no_arrival_its_neighbour_counts_from() -> None:
-    """Real time, SYNC watchdog 20 periods (20.5 ms): node 1 takes 80 ms over the fifth SYNC,
-    the SYNCs meanwhile queue up. Node 2 counts each from its arrival: no SYNC loss. Before,
-    the SYNC's age was taken once, before node 1's work, and node 2 put its arrival 80 ms late
-    (EMCY 0x8100 from node 2)."""
-    nodes = _drives(slow=1, sync_loss_cycles=20, rpdo_deadline_ms=0)
-    bus = ScriptedMaster(150, lockstep=False)
-    host.serve(bus, nodes, bus)
-    assert bus.done
-    assert bus.emergencies() == []
+    """Real time, SYNC watchdog 50 periods (50.5 ms): node 1 takes 200 ms over the fifth
+    SYNC, the SYNCs meanwhile queue up. Node 2 counts each from its arrival: no SYNC loss.
+    Before, the SYNC's age was taken once, before node 1's work, and node 2 put its arrival
+    200 ms late (EMCY 0x8100 from node 2). The 600 frames queued are more than the loop drains
+    before a tick (host.MAX_BACKLOG): that tick judges as of the last frame it handled; before,
+    as of the time, with on-time SYNCs still unread (EMCY 0x8100 from node 1)."""
+    nodes = _drives(slow=1, sync_loss_cycles=50, rpdo_deadline_ms=0)
+    frames = _master(nodes, 300, lockstep=False)
+    assert _emergencies(frames) == []
     assert [node.power_state for node in nodes] == [PowerState.OPERATION_ENABLED] * 2
 
 
 def test_a_lockstep_master_waiting_for_the_slow_drive_is_not_late_for_the_other() -> None:
-    """Lockstep, RPDO1 deadline 40 ms: node 2 takes 80 ms over the fifth SYNC, so the master,
-    waiting for both TPDO1s, sends node 1's next RPDO1 80 ms after node 1 answered. Node 1's
+    """Lockstep, RPDO1 deadline 100 ms: node 2 takes 200 ms over the fifth SYNC, so the master,
+    waiting for both TPDO1s, sends node 1's next RPDO1 200 ms after node 1 answered. Node 1's
     deadline allows for the host's answer to that SYNC, not just its own: no EMCY. Before, the
-    tick after it found node 1's RPDO1 80 ms old (EMCY 0x8250 from node 1)."""
-    nodes = _drives(slow=2, sync_loss_cycles=0, rpdo_deadline_ms=40)
-    bus = ScriptedMaster(20, lockstep=True)
-    host.serve(bus, nodes, bus)
-    assert bus.done
-    assert bus.emergencies() == []
+    tick after it found node 1's RPDO1 200 ms old (EMCY 0x8250 from node 1)."""
+    nodes = _drives(slow=2, sync_loss_cycles=0, rpdo_deadline_ms=100)
+    frames = _master(nodes, 20, lockstep=True)
+    assert _emergencies(frames) == []
+    assert sum(m.arbitration_id in TPDO1 for m in frames) == 2 * 20
     assert [node.power_state for node in nodes] == [PowerState.OPERATION_ENABLED] * 2
