@@ -6,7 +6,8 @@ Real python-can virtual buses: the drives' loop in a thread, the master in this 
 master's bus keeps the stamps it gives its frames (``preserve_timestamps``): the times a master
 on the wire sends them (a real-time master's 1 ms grid; a lockstep master's answer when it
 sends it), so that a loaded host running this test delays when they are read, not when they
-arrived. The margins (a 200 ms stall against 50 ms watchdogs) leave a loaded host's thread
+arrived; the drives stop with the master's last cycle, so its silence after it is never
+judged. The margins (a 200 ms stall against 50 ms watchdogs) leave a loaded host's thread
 scheduling far inside them.
 """
 
@@ -100,7 +101,12 @@ def _master(nodes: list[DriveNode], cycles: int, *, lockstep: bool) -> list[can.
                     received.append(msg)
                     answered |= {msg.arbitration_id} & set(TPDO1)
                     due = time.time() + PERIOD
-        time.sleep(0.02)  # the last answers
+        # the drives stop with the master's last cycle: a master silent after it would be a
+        # SYNC loss once the watchdog's 50 ms pass (a loaded host's pause before this thread
+        # ends them is no part of the test); what they sent is in this bus's queue
+        stop.set()
+        serving.join(timeout=5.0)
+        assert not serving.is_alive()
         while (msg := master.recv(timeout=0.0)) is not None:
             received.append(msg)
     finally:
@@ -108,7 +114,6 @@ def _master(nodes: list[DriveNode], cycles: int, *, lockstep: bool) -> list[can.
         serving.join(timeout=5.0)
         master.shutdown()
         drives_bus.shutdown()
-    assert not serving.is_alive()
     return received
 
 
