@@ -124,12 +124,15 @@ def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: 
     reference limit) in the same cycle on either engine. The direct master sees the fault in
     that cycle; over CAN with the compact plan the statusword travels in an event-driven TPDO
     sent after the cycle's feedback, which the master takes in that cycle or the next,
-    as the two processes happen to be scheduled: the run ends there."""
+    as the two processes happen to be scheduled: the run ends there. Either engine then cycles
+    the drive through its fault reaction (it brakes on its own, whatever the master sends) to
+    FAULT: the same plant truth, bit for bit, braking included (before, the direct engine
+    disabled the drive at once, its axis coasting unrecorded)."""
     spec = load_trial("hapticmaster-pd-none").with_overrides(
         position_limits=(-0.01, 0.05), duration=3.0
     )
     lockstep = run_trial(spec, output=tmp_path / "lockstep.mcap")
-    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"))
+    direct = run_direct(prepare_trial(spec, output=tmp_path / "direct.mcap"), truth=True)
     assert "EMCY 0x8612" in lockstep.aborted and "EMCY 0x8612" in direct.result.aborted
     cycles = direct.result.cycles
     assert 1000 < cycles <= lockstep.cycles <= cycles + 1 < lockstep.planned_cycles
@@ -141,6 +144,12 @@ def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: 
     assert "-> FAULT_REACTION_ACTIVE" in states[-2] and "-> FAULT (" in states[-1]
     for name in ("position", "error", "u_sent"):
         np.testing.assert_array_equal(on_bus.cycles[name][:cycles], direct.recording.cycles[name])
+    braked = direct.recording.truth
+    assert len(braked) > cycles + 20  # the reaction's cycles, recorded
+    common = min(len(braked), len(on_bus.truth))
+    assert len(on_bus.truth) - 2 <= common
+    for name in ("motor_position", "load_velocity", "applied_force"):
+        np.testing.assert_array_equal(on_bus.truth[name][:common], braked[name][:common])
 
 
 def test_two_drives_faulting_in_one_cycle_both_have_their_emcy_on_the_log(

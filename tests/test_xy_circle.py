@@ -336,11 +336,18 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
     monkeypatch.setattr(direct_engine, "_drives", kept)
     with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
         direct = run_direct(
-            prepare_trial(spec.with_overrides(duration=0.5, position_limits=limits))
+            prepare_trial(spec.with_overrides(duration=0.5, position_limits=limits)), truth=True
         )
     assert direct.result.aborted.startswith("node 2: drive faulted")
+    # as on the bus: X quick-stops, Y brakes in its fault reaction on the cycles that follow
+    x_states = [e.message for e in direct.recording.log if e.name == "node 1"]
+    assert any("-> QUICK_STOP_ACTIVE" in m for m in x_states), x_states
+    y_direct = direct.recording.truth["node_id"] == 2
+    reacting = direct.recording.truth["cycle"][y_direct] >= direct.result.cycles
+    torque = direct.recording.truth["commanded_torque"][y_direct][reacting]
+    assert np.any(torque * direct.recording.truth["motor_velocity"][y_direct][reacting] < 0.0)
     states = [(d.node_id, d.power_state) for d in controlled]  # the direct engine's way out
-    # node 2's fault reaction ran to its end when it was disabled: FAULT, the axis at rest
+    # node 2's fault reaction ran to its end on the cycles after the fault: FAULT
     assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT)]
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
     y_truth = rec.truth["node_id"] == 2

@@ -245,6 +245,10 @@ def _loop(
                 _log_fault(records.log, now, drive)
                 faults.append(fault)
         if faults:
+            # as the bus engine's master: a faulted drive brakes in its own reaction (0x605E)
+            # on the cycles that follow, the other axes of the machine stop (not coast)
+            stopping = [(d, link) for d, link in pairs if link.fault() is None]
+            _quick_stop(pairs, stopping, others, records, truth, trial.plan.rate)
             return k, faults[0]
         try:  # the supervision: a trip stops every drive quickly, the reason ends the run
             forces = control(k, feedback)
@@ -253,7 +257,7 @@ def _loop(
             zero = (0.0,) * len(links)
             for cycle in records_of(CycleRecord(k, sync_time, feedback, zero, math.nan)):
                 cycle_list.append((now, cycle))
-            _quick_stop(pairs, others, records, truth, trial.plan.rate)
+            _quick_stop(pairs, pairs, others, records, truth, trial.plan.rate)
             return k, str(trip)
         sent = tuple([link.send_force(f) for link, f in zip(links, forces, strict=True)])
         for cycle in records_of(CycleRecord(k, sync_time, feedback, sent, math.nan)):
@@ -265,16 +269,19 @@ def _loop(
 
 def _quick_stop(
     pairs: list[tuple[DirectDrive, DirectLink]],
+    stopping: list[tuple[DirectDrive, DirectLink]],
     others: list[DirectDrive],
     records: _Records,
     truth: bool,
     rate: float,
 ) -> None:
-    """After a trip, as the bus engine's master: every drive its zero torque and quick stop,
-    then cycles of zero torque (the drives' truth recorded) until none is enabled or in its
-    quick stop, for at most ``QUICK_STOP_TIME`` of cycles; disabling follows as after any
-    run."""
+    """After a trip or a drive's fault, as the bus engine's master: each of ``stopping`` its
+    zero torque and quick stop, then cycles of every drive of ``pairs`` (zero torque, the
+    drives' truth recorded) until none is braking (enabled, in its quick stop or its fault
+    reaction), for at most ``QUICK_STOP_TIME`` of cycles; disabling follows as after any run."""
     for _, link in pairs:
+        link.send_force(0.0)
+    for _, link in stopping:
         link.quick_stop()
     for _ in range(math.ceil(QUICK_STOP_TIME * rate)):
         if not any(braking(drive.statusword) for drive, _ in pairs):
