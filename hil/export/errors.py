@@ -18,7 +18,7 @@ class ExportError(BenchError, OSError):
 
 
 class ExportExistsError(ExportError, FileExistsError):
-    """The output exists and ``--force`` was not given."""
+    """The output exists and replacing it was not asked for (``force``)."""
 
 
 class CanLogError(BenchError, ValueError):

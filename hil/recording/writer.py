@@ -281,9 +281,7 @@ class Recorder:
         try:
             raw = io.FileIO(self.path, "w" if overwrite else "x")
         except FileExistsError as err:
-            raise RecordingExistsError(
-                self.path, "exists already; choose another file or pass overwrite=True"
-            ) from err
+            raise RecordingExistsError(self.path, "exists already") from err
         except OSError as err:
             raise RecordingWriteError(
                 self.path, f"cannot create the recording: {err.strerror or err}"
