@@ -1,4 +1,5 @@
-"""Shared test helpers: modified presets and a check that no test leaks threads."""
+"""Shared test helpers: modified presets, the direct engine's drives kept for a test to see,
+and a check that no test leaks threads."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from drive_emulator.direct_drive import DirectDrive
 from drive_emulator.params import AxisParams
 from drive_emulator.presets import parse_preset, preset_path
 from kernel.tables import read_toml
@@ -126,3 +128,22 @@ def p2p_recordings(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
         run_direct(prepare_trial(load_trial(name), output=path), record=True)
         paths.append(path)
     return paths
+
+
+@pytest.fixture
+def direct_drives(monkeypatch: pytest.MonkeyPatch) -> list[DirectDrive]:
+    """The drives the direct engine commands in this test's runs, in node-id order, kept as
+    it builds them (the engine's own ``_drives``, wrapped): what a test reads or writes as an
+    SDO would, mid-run or after it."""
+    import hil.trial.direct as direct_engine
+
+    kept: list[DirectDrive] = []
+    drives_of = direct_engine._drives
+
+    def keep(trial: Any) -> tuple[list[DirectDrive], list[DirectDrive]]:
+        ours, others = drives_of(trial)
+        kept.extend(ours)
+        return ours, others
+
+    monkeypatch.setattr(direct_engine, "_drives", keep)
+    return kept

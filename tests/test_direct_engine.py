@@ -18,9 +18,8 @@ from hil.cli.main import cli
 from hil.link.mode import Mode
 from hil.recording import read_recording
 from hil.recording.reader import LOG_TIME, Recording, Table
-from hil.trial import direct as direct_engine
 from hil.trial.direct import run_direct
-from hil.trial.prepare import PreparedTrial, prepare_trial
+from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import load_trial
 from kernel.errors import ConfigError
@@ -153,26 +152,17 @@ def test_a_position_limit_fault_aborts_both_engines_at_the_same_cycle(tmp_path: 
 
 
 def test_two_drives_faulting_in_one_cycle_both_have_their_emcy_on_the_log(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, direct_drives: list[DirectDrive]
 ) -> None:
     """001's circle from 45 deg: X runs towards -, Y towards +. 1.2 s in (at feed), each drive's
     software position limit 0x607D on the side it runs to is written (as an SDO would) 50 counts
     behind where it is: both are beyond a limit, running outwards, and fault (EMCY 0x8612) in
     the next cycle. The log has both EMCY, as a bus carries both frames.
     Before, the direct engine logged the first drive's only."""
-    kept: list[list[DirectDrive]] = []
-    drives_of = direct_engine._drives
-
-    def keep(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
-        drives, others = drives_of(trial)
-        kept.append(drives)
-        return drives, others
-
-    monkeypatch.setattr(direct_engine, "_drives", keep)
 
     def progress(done: int, cycles: int) -> None:
         if done >= 2400 and not fenced:
-            x, y = kept[0]
+            x, y = direct_drives
             x.write(0x607D, 1, x.value(0x6064) + 50)  # X's min limit above it
             y.write(0x607D, 2, y.value(0x6064) - 50)  # Y's max limit below it
             fenced.append(done)
@@ -181,7 +171,7 @@ def test_two_drives_faulting_in_one_cycle_both_have_their_emcy_on_the_log(
     spec = load_trial("xy-circle-2mmps-none").with_overrides(duration=1.5)
     run = run_direct(prepare_trial(spec, output=tmp_path / "xy.mcap"), progress=progress)
     assert fenced and run.result.cycles == fenced[0]  # the cycle after the writes
-    assert [drive.fault_code for drive in kept[0]] == [0x8612, 0x8612]
+    assert [drive.fault_code for drive in direct_drives] == [0x8612, 0x8612]
     emcy = [(e.name, e.time_ns) for e in run.recording.log if e.message.startswith("EMCY 0x8612")]
     assert sorted(name for name, _ in emcy) == ["node 1", "node 2"]
     assert emcy[0][1] == emcy[1][1]  # the same cycle

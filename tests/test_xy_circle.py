@@ -33,7 +33,7 @@ from hil.sweep.xy_matrix import (
     xy_table,
 )
 from hil.trial.direct import run_direct
-from hil.trial.prepare import PreparedTrial, prepare_trial
+from hil.trial.prepare import prepare_trial
 from hil.trial.runner import run_trial
 from hil.trial.spec import DobSpec, TrialSpec, load_trial
 from kernel.errors import ConfigError
@@ -280,7 +280,7 @@ worst-case stuffing) at 001's 2000 Hz: it fits, with the warning above 80 %."""
 
 
 def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, direct_drives: list[DirectDrive]
 ) -> None:
     """001's circle on the bus, both drives of the xy-stage in one emulated drive process:
     each cycle puts one SYNC, both RPDOs and both TPDOs on the record; both drives' truths are
@@ -323,17 +323,6 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
     rec = read_recording(tmp_path / "fault.mcap")
     _assert_disabled(rec, 1, PowerState.READY_TO_SWITCH_ON)
     _assert_disabled(rec, 2, PowerState.FAULT)
-    import hil.trial.direct as direct_engine
-
-    controlled: list[DirectDrive] = []
-    drives_of = direct_engine._drives
-
-    def kept(trial: PreparedTrial) -> tuple[list[DirectDrive], list[DirectDrive]]:
-        ours, others = drives_of(trial)
-        controlled.extend(ours)
-        return ours, others
-
-    monkeypatch.setattr(direct_engine, "_drives", kept)
     with pytest.warns(BusLoadWarning, match=BOTH_NODES_LOAD):
         direct = run_direct(
             prepare_trial(spec.with_overrides(duration=0.5, position_limits=limits)), truth=True
@@ -346,7 +335,7 @@ def test_two_nodes_in_lockstep_record_one_cycle_and_stop_together(
     reacting = direct.recording.truth["cycle"][y_direct] >= direct.result.cycles
     torque = direct.recording.truth["commanded_torque"][y_direct][reacting]
     assert np.any(torque * direct.recording.truth["motor_velocity"][y_direct][reacting] < 0.0)
-    states = [(d.node_id, d.power_state) for d in controlled]  # the direct engine's way out
+    states = [(d.node_id, d.power_state) for d in direct_drives]  # the direct engine's way out
     # node 2's fault reaction ran to its end on the cycles after the fault: FAULT
     assert states == [(1, PowerState.READY_TO_SWITCH_ON), (2, PowerState.FAULT)]
     assert direct.result.cycles <= faulted.cycles <= direct.result.cycles + 1  # see test_direct
