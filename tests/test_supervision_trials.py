@@ -98,6 +98,12 @@ def test_a_following_error_beyond_its_limit_trips_both_engines_at_the_same_cycle
     states = [e.message for e in in_process.recording.log if e.name == "node 1"]
     assert any("-> QUICK_STOP_ACTIVE" in s for s in states), states
     assert len(in_process.recording.truth) > direct.cycles + 5  # the drive cycled on
+    # with the same plant truth, bit for bit: a cycle of zero torque, then the quick stop's
+    # braking (the bus may see its end one event-driven statusword later)
+    braked, on_bus = in_process.recording.truth, recording.truth
+    assert len(braked) <= len(on_bus) <= len(braked) + 1
+    for name in ("motor_position", "load_velocity", "commanded_torque"):
+        np.testing.assert_array_equal(on_bus[name][: len(braked)], braked[name])
 
 
 def test_a_two_axis_trip_records_the_tripping_cycle_of_both_axes(tmp_path: Path) -> None:

@@ -275,23 +275,35 @@ def _quick_stop(
     truth: bool,
     rate: float,
 ) -> None:
-    """After a trip or a drive's fault, as the bus engine's master: each of ``stopping`` its
-    zero torque and quick stop, then cycles of every drive of ``pairs`` (zero torque, the
-    drives' truth recorded) until none is braking (enabled, in its quick stop or its fault
-    reaction), for at most ``QUICK_STOP_TIME`` of cycles; disabling follows as after any run."""
+    """After a trip or a drive's fault, as the bus engine's master: every drive of ``pairs``
+    its zero torque, in force by one cycle, then each of ``stopping`` its quick stop; then
+    cycles of every drive (zero torque, the drives' truth recorded) until none is braking
+    (enabled, in its quick stop or its fault reaction), for at most ``QUICK_STOP_TIME`` of
+    cycles after the first; disabling follows as after any run."""
     for _, link in pairs:
         link.send_force(0.0)
+    _stop_cycle(pairs, others, records, truth)
     for _, link in stopping:
         link.quick_stop()
     for _ in range(math.ceil(QUICK_STOP_TIME * rate)):
+        _stop_cycle(pairs, others, records, truth)
         if not any(braking(drive.statusword) for drive, _ in pairs):
             return
-        now = time.time_ns()
-        for _, link in pairs:
-            link.sync()
-            _log_state(records, now, link.node_id, link.feedback().statusword)
-        if truth:
-            _truth_cycle(records.truth, now, pairs, others)
+
+
+def _stop_cycle(
+    pairs: list[tuple[DirectDrive, DirectLink]],
+    others: list[DirectDrive],
+    records: _Records,
+    truth: bool,
+) -> None:
+    """One cycle of the quick stop: every drive's SYNC, its state on the log, the truth."""
+    now = time.time_ns()
+    for _, link in pairs:
+        link.sync()
+        _log_state(records, now, link.node_id, link.feedback().statusword)
+    if truth:
+        _truth_cycle(records.truth, now, pairs, others)
 
 
 def _truth_cycle(
