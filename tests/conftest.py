@@ -132,9 +132,9 @@ def p2p_recordings(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 @pytest.fixture
 def direct_drives(monkeypatch: pytest.MonkeyPatch) -> list[DirectDrive]:
-    """The drives the direct engine commands in this test's runs, in node-id order, kept as
-    it builds them (the engine's own ``_drives``, wrapped): what a test reads or writes as an
-    SDO would, mid-run or after it."""
+    """The drives the direct engine commands in this test's last run, in node-id order, kept
+    as it builds them (the engine's own ``_drives``, wrapped): what a test reads or writes as
+    an SDO would, mid-run or after it."""
     import hil.trial.direct as direct_engine
 
     kept: list[DirectDrive] = []
@@ -142,7 +142,7 @@ def direct_drives(monkeypatch: pytest.MonkeyPatch) -> list[DirectDrive]:
 
     def keep(trial: Any) -> tuple[list[DirectDrive], list[DirectDrive]]:
         ours, others = drives_of(trial)
-        kept.extend(ours)
+        kept[:] = ours
         return ours, others
 
     monkeypatch.setattr(direct_engine, "_drives", keep)

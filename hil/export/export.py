@@ -44,7 +44,7 @@ def _check_target(path: Path, recording: Path, force: bool) -> None:
     if path.is_dir():
         raise ExportError(path, "is a directory; expected a file to write")
     if path.exists() and not force:
-        raise ExportExistsError(path, "exists already; choose another output")
+        raise ExportExistsError(path, "exists already")
 
 
 def _write_atomically(path: Path, write: Callable[[Path], object]) -> None:
