@@ -12,6 +12,9 @@ from kernel.errors import BenchError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+OVERWRITE_FLAGS = ("force", "overwrite")
+"""The names of the flags with which a command replaces its outputs."""
+
 
 def friendly_errors(func: F) -> F:
     """Turn bench errors into a one-line message and exit status 1 (traceback with --debug)."""
@@ -40,7 +43,3 @@ def overwrite_hint(command: click.Command) -> str:
         if isinstance(param, click.Option) and param.is_flag and param.name in OVERWRITE_FLAGS:
             return f"; use {param.opts[0]} to overwrite it"
     return ""
-
-
-OVERWRITE_FLAGS = ("force", "overwrite")
-"""The names of the flags with which a command replaces its outputs."""
